@@ -1,0 +1,1 @@
+"""Analyses of the cgpann toolkit: cross-validation, benchmarks, review and the paper's study."""

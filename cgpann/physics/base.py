@@ -1,0 +1,96 @@
+"""The interface both physics backends share, and the input checks they apply."""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+
+import numpy as np
+
+from cgpann.network import Network
+from cgpann.params import TASK
+
+DEFAULT_SUBSTEPS = {"rk4": 2, "euler": 1, "semi-implicit": 2}
+
+
+class PhysicsError(ValueError):
+    """A request the physics layer cannot honour (bad state, unknown integrator, ...)."""
+
+
+def check_states(states: np.ndarray, name: str = "state") -> np.ndarray:
+    """Return states as a float64 (N, 6) array, or raise naming the shape or value problem."""
+    a = np.asarray(states, dtype=np.float64)
+    if a.ndim == 1:
+        a = a[None, :]
+    if a.ndim != 2 or a.shape[1] != 6:
+        raise PhysicsError(
+            f"{name} must have shape (6,) or (N, 6) as (x, x_dot, theta1, theta1_dot, "
+            f"theta2, theta2_dot); got shape {np.shape(states)}"
+        )
+    if not np.all(np.isfinite(a)):
+        bad = np.argwhere(~np.isfinite(a))[0]
+        raise PhysicsError(f"{name} has a non-finite value at index {tuple(int(i) for i in bad)}")
+    return np.ascontiguousarray(a)
+
+
+def check_forces(forces: np.ndarray, n: int | None = None) -> np.ndarray:
+    """Return forces as a finite float64 (T,) array, or raise naming the problem."""
+    f = np.asarray(forces, dtype=np.float64)
+    if f.ndim != 1 or (n is not None and f.shape[0] != n):
+        want = f"({n},)" if n is not None else "(T,)"
+        raise PhysicsError(f"forces must have shape {want}; got shape {np.shape(forces)}")
+    if not np.all(np.isfinite(f)):
+        raise PhysicsError(f"forces has a non-finite value at index {int(np.argmax(~np.isfinite(f)))}")
+    return np.ascontiguousarray(f)
+
+
+def check_steps(max_steps: int) -> int:
+    """Return a positive decision count, or raise."""
+    if int(max_steps) != max_steps or max_steps < 1:
+        raise PhysicsError(f"the number of decisions must be a positive integer; got {max_steps!r}")
+    return int(max_steps)
+
+
+class Backend(ABC):
+    """A double-pole simulator: open-loop rollouts and closed-loop controller evaluation.
+
+    Each force is held for one decision of ``TASK.decision_interval`` seconds, which
+    the integrator covers in ``substeps`` steps.
+    """
+
+    name: str
+    integrator: str
+    substeps: int
+    cart_friction: str
+
+    @property
+    def step_size(self) -> float:
+        """Integrator step in seconds (decision interval / substeps)."""
+        return TASK.decision_interval / self.substeps
+
+    def describe(self) -> dict:
+        """The backend's configuration as JSON-ready values."""
+        return {
+            "backend": self.name,
+            "integrator": self.integrator,
+            "substeps": self.substeps,
+            "step_size": self.step_size,
+            "cart_friction": self.cart_friction,
+        }
+
+    @abstractmethod
+    def accelerations(self, states: np.ndarray, forces: np.ndarray) -> np.ndarray:
+        """(x_ddot, theta1_ddot, theta2_ddot) at (N, 6) states under (N,) forces."""
+
+    @abstractmethod
+    def rollout(self, initial_state: np.ndarray, forces: np.ndarray) -> np.ndarray:
+        """Integrate open loop: (6,) start and (T,) forces -> (T+1, 6) states."""
+
+    @abstractmethod
+    def evaluate(self, network: Network, starts: np.ndarray, max_steps: int = TASK.goal) -> np.ndarray:
+        """Decisions each start state survives under the controller, capped at max_steps."""
+
+    @abstractmethod
+    def trajectory(
+        self, network: Network, start: np.ndarray, max_steps: int = TASK.goal
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Closed-loop run until failure or max_steps: (T+1, 6) states and (T,) forces."""

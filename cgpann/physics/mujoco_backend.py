@@ -1,0 +1,223 @@
+"""The MuJoCo backend: the MJCF model stepped by MuJoCo, controller loops compiled.
+
+The closed loop runs in numba and calls MuJoCo's C ``mj_step`` directly (ctypes,
+no GIL, no Python per step), so a decision costs what MuJoCo costs plus the network.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import glob
+import os
+from pathlib import Path
+
+import mujoco
+import numba
+import numpy as np
+
+from cgpann.network import Network, failed, network_force
+from cgpann.params import PHYSICS, TASK, CartPoleParams
+from cgpann.physics.base import (
+    DEFAULT_SUBSTEPS,
+    Backend,
+    PhysicsError,
+    check_forces,
+    check_states,
+    check_steps,
+)
+from cgpann.physics.model import DEFAULT_MODEL_PATH, load_model
+
+INTEGRATORS = ("rk4", "semi-implicit")
+# frictionloss: the model's own soft dry friction; coulomb: frictionloss off and
+# -mu_c sgn(x_dot) applied as a generalized force at the start of every step; off: none.
+CART_FRICTION_MODES = ("frictionloss", "coulomb", "off")
+
+
+def _load_libmujoco() -> ctypes.CDLL:
+    """The libmujoco the Python bindings already use, for direct calls from compiled code."""
+    found = sorted(glob.glob(os.path.join(os.path.dirname(mujoco.__file__), "libmujoco.so*")))
+    if not found:
+        raise ImportError(f"cannot find libmujoco.so beside the mujoco package ({mujoco.__file__})")
+    return ctypes.CDLL(found[0])
+
+
+_lib = _load_libmujoco()
+_mj_step = _lib.mj_step
+_mj_forward = _lib.mj_forward
+_mj_reset = _lib.mj_resetData
+for _fn in (_mj_step, _mj_forward, _mj_reset):
+    _fn.argtypes = [ctypes.c_void_p, ctypes.c_void_p]
+    _fn.restype = None
+
+
+@numba.njit(inline="always")
+def _set_state(mp, dp, qpos, qvel, s):
+    _mj_reset(mp, dp)
+    qpos[0], qvel[0], qpos[1], qvel[1], qpos[2], qvel[2] = s[0], s[1], s[2], s[3], s[4], s[5]
+
+
+@numba.njit(inline="always")
+def _get_state(qpos, qvel, s):
+    s[0], s[1], s[2], s[3], s[4], s[5] = qpos[0], qvel[0], qpos[1], qvel[1], qpos[2], qvel[2]
+
+
+@numba.njit(inline="always")
+def _decision(mp, dp, qvel, ctrl, qfrc, force, substeps, mu_c):
+    ctrl[0] = force
+    for _ in range(substeps):
+        if mu_c > 0.0:
+            v = qvel[0]
+            qfrc[0] = -mu_c if v > 0.0 else (mu_c if v < 0.0 else 0.0)
+        _mj_step(mp, dp)
+
+
+@numba.njit(nogil=True)
+def _accelerations(mp, dp, qpos, qvel, ctrl, qfrc, qacc, states, forces, mu_c, out):
+    for i in range(states.shape[0]):
+        s = states[i]
+        _set_state(mp, dp, qpos, qvel, s)
+        ctrl[0] = forces[i]
+        if mu_c > 0.0:
+            qfrc[0] = -mu_c if s[1] > 0.0 else (mu_c if s[1] < 0.0 else 0.0)
+        _mj_forward(mp, dp)
+        out[i, 0], out[i, 1], out[i, 2] = qacc[0], qacc[1], qacc[2]
+
+
+@numba.njit(nogil=True)
+def _rollout(mp, dp, qpos, qvel, ctrl, qfrc, s0, forces, substeps, mu_c, out):
+    _set_state(mp, dp, qpos, qvel, s0)
+    out[0] = s0
+    for t in range(forces.shape[0]):
+        _decision(mp, dp, qvel, ctrl, qfrc, forces[t], substeps, mu_c)
+        _get_state(qpos, qvel, out[t + 1])
+
+
+@numba.njit(nogil=True)
+def _evaluate(mp, dp, qpos, qvel, ctrl, qfrc, starts, max_steps, substeps, mu_c,
+              fns, fan, src, w, outs, fmag, xlim, alim, out):  # fmt: skip
+    buf = np.empty(6 + fns.shape[0])
+    s = np.empty(6)
+    for i in range(starts.shape[0]):
+        s[:] = starts[i]
+        _set_state(mp, dp, qpos, qvel, s)
+        t = 0
+        if not failed(s, xlim, alim):
+            while t < max_steps:
+                f = network_force(s, buf, fns, fan, src, w, outs, fmag)
+                _decision(mp, dp, qvel, ctrl, qfrc, f, substeps, mu_c)
+                _get_state(qpos, qvel, s)
+                if failed(s, xlim, alim):
+                    break
+                t += 1
+        out[i] = t
+
+
+@numba.njit(nogil=True)
+def _trajectory(mp, dp, qpos, qvel, ctrl, qfrc, start, max_steps, substeps, mu_c,
+                fns, fan, src, w, outs, fmag, xlim, alim, states, forces):  # fmt: skip
+    buf = np.empty(6 + fns.shape[0])
+    _set_state(mp, dp, qpos, qvel, start)
+    states[0] = start
+    if failed(start, xlim, alim):
+        return 0
+    t = 0
+    while t < max_steps:
+        f = network_force(states[t], buf, fns, fan, src, w, outs, fmag)
+        forces[t] = f
+        _decision(mp, dp, qvel, ctrl, qfrc, f, substeps, mu_c)
+        t += 1
+        _get_state(qpos, qvel, states[t])
+        if failed(states[t], xlim, alim):
+            break
+    return t
+
+
+class MujocoBackend(Backend):
+    """The MJCF model stepped by MuJoCo with RK4 or semi-implicit Euler (eulerdamp off)."""
+
+    name = "mujoco"
+
+    def __init__(
+        self,
+        integrator: str = "rk4",
+        substeps: int | None = None,
+        cart_friction: str = "frictionloss",
+        model_path: str | Path = DEFAULT_MODEL_PATH,
+        params: CartPoleParams = PHYSICS,
+    ) -> None:
+        if integrator == "euler":
+            raise PhysicsError(
+                "the mujoco backend has no explicit Euler (MuJoCo's Euler is semi-implicit); "
+                "use integrator='semi-implicit' or 'rk4', or the analytic backend for the paper's Euler"
+            )
+        if integrator not in INTEGRATORS:
+            raise PhysicsError(f"unknown integrator {integrator!r} for the mujoco backend; choose one of {INTEGRATORS}")
+        if cart_friction not in CART_FRICTION_MODES:
+            raise PhysicsError(
+                f"cart_friction {cart_friction!r} is not offered by the mujoco backend; choose one of {CART_FRICTION_MODES}"
+            )
+        self.integrator = integrator
+        self.substeps = DEFAULT_SUBSTEPS[integrator] if substeps is None else int(substeps)
+        if self.substeps < 1:
+            raise PhysicsError(f"substeps must be >= 1; got {substeps}")
+        self.cart_friction = cart_friction
+        self.model_path = Path(model_path)
+        self.model = load_model(model_path, params)
+        m = self.model
+        m.opt.timestep = self.step_size
+        if integrator == "rk4":
+            m.opt.integrator = mujoco.mjtIntegrator.mjINT_RK4
+        else:
+            m.opt.integrator = mujoco.mjtIntegrator.mjINT_EULER
+            m.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_EULERDAMP
+        self._mu_c = params.cart_friction if cart_friction == "coulomb" else 0.0
+        if cart_friction != "frictionloss":
+            m.dof_frictionloss[0] = 0.0
+        self.data = mujoco.MjData(m)
+
+    def _views(self) -> tuple:
+        d = self.data
+        return (self.model._address, d._address, d.qpos, d.qvel, d.ctrl, d.qfrc_applied)
+
+    def describe(self) -> dict:
+        """The backend's configuration, with the model file and MuJoCo version."""
+        return {**super().describe(), "model": str(self.model_path), "mujoco": mujoco.__version__}
+
+    def accelerations(self, states: np.ndarray, forces: np.ndarray) -> np.ndarray:
+        """MuJoCo's qacc (x_ddot, theta1_ddot, theta2_ddot) at (N, 6) states under (N,) forces."""
+        s = check_states(states)
+        f = check_forces(forces, len(s))
+        out = np.empty((len(s), 3))
+        _accelerations(*self._views(), self.data.qacc, s, f, self._mu_c, out)
+        return out
+
+    def rollout(self, initial_state: np.ndarray, forces: np.ndarray) -> np.ndarray:
+        """Integrate open loop: (6,) start and (T,) forces -> (T+1, 6) states."""
+        s0 = check_states(initial_state, "initial_state")
+        if len(s0) != 1:
+            raise PhysicsError("rollout takes a single initial state of shape (6,)")
+        f = check_forces(forces)
+        out = np.empty((len(f) + 1, 6))
+        _rollout(*self._views(), s0[0], f, self.substeps, self._mu_c, out)
+        return out
+
+    def evaluate(self, network: Network, starts: np.ndarray, max_steps: int = TASK.goal) -> np.ndarray:
+        """Decisions each start state survives under the controller, capped at max_steps."""
+        s = check_states(starts, "starts")
+        out = np.empty(len(s), dtype=np.int64)
+        _evaluate(*self._views(), s, check_steps(max_steps), self.substeps, self._mu_c, *network.arrays(),
+                  TASK.force, TASK.track_limit, TASK.angle_limit, out)  # fmt: skip
+        return out
+
+    def trajectory(
+        self, network: Network, start: np.ndarray, max_steps: int = TASK.goal
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Closed-loop run until failure or max_steps: (T+1, 6) states and (T,) forces."""
+        s = check_states(start, "start")
+        if len(s) != 1:
+            raise PhysicsError("trajectory takes a single start state of shape (6,)")
+        n = check_steps(max_steps)
+        states, forces = np.empty((n + 1, 6)), np.empty(n)
+        t = _trajectory(*self._views(), s[0], n, self.substeps, self._mu_c, *network.arrays(),
+                        TASK.force, TASK.track_limit, TASK.angle_limit, states, forces)  # fmt: skip
+        return states[: t + 1].copy(), forces[:t].copy()
