@@ -37,10 +37,12 @@ class Network:
             raise ValueError("network arrays disagree in shape")
         if len(self.outputs) == 0:
             raise ValueError("a network needs at least one output")
-        for j in range(k):
-            used = self.sources[j, : self.fan_in[j]]
-            if np.any(used < 0) or np.any(used >= self.n_inputs + j):
-                raise ValueError(f"node {j} reads a slot that is not computed before it")
+        cols = np.arange(self.sources.shape[1])[None, :]
+        used = cols < self.fan_in[:, None]
+        limit = self.n_inputs + np.arange(k)[:, None]
+        if np.any(used & ((self.sources < 0) | (self.sources >= limit))):
+            j = int(np.argwhere(used & ((self.sources < 0) | (self.sources >= limit)))[0][0])
+            raise ValueError(f"node {j} reads a slot that is not computed before it")
         if np.any(self.outputs < 0) or np.any(self.outputs >= self.n_inputs + k):
             raise ValueError("an output points outside the network")
 
@@ -51,11 +53,10 @@ class Network:
 
     def key(self) -> bytes:
         """Bytes that are equal exactly when two networks compute the same thing."""
-        parts = [np.int64(self.n_inputs).tobytes(), self.functions.tobytes(), self.outputs.tobytes()]
-        for j in range(self.n_nodes):
-            n = self.fan_in[j]
-            parts += [self.sources[j, :n].tobytes(), self.weights[j, :n].tobytes(), b"|"]
-        return b"".join(parts)
+        used = np.arange(self.sources.shape[1])[None, :] < self.fan_in[:, None]
+        parts = (np.int64(self.n_inputs), self.functions, self.fan_in, self.outputs,
+                 self.sources[used], self.weights[used])  # fmt: skip
+        return b"|".join(np.ascontiguousarray(p).tobytes() for p in parts)
 
     def arrays(self) -> tuple:
         """The arrays in the order the compiled loops take them."""

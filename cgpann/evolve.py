@@ -1,0 +1,211 @@
+"""Evolve CGPANN controllers for the double-pole cart on either physics backend.
+
+    python -m cgpann.evolve --backend analytic --runs 4 --out runs/demo
+
+Runs N independent (1+4)-ES runs (seeds S, S+1, ...) over K processes, prints
+progress, and writes DIR/summary.json and one champion file per run in
+DIR/champions/ (format cgpann-genome/1). A run that reaches --max-evals is
+recorded as a failure. Interrupting (Ctrl-C) keeps every finished run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+from cgpann.experiment import METHODS, RunConfig, RunResult, run_many
+from cgpann.genome import GenomeError
+from cgpann.mutation import MODES
+from cgpann.params import TASK
+from cgpann.physics import BACKENDS, PhysicsError
+from cgpann.physics.model import ModelError
+from cgpann.provenance import versions
+from cgpann.starts import DRAWS, INITS
+from cgpann.stats import summarize
+
+
+def positive_int(text: str) -> int:
+    """argparse type: an integer >= 1."""
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {v}")
+    return v
+
+
+def rate(text: str) -> float:
+    """argparse type: a mutation rate in (0, 1]."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number in (0, 1], got {text!r}") from None
+    if not 0.0 < v <= 1.0:
+        raise argparse.ArgumentTypeError(f"the mutation rate must be in (0, 1], got {v}")
+    return v
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The command-line interface."""
+    ap = argparse.ArgumentParser(prog="python -m cgpann.evolve", description=__doc__.splitlines()[0],
+                                 formatter_class=argparse.ArgumentDefaultsHelpFormatter)  # fmt: skip
+    ap.add_argument("--backend", choices=BACKENDS, default="analytic")
+    ap.add_argument(
+        "--integrator",
+        choices=("rk4", "euler", "semi-implicit"),
+        default="rk4",
+        help="euler (the paper's explicit scheme) exists on the analytic backend only",
+    )
+    ap.add_argument(
+        "--cart-friction",
+        default=None,
+        help="analytic: coulomb|off; mujoco: frictionloss|coulomb|off (default: the backend's)",
+    )
+    ap.add_argument("--rows", type=positive_int, default=15)
+    ap.add_argument("--cols", type=positive_int, default=15)
+    ap.add_argument("--arity", type=positive_int, default=6)
+    ap.add_argument("--outputs", type=positive_int, default=4)
+    ap.add_argument("--mutation-rate", type=rate, default=0.1)
+    ap.add_argument(
+        "--mutation-mode",
+        choices=MODES,
+        default="count",
+        help="count: exactly round(rate x genome length) genes; probability: each gene with p = rate",
+    )
+    ap.add_argument("--levels-back", type=positive_int, default=None, help="default: unrestricted")
+    ap.add_argument("--init", choices=INITS, default="zero")
+    ap.add_argument(
+        "--init-draw",
+        choices=DRAWS,
+        default="run",
+        help="random start: drawn once per run, or afresh for every evaluation",
+    )
+    ap.add_argument("--method", choices=METHODS, default="cgpann")
+    ap.add_argument(
+        "--no-skip", action="store_true", help="simulate offspring whose active network equals the parent's"
+    )
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--runs", type=positive_int, default=4)
+    ap.add_argument("--workers", type=positive_int, default=min(2, os.cpu_count() or 1))
+    ap.add_argument("--max-evals", type=positive_int, default=100_000)
+    ap.add_argument("--goal", type=positive_int, default=TASK.goal)
+    ap.add_argument("--generalize", action="store_true", help="run the 625-state test on every champion")
+    ap.add_argument("--out", type=Path, default=None, help="default: runs/<backend>-<init>-<time>")
+    return ap
+
+
+def prepare_out_dir(out: Path) -> Path:
+    """Create the output folder (and champions/) or raise OSError naming it."""
+    (out / "champions").mkdir(parents=True, exist_ok=True)
+    probe = out / ".write-test"
+    probe.write_text("ok")
+    probe.unlink()
+    return out
+
+
+def write_json(path: Path, doc: dict) -> None:
+    """Write JSON atomically."""
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(doc, indent=1))
+    tmp.replace(path)
+
+
+def summary_doc(config: RunConfig, seeds: list[int], results: list[RunResult], wall: float, **extra) -> dict:
+    """The summary.json document for a batch of runs."""
+    rs = sorted(results, key=lambda r: r.seed)
+    return {
+        "config": config.as_dict(),
+        "seeds": seeds,
+        "completed": len(rs),
+        "stats": summarize([r.evaluations for r in rs], [r.success for r in rs]),
+        "stats_performed": summarize([r.evaluations_performed for r in rs], [r.success for r in rs]),
+        "runs": [r.as_dict() for r in rs],
+        "wall_time": wall,
+        "versions": versions(),
+        "command": sys.argv,
+        **extra,
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Command-line entry point."""
+    ap = build_parser()
+    args = ap.parse_args(argv)
+    try:
+        config = RunConfig(
+            backend=args.backend, integrator=args.integrator, cart_friction=args.cart_friction,
+            rows=args.rows, cols=args.cols, arity=args.arity, outputs=args.outputs, levels_back=args.levels_back,
+            mutation_rate=args.mutation_rate, mutation_mode=args.mutation_mode, init=args.init,
+            init_draw=args.init_draw, max_evals=args.max_evals, goal=args.goal, method=args.method,
+            skip_identical=not args.no_skip,
+        )  # fmt: skip
+        from cgpann.experiment import backend_for
+
+        backend_for(config)  # fail now on a bad backend, integrator or model
+    except (GenomeError, PhysicsError, ModelError, ValueError) as err:
+        ap.error(str(err))
+    out = args.out or Path("runs") / f"{args.backend}-{args.init}-{time.strftime('%Y%m%d-%H%M%S')}"
+    try:
+        prepare_out_dir(out)
+    except OSError as err:
+        ap.error(f"cannot write to output folder {out}: {err.strerror or err}")
+
+    seeds = [args.seed + i for i in range(args.runs)]
+    results: list[RunResult] = []
+    t0 = time.perf_counter()
+    live: dict[int, tuple[int, float]] = {}
+    last_print = [0.0]
+
+    def on_progress(seed: int, evals: int, best: float) -> None:
+        live[seed] = (evals, best)
+        if time.perf_counter() - last_print[0] > 5.0:
+            last_print[0] = time.perf_counter()
+            running = ", ".join(f"seed {s}: {e} evals, best {b:.0f}" for s, (e, b) in sorted(live.items()))
+            print(f"  [{len(results)}/{len(seeds)} done] {running}", file=sys.stderr, flush=True)
+
+    def on_result(r: RunResult) -> None:
+        live.pop(r.seed, None)
+        if args.generalize:
+            from cgpann.generalize import generalization
+
+            r.champion.meta["generalization"] = generalization(r.champion, backend_for(config))
+        r.champion.save(out / "champions" / f"seed-{r.seed}.json")
+        results.append(r)
+        gen = r.champion.meta.get("generalization")
+        gtxt = f", generalizes to {gen['successes']}/625" if gen else ""
+        status = "success" if r.success else f"FAILED (best {r.best_fitness})"
+        print(f"[{len(results)}/{len(seeds)}] seed {r.seed}: {status} after {r.evaluations} evaluations "
+              f"({r.evaluations_performed} simulated), {r.wall_time:.1f} s{gtxt}", file=sys.stderr, flush=True)  # fmt: skip
+        write_json(out / "summary.json", summary_doc(config, seeds, results, time.perf_counter() - t0,
+                                                     interrupted=False, generalize=args.generalize))  # fmt: skip
+
+    print(f"evolving {len(seeds)} runs on {args.backend}/{args.integrator}, {args.rows}x{args.cols}, "
+          f"rate {args.mutation_rate}, {args.outputs} outputs, {args.init} start -> {out}", file=sys.stderr)  # fmt: skip
+    try:
+        run_many(config, seeds, args.workers, on_result=on_result, on_progress=on_progress)
+    except KeyboardInterrupt:
+        write_json(out / "summary.json", summary_doc(config, seeds, results, time.perf_counter() - t0,
+                                                     interrupted=True, generalize=args.generalize))  # fmt: skip
+        print(f"interrupted: {len(results)} finished runs kept in {out}", file=sys.stderr)
+        return 130
+    doc = summary_doc(config, seeds, results, time.perf_counter() - t0, interrupted=False, generalize=args.generalize)
+    if args.generalize:
+        gens = [r.champion.meta["generalization"]["successes"] for r in results]
+        doc["generalization"] = {
+            "mean": sum(gens) / len(gens),
+            "per_seed": {r.seed: g for r, g in zip(results, gens, strict=True)},
+        }
+    write_json(out / "summary.json", doc)
+    st = doc["stats"]
+    print(f"done in {doc['wall_time']:.1f} s: {st['successes']}/{st['runs']} runs reached the goal; evaluations "
+          f"mean {st['mean']:.1f}, median {st['median']:.1f}, std {st['std']:.1f}  ->  {out / 'summary.json'}")  # fmt: skip
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,258 @@
+"""One evolutionary run of CGPANN, and many independent runs in parallel.
+
+A run is fixed by its :class:`RunConfig` and its seed. Fitness is the number of
+decisions balanced from the run's start state, capped at ``goal``. The run ends at
+the first genotype whose fitness reaches the goal, or when ``max_evals`` genotype
+evaluations have been counted (then it is a failure). Evaluations are counted as
+the paper counts them: every genotype asked for, the initial ones included, in the
+order asked, up to and including the one that reached the goal. An offspring whose
+active network equals its parent's has the parent's fitness when the start state is
+fixed, so it is not simulated (``evaluations_performed`` counts the simulations).
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import time
+from collections.abc import Callable, Iterable
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from cgpann.es import OnePlusLambda
+from cgpann.genome import Genome, GenomeSpec
+from cgpann.mutation import Mutation
+from cgpann.params import TASK
+from cgpann.physics import Backend, make_backend
+from cgpann.provenance import versions
+from cgpann.starts import DRAWS, INITS, fixed_start, random_start
+
+METHODS = ("cgpann", "random-search")
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """Everything that, with a seed, fixes an evolutionary run."""
+
+    backend: str = "analytic"
+    integrator: str = "rk4"
+    cart_friction: str | None = None  # None: the backend's default
+    rows: int = 15
+    cols: int = 15
+    arity: int = 6
+    outputs: int = 4
+    levels_back: int | None = None
+    mutation_rate: float = 0.1
+    mutation_mode: str = "count"
+    init: str = "zero"
+    init_draw: str = "run"  # random start: drawn once per run, or afresh per evaluation
+    max_evals: int = 100_000
+    goal: int = TASK.goal
+    offspring: int = 4
+    initial: int = 5
+    skip_identical: bool = True
+    method: str = "cgpann"  # or "random-search": fresh random genotypes until one succeeds
+
+    def __post_init__(self) -> None:
+        if self.init not in INITS:
+            raise ValueError(f"init must be one of {INITS}; got {self.init!r}")
+        if self.init_draw not in DRAWS:
+            raise ValueError(f"init_draw must be one of {DRAWS}; got {self.init_draw!r}")
+        if self.method not in METHODS:
+            raise ValueError(f"method must be one of {METHODS}; got {self.method!r}")
+        if self.max_evals < 1 or self.goal < 1:
+            raise ValueError(f"max_evals and goal must be >= 1; got {self.max_evals}, {self.goal}")
+        self.spec()  # validates sizes
+        self.mutation()  # validates rate and mode
+
+    def spec(self) -> GenomeSpec:
+        """The genotype shape of this run."""
+        return GenomeSpec(rows=self.rows, cols=self.cols, arity=self.arity, outputs=self.outputs,
+                          levels_back=self.levels_back)  # fmt: skip
+
+    def mutation(self) -> Mutation:
+        """The mutation operator of this run."""
+        return Mutation(self.mutation_rate, self.mutation_mode)
+
+    def backend_options(self) -> dict:
+        """Keyword options for make_backend."""
+        return {} if self.cart_friction is None else {"cart_friction": self.cart_friction}
+
+    def as_dict(self) -> dict:
+        """The configuration as JSON-ready values."""
+        return asdict(self)
+
+
+@dataclass
+class RunResult:
+    """What one run produced."""
+
+    seed: int
+    success: bool
+    evaluations: int  # as the paper counts them
+    evaluations_performed: int  # genotypes actually simulated
+    generations: int
+    best_fitness: int
+    start_state: list[float] | None  # None when drawn per evaluation
+    history: list[list[int]] = field(default_factory=list)  # [evaluations, parent fitness] at each change
+    wall_time: float = 0.0
+    champion: Genome | None = None
+
+    def as_dict(self) -> dict:
+        """The result without the champion genome, as JSON-ready values."""
+        d = asdict(self)
+        d.pop("champion")
+        return d
+
+
+_BACKENDS: dict[tuple, Backend] = {}
+
+
+def backend_for(config: RunConfig) -> Backend:
+    """A backend for this config, built once per process and reused."""
+    key = (config.backend, config.integrator, config.cart_friction)
+    if key not in _BACKENDS:
+        _BACKENDS[key] = make_backend(config.backend, integrator=config.integrator, **config.backend_options())
+    return _BACKENDS[key]
+
+
+ProgressFn = Callable[[int, int, float], None]  # (seed, evaluations, best fitness)
+
+
+def run_evolution(config: RunConfig, seed: int, progress: ProgressFn | None = None) -> RunResult:
+    """One independent run from a seed; see the module docstring for the counting rules."""
+    t0 = time.perf_counter()
+    sim = backend_for(config)
+    evo_seq, start_seq = np.random.SeedSequence(seed).spawn(2)
+    rng, start_rng = np.random.default_rng(evo_seq), np.random.default_rng(start_seq)
+    per_eval = config.init == "random" and config.init_draw == "evaluation"
+    if config.init == "random":
+        start = None if per_eval else random_start(start_rng)
+    else:
+        start = fixed_start(config.init)
+    skip = config.skip_identical and not per_eval and config.method == "cgpann"
+    es = OnePlusLambda(config.spec(), config.mutation(), rng, config.offspring,
+                       1 if config.method == "random-search" else config.initial)  # fmt: skip
+    counted = performed = 0
+    best, best_genome = -1, None
+    parent_key, history = None, []
+    last_report = 0.0
+    while counted < config.max_evals:
+        if config.method == "random-search":
+            es.parent = None  # every ask draws fresh random genotypes
+        batch = es.ask()
+        fits, keys = [], []
+        for genome in batch:
+            net = genome.network()
+            key = net.key() if skip else None
+            if skip and key == parent_key:
+                fit = int(es.parent_fitness)
+            else:
+                s0 = random_start(start_rng) if per_eval else start
+                fit = int(sim.evaluate(net, s0[None, :], config.goal)[0])
+                performed += 1
+            counted += 1
+            fits.append(fit)
+            keys.append(key)
+            if fit > best:
+                best, best_genome = fit, genome
+            if fit >= config.goal or counted >= config.max_evals:
+                break
+        before = es.parent_fitness
+        if es.tell(fits):
+            winner = len(fits) - 1 - int(np.argmax(np.asarray(fits)[::-1]))
+            parent_key = keys[winner]
+            if es.parent_fitness != before:
+                history.append([counted, int(es.parent_fitness)])
+        if best >= config.goal:
+            break
+        if progress is not None and time.perf_counter() - last_report > 0.5:
+            progress(seed, counted, best)
+            last_report = time.perf_counter()
+    champion = best_genome.copy()
+    success = best >= config.goal
+    champion.meta = {
+        "physics": sim.describe(),
+        "init": config.init,
+        "init_draw": config.init_draw,
+        "start_state": None if start is None else [float(v) for v in start],
+        "seed": int(seed),
+        "fitness": int(best),
+        "goal": int(config.goal),
+        "success": bool(success),
+        "evaluations": int(counted),
+        "evaluations_performed": int(performed),
+        "config": config.as_dict(),
+        "versions": versions(),
+    }
+    if progress is not None:
+        progress(seed, counted, best)
+    return RunResult(
+        seed=int(seed), success=bool(success), evaluations=int(counted), evaluations_performed=int(performed),
+        generations=es.generation, best_fitness=int(best),
+        start_state=None if start is None else [float(v) for v in start],
+        history=history, wall_time=time.perf_counter() - t0, champion=champion,
+    )  # fmt: skip
+
+
+_progress_queue = None
+
+
+def _init_worker(queue) -> None:
+    global _progress_queue
+    _progress_queue = queue
+
+
+def _queue_progress(seed: int, evaluations: int, best: float) -> None:
+    if _progress_queue is not None:
+        _progress_queue.put((seed, evaluations, best))
+
+
+def _worker_run(config: RunConfig, seed: int) -> RunResult:
+    return run_evolution(config, seed, _queue_progress)
+
+
+def run_many(
+    config: RunConfig,
+    seeds: Iterable[int],
+    workers: int = 1,
+    on_result: Callable[[RunResult], None] | None = None,
+    on_progress: ProgressFn | None = None,
+) -> list[RunResult]:
+    """Run one evolution per seed over ``workers`` processes; results in completion order.
+
+    ``on_result`` is called in this process as each run finishes (write it out there,
+    so an interrupted batch keeps every finished run). On KeyboardInterrupt the
+    pending runs are cancelled and the exception propagates.
+    """
+    seeds = list(seeds)
+    results: list[RunResult] = []
+    if workers <= 1 or len(seeds) <= 1:
+        for s in seeds:
+            r = run_evolution(config, s, on_progress)
+            results.append(r)
+            if on_result:
+                on_result(r)
+        return results
+    ctx = multiprocessing.get_context("spawn")
+    queue = ctx.Queue()
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_init_worker, initargs=(queue,))
+    try:
+        pending: set[Future] = {pool.submit(_worker_run, config, s) for s in seeds}
+        while pending:
+            done, pending = wait(pending, timeout=0.25, return_when=FIRST_COMPLETED)
+            while not queue.empty():
+                item = queue.get_nowait()
+                if on_progress:
+                    on_progress(*item)
+            for fut in done:
+                r = fut.result()
+                results.append(r)
+                if on_result:
+                    on_result(r)
+    except BaseException:
+        pool.shutdown(wait=False, cancel_futures=True)
+        raise
+    pool.shutdown(wait=True)
+    return results

@@ -1,0 +1,69 @@
+"""Generalization test (paper Section VIII): Gruau's 625 start states, 1,000 decisions each.
+
+python -m cgpann.generalize CHAMPION.json [--backend analytic|mujoco] [--integrator rk4]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+import numpy as np
+
+from cgpann.genome import Genome, GenomeError
+from cgpann.physics import BACKENDS, Backend, PhysicsError, make_backend
+from cgpann.starts import gruau_starts
+
+STEPS = 1000
+PASS_MARK = 200  # the classic pass mark out of 625
+PAPER_MEAN = 532  # paper: average over 28 evolved genotypes
+
+
+def generalization(genome: Genome, sim: Backend, steps: int = STEPS) -> dict:
+    """How many of the 625 Gruau start states the genome balances for ``steps`` decisions."""
+    survived = sim.evaluate(genome.network(), gruau_starts(), steps)
+    return {"successes": int(np.sum(survived >= steps)), "total": len(survived), "steps": steps,
+            "physics": sim.describe()}  # fmt: skip
+
+
+def backend_of(genome: Genome, backend: str | None = None, integrator: str | None = None) -> Backend:
+    """The backend a champion was evolved on, unless overridden."""
+    phys = genome.meta.get("physics") or {}
+    name = backend or phys.get("backend", "analytic")
+    integ = integrator or (phys.get("integrator") if name == phys.get("backend") else None) or "rk4"
+    opts = {}
+    if name == phys.get("backend") and phys.get("cart_friction"):
+        opts["cart_friction"] = phys["cart_friction"]
+    return make_backend(name, integrator=integ, **opts)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Command-line entry point."""
+    ap = argparse.ArgumentParser(prog="python -m cgpann.generalize", description=__doc__.splitlines()[0])
+    ap.add_argument("champion", help="a cgpann-genome/1 champion file")
+    ap.add_argument("--backend", choices=BACKENDS, default=None, help="default: the champion's own")
+    ap.add_argument("--integrator", choices=("rk4", "euler", "semi-implicit"), default=None)
+    ap.add_argument("--steps", type=int, default=STEPS)
+    ap.add_argument("--json", action="store_true", help="print the result as JSON")
+    args = ap.parse_args(argv)
+    try:
+        genome = Genome.load(args.champion)
+        sim = backend_of(genome, args.backend, args.integrator)
+        if args.steps < 1:
+            raise PhysicsError(f"--steps must be >= 1; got {args.steps}")
+        res = generalization(genome, sim, args.steps)
+    except (GenomeError, PhysicsError, ValueError) as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    if args.json:
+        print(json.dumps(res, indent=1))
+    else:
+        p = res["physics"]
+        print(f"{args.champion}: balanced {res['successes']} of {res['total']} start states for {res['steps']} "
+              f"decisions on {p['backend']}/{p['integrator']} (pass mark {PASS_MARK}; paper mean {PAPER_MEAN})")  # fmt: skip
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

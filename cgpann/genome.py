@@ -1,0 +1,329 @@
+"""The CGPANN genotype: a rows x cols grid of neurons, decoded to a :class:`Network`.
+
+Node k (k = col * rows + row, numbered column by column) has id ``n_inputs + k``.
+Each node has ``arity`` inputs, and per input three genes: a connection (a program
+input or a node in one of the ``levels_back`` previous columns), a weight in
+[-1, 1] and an on/off switch; plus one function gene (sigmoid or tanh). Output genes
+point at any node or program input. Only nodes reachable from the outputs through
+switched-on connections are active; decoding computes exactly those, in id order.
+
+Genes, as mutation counts them (``GenomeSpec.length``): per node ``3 * arity + 1``
+(arity connections, arity weights, arity switches, one function), then one gene per
+output. Champion files use the documented JSON format ``cgpann-genome/1``
+(see :meth:`Genome.to_json`).
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numba
+import numpy as np
+
+from cgpann.functions import FUNCTION_NAMES
+from cgpann.network import Network
+from cgpann.params import NETWORK_INPUT_NAMES, TASK
+
+FORMAT = "cgpann-genome/1"
+
+
+class GenomeError(ValueError):
+    """A genome (or champion file) that is malformed, of another format, or inconsistent."""
+
+
+@dataclass(frozen=True)
+class GenomeSpec:
+    """The shape of a CGPANN genotype: grid size, node arity, outputs and connectivity."""
+
+    rows: int = 15
+    cols: int = 15
+    arity: int = 6
+    outputs: int = 4
+    levels_back: int | None = None  # None: unrestricted (any earlier column)
+    n_inputs: int = len(NETWORK_INPUT_NAMES)
+    n_functions: int = len(FUNCTION_NAMES)
+
+    def __post_init__(self) -> None:
+        for name in ("rows", "cols", "arity", "outputs", "n_inputs", "n_functions"):
+            v = getattr(self, name)
+            if not isinstance(v, int | np.integer) or v < 1:
+                raise GenomeError(f"{name} must be a positive integer; got {v!r}")
+        if self.levels_back is not None and (
+            not isinstance(self.levels_back, int | np.integer) or self.levels_back < 1
+        ):
+            raise GenomeError(f"levels_back must be a positive integer or unrestricted; got {self.levels_back!r}")
+
+    @property
+    def n_nodes(self) -> int:
+        """Number of neuron nodes in the grid."""
+        return self.rows * self.cols
+
+    @property
+    def genes_per_node(self) -> int:
+        """Genes of one node: arity connections, weights and switches, plus a function."""
+        return 3 * self.arity + 1
+
+    @property
+    def length(self) -> int:
+        """Number of genes in the genotype (what a mutation rate is a share of)."""
+        return self.n_nodes * self.genes_per_node + self.outputs
+
+    @property
+    def effective_levels_back(self) -> int:
+        """Levels-back as a number of columns (cols when unrestricted)."""
+        return self.cols if self.levels_back is None else min(self.levels_back, self.cols)
+
+    def node_column(self, k: np.ndarray | int) -> np.ndarray | int:
+        """Column of node index k (0-based, column by column)."""
+        return k // self.rows
+
+    def first_source_node(self, col: np.ndarray | int) -> np.ndarray | int:
+        """Node index of the first node a node in column ``col`` may read."""
+        return np.maximum(0, col - self.effective_levels_back) * self.rows
+
+    def n_sources(self, col: np.ndarray | int) -> np.ndarray | int:
+        """Number of legal connection values for a node in column ``col``."""
+        return self.n_inputs + col * self.rows - self.first_source_node(col)
+
+    def source_id(self, col: np.ndarray | int, index: np.ndarray | int) -> np.ndarray | int:
+        """Map a legal-source index in [0, n_sources(col)) to a node or input id."""
+        node_id = self.n_inputs + self.first_source_node(col) + (index - self.n_inputs)
+        return np.where(index < self.n_inputs, index, node_id)
+
+    def source_index(self, col: np.ndarray | int, source: np.ndarray | int) -> np.ndarray | int:
+        """Inverse of :meth:`source_id`."""
+        return np.where(source < self.n_inputs, source, source - self.first_source_node(col))
+
+    def as_dict(self) -> dict:
+        """The spec as JSON-ready values."""
+        return {"rows": self.rows, "cols": self.cols, "arity": self.arity, "outputs": self.outputs,
+                "levels_back": self.levels_back, "n_inputs": self.n_inputs}  # fmt: skip
+
+
+@dataclass(eq=False)
+class Genome:
+    """One CGPANN genotype; ``meta`` carries what a champion file records beside the genes."""
+
+    spec: GenomeSpec
+    connections: np.ndarray  # (n_nodes, arity) int64 node/input ids
+    weights: np.ndarray  # (n_nodes, arity) float64 in [-1, 1]
+    switches: np.ndarray  # (n_nodes, arity) bool
+    functions: np.ndarray  # (n_nodes,) int64 function ids
+    outputs: np.ndarray  # (outputs,) int64 node/input ids
+    meta: dict = field(default_factory=dict)
+
+    @classmethod
+    def random(cls, spec: GenomeSpec, rng: np.random.Generator) -> Genome:
+        """A genome with every gene drawn uniformly from its legal values."""
+        n, a = spec.n_nodes, spec.arity
+        cols = np.repeat(spec.node_column(np.arange(n)), a).reshape(n, a)
+        idx = np.floor(rng.random((n, a)) * spec.n_sources(cols)).astype(np.int64)
+        return cls(
+            spec=spec,
+            connections=spec.source_id(cols, idx).astype(np.int64),
+            weights=rng.uniform(-1.0, 1.0, (n, a)),
+            switches=rng.random((n, a)) < 0.5,
+            functions=rng.integers(0, spec.n_functions, n).astype(np.int64),
+            outputs=rng.integers(0, spec.n_inputs + n, spec.outputs).astype(np.int64),
+        )
+
+    def copy(self) -> Genome:
+        """A deep copy (meta copied shallowly)."""
+        return Genome(self.spec, self.connections.copy(), self.weights.copy(), self.switches.copy(),
+                      self.functions.copy(), self.outputs.copy(), dict(self.meta))  # fmt: skip
+
+    def active_nodes(self) -> np.ndarray:
+        """Indices (0-based, not ids) of the nodes reachable from the outputs, ascending."""
+        return np.flatnonzero(_active_mask(self.connections, self.switches, self.outputs, self.spec.n_inputs))
+
+    def network(self) -> Network:
+        """Decode to the network of active neurons, in evaluation order."""
+        n_in = self.spec.n_inputs
+        fns, fan_in, sources, weights, outs = _compile(self.connections, self.switches, self.weights,
+                                                       self.functions, self.outputs, n_in)  # fmt: skip
+        return Network(n_in, fns, fan_in, sources, weights, outs)
+
+    def validate(self) -> None:
+        """Raise GenomeError naming the first gene that breaks the spec's rules."""
+        s = self.spec
+        n, a = s.n_nodes, s.arity
+        for name, arr, shape in (("connections", self.connections, (n, a)), ("weights", self.weights, (n, a)),
+                                 ("switches", self.switches, (n, a)), ("functions", self.functions, (n,)),
+                                 ("outputs", self.outputs, (s.outputs,))):  # fmt: skip
+            if np.shape(arr) != shape:
+                raise GenomeError(f"{name} has shape {np.shape(arr)}, expected {shape}")
+        cols = s.node_column(np.arange(n))[:, None]
+        lo = s.n_inputs + s.first_source_node(cols)
+        hi = s.n_inputs + cols * s.rows  # exclusive: the node's own column
+        conn = self.connections
+        bad = (conn < 0) | ((conn >= s.n_inputs) & ((conn < lo) | (conn >= hi)))
+        if bad.any():
+            k, c = (int(v) for v in np.argwhere(bad)[0])
+            why = "a later node or its own column" if conn[k, c] >= hi[k, 0] else "outside levels-back"
+            raise GenomeError(f"node {s.n_inputs + k} input {c} connects to {int(conn[k, c])}: {why}")
+        if not np.all(np.isfinite(self.weights)) or np.any(np.abs(self.weights) > 1.0):
+            k = int(np.argwhere(~(np.abs(self.weights) <= 1.0))[0][0])
+            raise GenomeError(f"node {s.n_inputs + k} has a weight outside [-1, 1]")
+        if np.any((self.functions < 0) | (self.functions >= s.n_functions)):
+            raise GenomeError(f"a function gene is outside [0, {s.n_functions})")
+        if np.any((self.outputs < 0) | (self.outputs >= s.n_inputs + n)):
+            raise GenomeError(f"an output gene points outside [0, {s.n_inputs + n})")
+
+    def to_json(self) -> dict:
+        """The genome in the ``cgpann-genome/1`` interchange format (with ``meta`` merged in).
+
+        A reader evaluates it without our code: node k has id n_inputs + k, column by
+        column; node value = f(sum of weight * value(input) over inputs with switch 1),
+        f named in ``function`` ("sigmoid": 1/(1+exp(-z)), "tanh"); ids below n_inputs
+        are program inputs in ``input_names`` order (raw state values); the controller
+        output is the mean of the ``outputs`` values; force = +10 N if >= 0 else -10 N.
+        """
+        s = self.spec
+        nodes = [
+            {"function": FUNCTION_NAMES[int(self.functions[k])],
+             "inputs": [int(v) for v in self.connections[k]],
+             "weights": [float(v) for v in self.weights[k]],
+             "switches": [int(v) for v in self.switches[k]]}
+            for k in range(s.n_nodes)
+        ]  # fmt: skip
+        doc = {
+            "format": FORMAT,
+            "n_inputs": s.n_inputs,
+            "input_names": list(NETWORK_INPUT_NAMES[: s.n_inputs]),
+            "rows": s.rows,
+            "cols": s.cols,
+            "arity": s.arity,
+            "levels_back": s.levels_back,
+            "functions": list(FUNCTION_NAMES),
+            "decision": f"force = +{TASK.force:g} N if mean(outputs) >= 0 else -{TASK.force:g} N",
+            "nodes": nodes,
+            "outputs": [int(v) for v in self.outputs],
+        }
+        doc.update({k: v for k, v in self.meta.items() if k not in doc})
+        return doc
+
+    def save(self, path: str | Path) -> None:
+        """Write the champion file atomically (temporary file, then rename)."""
+        path = Path(path)
+        tmp = path.with_name(path.name + ".tmp")
+        tmp.write_text(json.dumps(self.to_json(), indent=1))
+        tmp.replace(path)
+
+    @classmethod
+    def from_json(cls, doc: dict, source: str = "genome") -> Genome:
+        """Read a ``cgpann-genome/1`` document; raise GenomeError naming what is wrong."""
+        if not isinstance(doc, dict):
+            raise GenomeError(f"{source}: expected a JSON object, got {type(doc).__name__}")
+        if doc.get("format") != FORMAT:
+            raise GenomeError(f"{source}: format is {doc.get('format')!r}, expected {FORMAT!r}")
+        required = ("n_inputs", "rows", "cols", "arity", "levels_back", "functions", "nodes", "outputs")
+        missing = [k for k in required if k not in doc]
+        if missing:
+            raise GenomeError(f"{source}: missing keys {missing}")
+        try:
+            fnames = list(doc["functions"])
+            unknown = [f for f in fnames if f not in FUNCTION_NAMES]
+            if unknown:
+                raise GenomeError(f"{source}: unknown node functions {unknown}; known {list(FUNCTION_NAMES)}")
+            spec = GenomeSpec(rows=int(doc["rows"]), cols=int(doc["cols"]), arity=int(doc["arity"]),
+                              outputs=len(doc["outputs"]), n_inputs=int(doc["n_inputs"]),
+                              levels_back=None if doc["levels_back"] is None else int(doc["levels_back"]))  # fmt: skip
+            nodes = doc["nodes"]
+            if len(nodes) != spec.n_nodes:
+                raise GenomeError(f"{source}: {len(nodes)} nodes, expected rows x cols = {spec.n_nodes}")
+            for k, node in enumerate(nodes):
+                for key in ("function", "inputs", "weights", "switches"):
+                    if key not in node:
+                        raise GenomeError(f"{source}: node {spec.n_inputs + k} lacks {key!r}")
+                    if key != "function" and len(node[key]) != spec.arity:
+                        raise GenomeError(f"{source}: node {spec.n_inputs + k} has {len(node[key])} {key}, "
+                                          f"expected arity = {spec.arity}")  # fmt: skip
+                if node["function"] not in fnames:
+                    raise GenomeError(f"{source}: node {spec.n_inputs + k} function {node['function']!r} is not listed")
+                if any(v not in (0, 1, True, False) for v in node["switches"]):
+                    raise GenomeError(f"{source}: node {spec.n_inputs + k} switches must be 0 or 1")
+            genome = cls(
+                spec=spec,
+                connections=np.array([nd["inputs"] for nd in nodes], dtype=np.int64).reshape(spec.n_nodes, spec.arity),
+                weights=np.array([nd["weights"] for nd in nodes], dtype=np.float64).reshape(spec.n_nodes, spec.arity),
+                switches=np.array([nd["switches"] for nd in nodes], dtype=bool).reshape(spec.n_nodes, spec.arity),
+                functions=np.array([FUNCTION_NAMES.index(nd["function"]) for nd in nodes], dtype=np.int64),
+                outputs=np.array(doc["outputs"], dtype=np.int64),
+                meta={k: v for k, v in doc.items() if k not in (*required, "format", "input_names", "decision")},
+            )
+        except GenomeError:
+            raise
+        except (TypeError, ValueError, KeyError, OverflowError) as err:
+            raise GenomeError(f"{source}: malformed genome ({err})") from None
+        try:
+            genome.validate()
+        except GenomeError as err:
+            raise GenomeError(f"{source}: {err}") from None
+        return genome
+
+    @classmethod
+    def load(cls, path: str | Path) -> Genome:
+        """Read a champion file; raise GenomeError for a missing, corrupt or inconsistent one."""
+        path = Path(path)
+        try:
+            text = path.read_text()
+        except OSError as err:
+            raise GenomeError(f"cannot read genome file {path}: {err.strerror}") from None
+        try:
+            doc = json.loads(text)
+        except json.JSONDecodeError as err:
+            raise GenomeError(f"{path}: not valid JSON ({err})") from None
+        return cls.from_json(doc, source=str(path))
+
+
+@numba.njit(cache=True)
+def _active_mask(connections, switches, outputs, n_in):
+    """Nodes reachable from the outputs; one backward sweep, since sources precede nodes."""
+    n, a = connections.shape
+    active = np.zeros(n, dtype=np.bool_)
+    for o in outputs:
+        if o >= n_in:
+            active[o - n_in] = True
+    for k in range(n - 1, -1, -1):
+        if active[k]:
+            for c in range(a):
+                src = connections[k, c]
+                if switches[k, c] and src >= n_in:
+                    active[src - n_in] = True
+    return active
+
+
+@numba.njit(cache=True)
+def _compile(connections, switches, weights, functions, outputs, n_in):
+    """Arrays of the Network of active nodes (switched-off inputs dropped)."""
+    n, a = connections.shape
+    active = _active_mask(connections, switches, outputs, n_in)
+    m = 0
+    slot = np.empty(n_in + n, dtype=np.int64)
+    for i in range(n_in):
+        slot[i] = i
+    for k in range(n):
+        slot[n_in + k] = -1
+        if active[k]:
+            slot[n_in + k] = n_in + m
+            m += 1
+    fns = np.empty(m, dtype=np.int64)
+    fan = np.zeros(m, dtype=np.int64)
+    src = np.zeros((m, a), dtype=np.int64)
+    wts = np.zeros((m, a), dtype=np.float64)
+    j = 0
+    for k in range(n):
+        if active[k]:
+            fns[j] = functions[k]
+            for c in range(a):
+                if switches[k, c]:
+                    src[j, fan[j]] = slot[connections[k, c]]
+                    wts[j, fan[j]] = weights[k, c]
+                    fan[j] += 1
+            j += 1
+    outs = np.empty(len(outputs), dtype=np.int64)
+    for i in range(len(outputs)):
+        outs[i] = slot[outputs[i]]
+    return fns, fan, src, wts, outs
