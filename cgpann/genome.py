@@ -143,7 +143,7 @@ class Genome:
         n_in = self.spec.n_inputs
         fns, fan_in, sources, weights, outs = _compile(self.connections, self.switches, self.weights,
                                                        self.functions, self.outputs, n_in)  # fmt: skip
-        return Network(n_in, fns, fan_in, sources, weights, outs)
+        return Network(n_in, fns, fan_in, sources, weights, outs, check=False)
 
     def validate(self) -> None:
         """Raise GenomeError naming the first gene that breaks the spec's rules."""

@@ -8,7 +8,7 @@ probability R. A chosen gene always changes value:
 
 - connection: resampled uniformly among the other legal sources (program inputs and
   nodes of the levels-back previous columns); kept if it has no alternative;
-- weight: resampled uniformly in [-1, 1];
+- weight: resampled uniformly in [-1, 1);
 - switch: flipped;
 - function: resampled among the other functions;
 - output: resampled uniformly among the other nodes and program inputs.
@@ -18,6 +18,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from cgpann.genome import Genome, GenomeError
@@ -45,7 +46,8 @@ class Mutation:
     def choose(self, length: int, rng: np.random.Generator) -> np.ndarray:
         """Sorted indices of the genes to change."""
         if self.mode == "count":
-            return np.sort(rng.choice(length, size=self.n_genes(length), replace=False))
+            n = min(self.n_genes(length), length)
+            return _floyd_sample(length, rng.random(n))
         return np.flatnonzero(rng.random(length) < self.rate)
 
     def __call__(self, parent: Genome, rng: np.random.Generator) -> Genome:
@@ -59,36 +61,54 @@ class Mutation:
 def mutate_genes(genome: Genome, genes: np.ndarray, rng: np.random.Generator) -> None:
     """Change the given gene indices of genome in place (see the module docstring)."""
     s = genome.spec
-    a, per = s.arity, s.genes_per_node
-    node_part = genes[genes < s.n_nodes * per]
-    out_idx = genes[genes >= s.n_nodes * per] - s.n_nodes * per
-    k, pos = node_part // per, node_part % per
+    _mutate(genome.connections, genome.weights, genome.switches, genome.functions, genome.outputs,
+            np.asarray(genes, dtype=np.int64), rng.random(len(genes)), s.rows, s.n_inputs,
+            s.effective_levels_back, s.n_functions)  # fmt: skip
 
-    conn = pos < a
-    ck, cc = k[conn], pos[conn]
-    if len(ck):
-        col = s.node_column(ck)
-        n_src = s.n_sources(col)
-        cur = s.source_index(col, genome.connections[ck, cc])
-        pick = np.floor(rng.random(len(ck)) * (n_src - 1)).astype(np.int64)
-        new = np.where(n_src > 1, pick + (pick >= cur), cur)
-        genome.connections[ck, cc] = s.source_id(col, new)
 
-    wt = (pos >= a) & (pos < 2 * a)
-    if wt.any():
-        genome.weights[k[wt], pos[wt] - a] = rng.uniform(-1.0, 1.0, int(wt.sum()))
+@numba.njit(cache=True)
+def _floyd_sample(length, u):
+    """Floyd's algorithm: len(u) distinct indices of range(length), uniformly, sorted."""
+    chosen = np.zeros(length, dtype=np.bool_)
+    n = u.shape[0]
+    for i in range(n):
+        j = length - n + i
+        t = int(u[i] * (j + 1))
+        if chosen[t]:
+            chosen[j] = True
+        else:
+            chosen[t] = True
+    return np.flatnonzero(chosen)
 
-    sw = (pos >= 2 * a) & (pos < 3 * a)
-    if sw.any():
-        genome.switches[k[sw], pos[sw] - 2 * a] ^= True
 
-    fn = pos == 3 * a
-    if fn.any() and s.n_functions > 1:
-        fk = k[fn]
-        pick = rng.integers(0, s.n_functions - 1, len(fk))
-        genome.functions[fk] = pick + (pick >= genome.functions[fk])
-
-    if len(out_idx):
-        n_src = s.n_inputs + s.n_nodes
-        pick = rng.integers(0, n_src - 1, len(out_idx))
-        genome.outputs[out_idx] = pick + (pick >= genome.outputs[out_idx])
+@numba.njit(cache=True)
+def _mutate(conn, weights, switches, functions, outputs, genes, u, rows, n_in, levels_back, n_functions):
+    """Apply one change per gene index; u[i] in [0, 1) picks gene i's new value."""
+    n, a = conn.shape
+    per = 3 * a + 1
+    for i in range(genes.shape[0]):
+        g = genes[i]
+        if g >= n * per:  # an output gene: any node or program input but the current one
+            o = g - n * per
+            pick = int(u[i] * (n_in + n - 1))
+            outputs[o] = pick + 1 if pick >= outputs[o] else pick
+            continue
+        k, pos = g // per, g % per
+        if pos < a:  # connection: program inputs, then nodes of the levels-back columns
+            col = k // rows
+            first = max(0, col - levels_back) * rows
+            n_src = n_in + col * rows - first
+            if n_src > 1:
+                cur = conn[k, pos]
+                cur_idx = cur if cur < n_in else cur - first
+                pick = int(u[i] * (n_src - 1))
+                if pick >= cur_idx:
+                    pick += 1
+                conn[k, pos] = pick if pick < n_in else first + pick
+        elif pos < 2 * a:
+            weights[k, pos - a] = 2.0 * u[i] - 1.0
+        elif pos < 3 * a:
+            switches[k, pos - 2 * a] = not switches[k, pos - 2 * a]
+        elif n_functions > 1:
+            pick = int(u[i] * (n_functions - 1))
+            functions[k] = pick + 1 if pick >= functions[k] else pick

@@ -9,7 +9,7 @@ the force is ``+F`` if that mean is >= 0, else ``-F`` (paper Section VI).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import InitVar, dataclass
 
 import numba
 import numpy as np
@@ -30,8 +30,11 @@ class Network:
     sources: np.ndarray  # (K, A) int64 buffer slots read (first fan_in[j] used)
     weights: np.ndarray  # (K, A) float64 weights (first fan_in[j] used)
     outputs: np.ndarray  # (O,) int64 buffer slots averaged into the output
+    check: InitVar[bool] = True  # False only for arrays our own decoder built
 
-    def __post_init__(self) -> None:
+    def __post_init__(self, check: bool) -> None:
+        if not check:
+            return
         k = len(self.functions)
         if self.sources.shape != self.weights.shape or self.sources.shape[0] != k:
             raise ValueError("network arrays disagree in shape")

@@ -1,0 +1,83 @@
+"""The evolve and generalize commands: outputs, bad input, exit codes."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from cgpann import evolve, generalize
+from cgpann.genome import Genome, GenomeSpec
+from cgpann.starts import gruau_starts
+
+
+def test_evolve_writes_summary_and_champions(tmp_path):
+    out = tmp_path / "run"
+    rc = evolve.main(["--runs", "3", "--workers", "2", "--seed", "1", "--goal", "100", "--max-evals", "5000",
+                      "--out", str(out), "--generalize"])  # fmt: skip
+    assert rc == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["seeds"] == [1, 2, 3] and summary["completed"] == 3
+    assert {"mean", "median", "std", "success_rate"} <= set(summary["stats"])
+    assert summary["versions"]["numpy"] and summary["config"]["goal"] == 100
+    assert len(summary["runs"]) == 3 and all("evaluations" in r for r in summary["runs"])
+    for seed in (1, 2, 3):
+        champ = Genome.load(out / "champions" / f"seed-{seed}.json")
+        assert champ.meta["seed"] == seed and 0 <= champ.meta["generalization"]["successes"] <= 625
+    assert "generalization" in summary
+
+
+def test_parallel_and_serial_runs_agree(tmp_path):
+    args = ["--runs", "2", "--seed", "4", "--goal", "100", "--max-evals", "3000"]
+    assert evolve.main([*args, "--workers", "1", "--out", str(tmp_path / "a")]) == 0
+    assert evolve.main([*args, "--workers", "2", "--out", str(tmp_path / "b")]) == 0
+    a, b = (json.loads((tmp_path / d / "summary.json").read_text())["runs"] for d in "ab")
+    strip = [{k: v for k, v in r.items() if k != "wall_time"} for r in a]
+    assert strip == [{k: v for k, v in r.items() if k != "wall_time"} for r in b]
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--rows", "0"], "positive integer"),
+        (["--arity", "0"], "positive integer"),
+        (["--mutation-rate", "0"], "(0, 1]"),
+        (["--mutation-rate", "1.5"], "(0, 1]"),
+        (["--backend", "bullet"], "invalid choice"),
+        (["--backend", "mujoco", "--integrator", "euler"], "no explicit Euler"),
+        (["--cart-friction", "sticky"], "cart_friction"),
+        (["--out", "/proc/forbidden"], "cannot write"),
+    ],
+)
+def test_bad_input_is_a_clear_error_without_traceback(args, message):
+    p = subprocess.run([sys.executable, "-m", "cgpann.evolve", *args, "--runs", "1", "--max-evals", "5"],
+                       capture_output=True, text=True, timeout=120)  # fmt: skip
+    assert p.returncode == 2
+    assert message in p.stderr and "Traceback" not in p.stderr
+
+
+def test_generalize_command(tmp_path, capsys, analytic):
+    g = Genome.random(GenomeSpec(rows=3, cols=3), np.random.default_rng(0))
+    g.meta = {"physics": analytic.describe()}
+    path = tmp_path / "c.json"
+    g.save(path)
+    assert generalize.main([str(path), "--json"]) == 0
+    res = json.loads(capsys.readouterr().out)
+    expect = int(np.sum(analytic.evaluate(g.network(), gruau_starts(), 1000) >= 1000))
+    assert res["successes"] == expect and res["total"] == 625
+
+
+def test_generalize_rejects_a_corrupt_champion(tmp_path):
+    bad = tmp_path / "bad.json"
+    bad.write_text("{not json")
+    p = subprocess.run([sys.executable, "-m", "cgpann.generalize", str(bad)], capture_output=True, text=True,
+                       timeout=60)  # fmt: skip
+    assert p.returncode == 2 and "not valid JSON" in p.stderr and "Traceback" not in p.stderr
+
+
+def test_gruau_grid():
+    s = gruau_starts()
+    assert s.shape == (625, 6) and np.all(s[:, 4:] == 0)
+    assert np.isclose(s[:, 0].max(), 0.9 * 2.16) and np.isclose(s[:, 2].min(), -0.9 * 0.06283152)
+    assert len(np.unique(s[:, :4], axis=0)) == 625

@@ -1,0 +1,155 @@
+"""Decoding, the champion format and its round trip, and corrupt champion files."""
+
+import json
+
+import numpy as np
+import pytest
+
+from cgpann.functions import SIGMOID, TANH
+from cgpann.genome import FORMAT, Genome, GenomeError, GenomeSpec
+from cgpann.network import Network
+
+
+def hand_genome() -> Genome:
+    """2 rows x 2 cols, arity 2, 6 inputs (ids 0-5); nodes 6, 7 (col 0), 8, 9 (col 1)."""
+    spec = GenomeSpec(rows=2, cols=2, arity=2, outputs=1)
+    conn = np.array([[2, 3], [0, 1], [6, 4], [7, 6]])
+    w = np.array([[0.5, -0.25], [1.0, 1.0], [0.8, 0.3], [0.1, 0.2]])
+    sw = np.array([[1, 1], [1, 1], [1, 0], [1, 1]], dtype=bool)
+    fn = np.array([TANH, SIGMOID, TANH, SIGMOID])
+    return Genome(spec, conn, w, sw, fn, np.array([8]))
+
+
+def test_active_nodes_follow_switched_on_connections():
+    g = hand_genome()
+    # output 8 reads node 6 (on) and input 4 (switched off); node 6 reads inputs 2, 3.
+    assert g.active_nodes().tolist() == [0, 2]
+    g.outputs[:] = 9  # node 9 reads 7 and 6; 7 reads inputs 0, 1
+    assert g.active_nodes().tolist() == [0, 1, 3]
+    g.outputs[:] = 4  # an output straight from a program input: no active node
+    assert g.active_nodes().tolist() == []
+
+
+def test_hand_built_genome_has_the_known_output():
+    g = hand_genome()
+    # state (x, x_dot, th1, th1_dot, th2, th2_dot); network inputs are (x, x_dot, th1, th2, th1_dot, th2_dot)
+    state = np.array([0.3, -0.2, 0.05, 0.7, -0.04, 1.1])
+    th1, th2 = 0.05, -0.04
+    n6 = np.tanh(0.5 * th1 - 0.25 * th2)
+    n8 = np.tanh(0.8 * n6)  # the switched-off input 4 contributes nothing
+    net = g.network()
+    assert net.n_nodes == 2
+    assert net.output(state) == pytest.approx(n8, abs=1e-15)
+    assert net.force(state) == (10.0 if n8 >= 0 else -10.0)
+
+
+def test_compiled_force_matches_reference(analytic):
+    from cgpann.network import network_force
+
+    rng = np.random.default_rng(3)
+    spec = GenomeSpec(rows=5, cols=5, outputs=4)
+    for _ in range(50):
+        net = Genome.random(spec, rng).network()
+        for _ in range(5):
+            s = rng.normal(size=6)
+            buf = np.empty(6 + net.n_nodes)
+            assert network_force(s, buf, *net.arrays(), 10.0) == net.force(s)
+
+
+def test_several_outputs_are_averaged():
+    g = hand_genome()
+    g = Genome(GenomeSpec(rows=2, cols=2, arity=2, outputs=2), g.connections, g.weights, g.switches,
+               g.functions, np.array([7, 2]))  # fmt: skip
+    state = np.array([0.3, -0.2, 0.05, 0.7, -0.04, 1.1])
+    n7 = 1 / (1 + np.exp(-(0.3 - 0.2)))
+    assert g.network().output(state) == pytest.approx((n7 + 0.05) / 2, abs=1e-15)
+
+
+def test_network_rejects_a_forward_reference():
+    with pytest.raises(ValueError, match="not computed before"):
+        Network(6, np.array([1]), np.array([1]), np.array([[6]]), np.array([[1.0]]), np.array([6]))
+
+
+def test_levels_back_limits_random_connections():
+    spec = GenomeSpec(rows=3, cols=6, levels_back=2, outputs=2)
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        g = Genome.random(spec, rng)
+        g.validate()
+        for k in range(spec.n_nodes):
+            col = k // 3
+            for src in g.connections[k]:
+                assert src < 6 or max(0, col - 2) * 3 <= src - 6 < col * 3
+
+
+def test_champion_round_trip(tmp_path, analytic):
+    rng = np.random.default_rng(1)
+    g = Genome.random(GenomeSpec(rows=4, cols=4, outputs=4), rng)
+    g.meta = {"seed": 7, "fitness": 42, "physics": analytic.describe(), "start_state": [0.0] * 6}
+    path = tmp_path / "champ.json"
+    g.save(path)
+    doc = json.loads(path.read_text())
+    assert doc["format"] == FORMAT and doc["n_inputs"] == 6 and len(doc["nodes"]) == 16
+    assert doc["input_names"] == ["x", "x_dot", "theta1", "theta2", "theta1_dot", "theta2_dot"]
+    assert set(doc["nodes"][0]) == {"function", "inputs", "weights", "switches"}
+    back = Genome.load(path)
+    assert back.network().key() == g.network().key()
+    assert back.meta["seed"] == 7 and back.meta["physics"]["backend"] == "analytic"
+    starts = rng.uniform(-0.05, 0.05, (20, 6))
+    assert np.array_equal(analytic.evaluate(back.network(), starts, 500), analytic.evaluate(g.network(), starts, 500))
+
+
+def test_champion_file_read_by_hand_gives_the_same_force(tmp_path):
+    """The documented format is enough to evaluate a champion without our code."""
+    g = Genome.random(GenomeSpec(rows=3, cols=3, outputs=2), np.random.default_rng(5))
+    doc = g.to_json()
+    state = np.array([0.1, -0.3, 0.02, 0.4, -0.01, 0.2])
+    values = dict(enumerate(state[[0, 1, 2, 4, 3, 5]]))
+    for k, node in enumerate(doc["nodes"]):
+        z = sum(w * values[i] for i, w, s in zip(node["inputs"], node["weights"], node["switches"], strict=True) if s)
+        values[doc["n_inputs"] + k] = np.tanh(z) if node["function"] == "tanh" else 1 / (1 + np.exp(-z))
+    out = np.mean([values[o] for o in doc["outputs"]])
+    assert out == pytest.approx(g.network().output(state), abs=1e-12)
+
+
+@pytest.mark.parametrize(
+    "edit, message",
+    [
+        (lambda d: d.update(format="other/2"), "format"),
+        (lambda d: d.pop("nodes"), "missing keys"),
+        (lambda d: d["nodes"].pop(), "nodes, expected"),
+        (lambda d: d["nodes"][0]["weights"].pop(), "weights, expected arity"),
+        (lambda d: d["nodes"][0]["inputs"].__setitem__(0, 9 + 6), "later node"),
+        (lambda d: d["nodes"][5]["inputs"].__setitem__(0, -1), "connects to -1"),
+        (lambda d: d["nodes"][0].__setitem__("function", "relu"), "function"),
+        (lambda d: d["nodes"][0]["weights"].__setitem__(0, 3.0), "weight outside"),
+        (lambda d: d["nodes"][0]["switches"].__setitem__(0, 2), "switches"),
+        (lambda d: d["outputs"].__setitem__(0, 999), "output gene"),
+        (lambda d: d.update(rows="two"), "malformed"),
+    ],
+)
+def test_inconsistent_champion_files_are_rejected(tmp_path, edit, message):
+    doc = Genome.random(GenomeSpec(rows=3, cols=3, outputs=2), np.random.default_rng(0)).to_json()
+    edit(doc)
+    path = tmp_path / "bad.json"
+    path.write_text(json.dumps(doc))
+    with pytest.raises(GenomeError, match=message):
+        Genome.load(path)
+
+
+def test_corrupt_and_missing_files(tmp_path):
+    path = tmp_path / "trunc.json"
+    path.write_text('{"format": "cgpann-genome/1", "nodes": [')
+    with pytest.raises(GenomeError, match="not valid JSON"):
+        Genome.load(path)
+    with pytest.raises(GenomeError, match="cannot read"):
+        Genome.load(tmp_path / "absent.json")
+    (tmp_path / "list.json").write_text("[1, 2]")
+    with pytest.raises(GenomeError, match="JSON object"):
+        Genome.load(tmp_path / "list.json")
+
+
+@pytest.mark.parametrize("kw", [{"rows": 0}, {"cols": -1}, {"arity": 0}, {"outputs": 0}, {"levels_back": 0}])
+def test_nonsense_sizes(kw):
+    with pytest.raises(GenomeError):
+        GenomeSpec(**kw)
