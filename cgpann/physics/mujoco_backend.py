@@ -28,8 +28,14 @@ from cgpann.physics.base import (
 from cgpann.physics.model import DEFAULT_MODEL_PATH, load_model
 
 INTEGRATORS = ("rk4", "semi-implicit")
-# frictionloss: the model's own soft dry friction; coulomb: frictionloss off and
-# -mu_c sgn(x_dot) applied as a generalized force at the start of every step; off: none.
+# coulomb (default): the model's frictionloss value mu_c applied as the paper's Coulomb
+#   force -mu_c sgn(x_dot) (a generalized force set at the start of every MuJoCo step,
+#   so RK4's inner stages do not see a velocity reversal inside a step), with MuJoCo's
+#   frictionloss constraint switched off;
+# frictionloss: MuJoCo's own soft dry friction from the model, which equals Coulomb while
+#   |x_dot| > ~0.2 m/s but differs by up to 2 mu_c below that and acts as static
+#   friction at rest (measured in analysis/crossval);
+# off: no cart friction.
 CART_FRICTION_MODES = ("frictionloss", "coulomb", "off")
 
 
@@ -141,7 +147,7 @@ class MujocoBackend(Backend):
         self,
         integrator: str = "rk4",
         substeps: int | None = None,
-        cart_friction: str = "frictionloss",
+        cart_friction: str = "coulomb",
         model_path: str | Path = DEFAULT_MODEL_PATH,
         params: CartPoleParams = PHYSICS,
     ) -> None:
@@ -170,7 +176,7 @@ class MujocoBackend(Backend):
         else:
             m.opt.integrator = mujoco.mjtIntegrator.mjINT_EULER
             m.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_EULERDAMP
-        self._mu_c = params.cart_friction if cart_friction == "coulomb" else 0.0
+        self._mu_c = float(m.dof_frictionloss[0]) if cart_friction == "coulomb" else 0.0
         if cart_friction != "frictionloss":
             m.dof_frictionloss[0] = 0.0
         self.data = mujoco.MjData(m)

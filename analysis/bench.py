@@ -1,0 +1,271 @@
+"""Decisions per second of every backend and integrator, next to bare MuJoCo, in one run.
+
+``python -m analysis.bench [--quick] [--out results/bench.json]``
+
+Rows: open loop (``rollout``) and closed loop (``evaluate`` with a 3-node network that
+balances from the zero start for the whole run), for analytic rk4 / euler /
+semi-implicit and mujoco rk4 / semi-implicit; plus, on the same MJCF model and
+integrator, a Python loop around ``mujoco.mj_step(m, d, nstep=2)`` and native
+``mujoco.rollout.rollout`` (open loop, same number of steps). Every number is the best
+of several repeats after a warm-up (numba compiled, caches warm): the machine is noisy
+and the minimum is the least disturbed measurement.
+
+Targets printed at the end:
+- analytic closed-loop rk4 >= 2e6 decisions/s on one core;
+- mujoco closed-loop cost per decision <= 1.3x the native MuJoCo cost of the same
+  integrator (native = the cheaper of ``mujoco.rollout`` and the mj_step loop).
+
+Extension point: ``BENCHMARKS`` is a list of functions ``fn(size: dict) -> list[dict]``;
+append one (e.g. "ES evaluations per second") and its rows are printed and saved too.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import mujoco
+import mujoco.rollout
+import numpy as np
+
+from analysis.crossval import REFERENCE_LQR, lqr_weights, three_node_network, versions
+from cgpann.physics import make_backend
+
+SIZES = {
+    "full": {"analytic_decisions": 100_000, "mujoco_decisions": 20_000, "repeats": 5, "es_evals": 20_000},
+    "quick": {"analytic_decisions": 5_000, "mujoco_decisions": 1_000, "repeats": 2, "es_evals": 500},
+}
+TARGET_ANALYTIC_RK4 = 2e6  # decisions/s, closed loop, one core
+TARGET_MUJOCO_OVERHEAD = 1.3  # closed-loop cost / native cost of the same integrator
+CONFIGS = [
+    ("analytic", "rk4"),
+    ("analytic", "euler"),
+    ("analytic", "semi-implicit"),
+    ("mujoco", "rk4"),
+    ("mujoco", "semi-implicit"),
+]
+
+
+def best_time(fn: Callable[[], object], repeats: int) -> float:
+    """Minimum wall time of fn over repeats (after one untimed warm-up call)."""
+    fn()
+    best = float("inf")
+    for _ in range(repeats):
+        t = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t)
+    return best
+
+
+def controller():
+    """The benchmark controller: 3 tanh nodes, balances from the zero start for 100k decisions."""
+    return three_node_network(lqr_weights(*REFERENCE_LQR["lqr_a"]))
+
+
+def _n_decisions(backend: str, size: dict) -> int:
+    return size["analytic_decisions"] if backend == "analytic" else size["mujoco_decisions"]
+
+
+def bench_backends(size: dict) -> list[dict]:
+    """Open-loop rollout and closed-loop evaluate for every backend and integrator."""
+    net = controller()
+    rng = np.random.default_rng(0)
+    rows = []
+    start = np.zeros(6)
+    for backend, integ in CONFIGS:
+        sim = make_backend(backend, integrator=integ)
+        n = _n_decisions(backend, size)
+        forces = 10.0 * rng.choice([-1.0, 1.0], n)
+        survived = int(sim.evaluate(net, start[None], n)[0])
+        t_open = best_time(lambda sim=sim, f=forces: sim.rollout(start, f), size["repeats"])
+        t_closed = best_time(lambda sim=sim, n=n: sim.evaluate(net, start[None], n), size["repeats"])
+        for mode, t in (("open loop", t_open), ("closed loop", t_closed)):
+            rows.append({
+                "name": f"{backend} {integ} {mode}",
+                "backend": backend,
+                "integrator": integ,
+                "mode": mode,
+                "substeps": sim.substeps,
+                "decisions": n if mode == "open loop" else survived,
+                "decisions_per_s": (n if mode == "open loop" else survived) / t,
+                "us_per_decision": 1e6 * t / (n if mode == "open loop" else survived),
+            })  # fmt: skip
+    return rows
+
+
+def _native_model(integ: str):
+    sim = make_backend("mujoco", integrator=integ)  # the same configured MjModel the backend steps
+    return sim, sim.model, mujoco.MjData(sim.model)
+
+
+def bench_native(size: dict) -> list[dict]:
+    """Bare MuJoCo on the backend's model: a Python mj_step loop and native mujoco.rollout."""
+    rows = []
+    rng = np.random.default_rng(1)
+    for integ in ("rk4", "semi-implicit"):
+        sim, m, d = _native_model(integ)
+        n = size["mujoco_decisions"]
+        forces = 10.0 * rng.choice([-1.0, 1.0], n)
+        k = sim.substeps
+
+        def loop(m=m, d=d, forces=forces, k=k):
+            mujoco.mj_resetData(m, d)
+            for u in forces:
+                d.ctrl[0] = u
+                mujoco.mj_step(m, d, nstep=k)
+
+        mujoco.mj_resetData(m, d)
+        spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+        state0 = np.empty(mujoco.mj_stateSize(m, spec))
+        mujoco.mj_getState(m, d, state0, spec)
+        control = np.repeat(forces, k)[None, :, None]  # force held for k steps
+        out_state = np.empty((1, n * k, state0.size))
+        rd = mujoco.MjData(m)
+
+        def native(m=m, rd=rd, state0=state0, control=control, out_state=out_state):
+            mujoco.rollout.rollout(m, rd, state0[None], control, state=out_state)
+
+        for name, fn in (("python mj_step loop", loop), ("mujoco.rollout", native)):
+            t = best_time(fn, size["repeats"])
+            rows.append({
+                "name": f"mujoco {integ} {name}",
+                "backend": "mujoco-native",
+                "integrator": integ,
+                "mode": name,
+                "substeps": k,
+                "decisions": n,
+                "decisions_per_s": n / t,
+                "us_per_decision": 1e6 * t / n,
+                "us_per_step": 1e6 * t / (n * k),
+            })  # fmt: skip
+    return rows
+
+
+# Extension point: functions size -> rows; append e.g. an "ES evaluations per second" bench.
+def bench_es(size: dict) -> list[dict]:
+    """Genotype evaluations per second of the (1+4)-ES on the paper's cell (15x15, rate 0.1, 4 outputs, zero start).
+
+    Each row is one real run capped at ``es_evals`` evaluations (most genotypes fail
+    within ~5-200 decisions, so this measures the ES's per-genotype cost: mutation,
+    decoding and the short simulations), seed 0, one process.
+    """
+    from cgpann.experiment import RunConfig, run_evolution
+
+    rows = []
+    for backend in ("analytic", "mujoco"):
+        n = size["es_evals"] if backend == "analytic" else size["es_evals"] // 10
+        cfg = RunConfig(backend=backend, max_evals=n)
+        run_evolution(RunConfig(backend=backend, max_evals=50), 0)  # compile and build the backend
+        t = time.perf_counter()
+        r = run_evolution(cfg, 0)
+        dt = time.perf_counter() - t
+        rows.append({"name": f"{backend} rk4 ES evaluations", "backend": backend, "integrator": "rk4",
+                     "mode": "es", "evaluations": r.evaluations, "evaluations_per_s": r.evaluations / dt,
+                     "us_per_evaluation": 1e6 * dt / r.evaluations})  # fmt: skip
+    return rows
+
+
+def bench_cell(backend: str, runs: int = 50, workers: int = 2, max_evals: int = 100_000) -> dict:
+    """Wall time of one full cell of the paper (15x15, rate 0.1, 4 outputs, zero start), measured."""
+    from cgpann.experiment import RunConfig, run_many
+    from cgpann.stats import summarize
+
+    cfg = RunConfig(backend=backend, max_evals=max_evals)
+    t = time.perf_counter()
+    res = run_many(cfg, range(runs), workers)
+    wall = time.perf_counter() - t
+    return {"backend": backend, "runs": runs, "workers": workers, "max_evals": max_evals, "wall_time_s": wall,
+            "evaluations_total": int(sum(r.evaluations for r in res)),
+            "stats": summarize([r.evaluations for r in res], [r.success for r in res])}  # fmt: skip
+
+
+BENCHMARKS: list[Callable[[dict], list[dict]]] = [bench_backends, bench_native, bench_es]
+
+
+def targets(rows: list[dict]) -> list[dict]:
+    """The two performance targets, checked against the rows of this run."""
+    by = {r["name"]: r for r in rows}
+    out = []
+    if "analytic rk4 closed loop" in by:
+        v = by["analytic rk4 closed loop"]["decisions_per_s"]
+        out.append({"target": "analytic closed-loop rk4 >= 2e6 decisions/s", "value": v,
+                    "met": bool(v >= TARGET_ANALYTIC_RK4)})  # fmt: skip
+    for integ in ("rk4", "semi-implicit"):
+        closed = by.get(f"mujoco {integ} closed loop")
+        natives = [by.get(f"mujoco {integ} {k}") for k in ("python mj_step loop", "mujoco.rollout")]
+        natives = [r for r in natives if r]
+        if closed and natives:
+            native = min(r["us_per_decision"] for r in natives)
+            ratio = closed["us_per_decision"] / native
+            open_ratio = by[f"mujoco {integ} open loop"]["us_per_decision"] / native
+            out.append({
+                "target": f"mujoco {integ} closed-loop cost <= 1.3x native",
+                "value": ratio,
+                "open_loop_ratio": open_ratio,
+                "native_us_per_decision": native,
+                "met": bool(ratio <= TARGET_MUJOCO_OVERHEAD),
+            })  # fmt: skip
+    return out
+
+
+def run(quick: bool = False) -> dict:
+    """Run every benchmark in BENCHMARKS; return rows, targets, sizes and versions."""
+    size = SIZES["quick" if quick else "full"]
+    rows = [row for bench in BENCHMARKS for row in bench(size)]
+    return {"size": size, "quick": quick, "versions": versions(), "rows": rows, "targets": targets(rows)}
+
+
+def format_table(results: dict) -> str:
+    """Plain-text table of the rows and the targets."""
+    lines = [f"{'benchmark':44s} {'decisions/s':>13s} {'us/decision':>12s} {'x native':>9s}"]
+    native = {
+        t["target"].split()[1]: t["native_us_per_decision"] for t in results["targets"] if "native_us_per_decision" in t
+    }
+    for r in results["rows"]:
+        if r["mode"] == "es":
+            lines.append(f"{r['name']:44s} {r['evaluations_per_s']:13.4g} {'':12s} (evaluations/s, "
+                         f"{r['us_per_evaluation']:.0f} us each, {r['evaluations']} evaluations)")  # fmt: skip
+            continue
+        ratio = ""
+        if r["backend"].startswith("mujoco") and r["integrator"] in native:
+            ratio = f"{r['us_per_decision'] / native[r['integrator']]:9.2f}"
+        lines.append(f"{r['name']:44s} {r['decisions_per_s']:13.4g} {r['us_per_decision']:12.3f} {ratio:>9s}")
+    lines.append("")
+    for t in results["targets"]:
+        extra = f" (open loop {t['open_loop_ratio']:.2f}x)" if "open_loop_ratio" in t else ""
+        lines.append(f"target: {t['target']}: {t['value']:.4g}{extra} -> {'MET' if t['met'] else 'NOT MET'}")
+    v = results["versions"]
+    lines.append(f"python {v['python']}, numpy {v['numpy']}, mujoco {v['mujoco']}, numba {v['numba']}, "
+                 f"{v['cpu_count']} CPUs; best of {results['size']['repeats']} repeats")  # fmt: skip
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="small sizes, for a smoke test")
+    ap.add_argument("--out", default="results/bench.json", help="JSON output (default results/bench.json)")
+    ap.add_argument("--cell", choices=("analytic", "mujoco"), action="append", default=[],
+                    help="also time a full 50-run cell of the paper on this backend (minutes)")
+    ap.add_argument("--cell-runs", type=int, default=50)
+    ap.add_argument("--workers", type=int, default=2)
+    args = ap.parse_args(argv)
+    results = run(quick=args.quick)
+    results["cells"] = [bench_cell(b, args.cell_runs, args.workers) for b in args.cell]
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(results, indent=1))
+    sys.stdout.write(format_table(results) + "\n")
+    for c in results["cells"]:
+        st = c["stats"]
+        sys.stdout.write(f"cell {c['backend']} 15x15/0.1/4/zero, {c['runs']} runs on {c['workers']} workers: "
+                         f"{c['wall_time_s']:.0f} s wall, {c['evaluations_total']} evaluations, "
+                         f"{st['successes']}/{st['runs']} successes, mean {st['mean']:.0f}\n")  # fmt: skip
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,302 @@
+"""Physics backends: agreement, integrator order, energy, hand-checkable values, input checks."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from analysis.crossval import bang_bang, lqr_weights, random_states, trajectory_starts
+from cgpann.network import Network
+from cgpann.params import PHYSICS, TASK
+from cgpann.physics import PhysicsError, make_backend
+from cgpann.physics.equations import energy
+
+FRICTIONLESS = dataclasses.replace(PHYSICS, hinge_friction=0.0, cart_friction=0.0)
+
+
+def constant_network(sign: float) -> Network:
+    """A controller that always pushes +F (sign > 0) or always -F."""
+    # node0 = tanh(0 * x) = 0 >= 0 -> always +F
+    if sign > 0:
+        return Network(6, np.array([1]), np.array([1]), np.zeros((1, 1), np.int64), np.zeros((1, 1)), np.array([6]))
+    # node0 = sigmoid(0) = 0.5; node1 = tanh(-1 * node0) < 0 -> always -F
+    return Network(6, np.array([0, 1]), np.array([1, 1]), np.array([[0], [6]]), np.array([[0.0], [-1.0]]),
+                   np.array([7]))  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def ana_off():
+    return make_backend("analytic", cart_friction="off")
+
+
+@pytest.fixture(scope="module")
+def muj_off():
+    return make_backend("mujoco", cart_friction="off")
+
+
+# ---------------------------------------------------------------- agreement between backends
+
+
+def test_accelerations_agree_friction_off(ana_off, muj_off):
+    # Both evaluate the same closed form in double precision (MuJoCo through a 3x3 SPD mass
+    # matrix with condition number <~1e3), so ~1e3 eps = 1e-13 is the round-off level; 1e-9
+    # leaves four orders of margin yet is six below any modelling error (5-digit inertia: 1e-6).
+    rng = np.random.default_rng(0)
+    s = random_states(rng, 2000)
+    f = rng.uniform(-10, 10, 2000)
+    a, m = ana_off.accelerations(s, f), muj_off.accelerations(s, f)
+    rel = np.abs(a - m) / np.maximum(np.abs(a), 1.0)
+    assert rel.max() < 1e-9
+
+
+def test_accelerations_agree_coulomb():
+    rng = np.random.default_rng(1)
+    s = random_states(rng, 500)
+    f = rng.uniform(-10, 10, 500)
+    a = make_backend("analytic", cart_friction="coulomb").accelerations(s, f)
+    m = make_backend("mujoco", cart_friction="coulomb").accelerations(s, f)
+    assert np.max(np.abs(a - m) / np.maximum(np.abs(a), 1.0)) < 1e-9
+
+
+def test_frictionloss_differs_by_at_most_two_mu_c():
+    rng = np.random.default_rng(2)
+    s = random_states(rng, 500)
+    f = rng.uniform(-10, 10, 500)
+    a = make_backend("analytic", cart_friction="coulomb").accelerations(s, f)
+    m = make_backend("mujoco", cart_friction="frictionloss").accelerations(s, f)
+    # delta x_ddot = M^-1_00 delta f with |delta f| <= 2 mu_c and M^-1_00 <= 1/M (cart mass 1 kg).
+    assert np.max(np.abs(a[:, 0] - m[:, 0])) <= 2 * PHYSICS.cart_friction / PHYSICS.cart_mass * (1 + 1e-9)
+
+
+@pytest.mark.parametrize("integrator", ["rk4", "semi-implicit"])
+def test_trajectories_agree_matched_integrators(integrator):
+    # Over 100 decisions round-off (~1e-16) grows at most e^(12.1 * 2 s) ~ 3e10 (upright
+    # short-pole instability), so 1e-9 still bounds the difference of the same map.
+    rng = np.random.default_rng(3)
+    starts = trajectory_starts(rng, 5)
+    forces = bang_bang(rng, 5, 100)
+    a = make_backend("analytic", integrator=integrator, cart_friction="off")
+    m = make_backend("mujoco", integrator=integrator, cart_friction="off")
+    for s, f in zip(starts, forces, strict=True):
+        assert np.max(np.abs(a.rollout(s, f) - m.rollout(s, f))) < 1e-9
+
+
+def test_semi_implicit_coulomb_agrees():
+    # Semi-implicit Euler samples sgn(x_dot) once per step on both sides: same map.
+    rng = np.random.default_rng(4)
+    s, f = trajectory_starts(rng, 1)[0], bang_bang(rng, 1, 100)[0]
+    a = make_backend("analytic", integrator="semi-implicit", cart_friction="coulomb").rollout(s, f)
+    m = make_backend("mujoco", integrator="semi-implicit", cart_friction="coulomb").rollout(s, f)
+    assert np.max(np.abs(a - m)) < 1e-9
+
+
+# ---------------------------------------------------------------- integrator order
+
+
+def _one_decision_errors(integrator: str, substeps: list[int], ref_substeps: int) -> np.ndarray:
+    rng = np.random.default_rng(5)
+    starts = trajectory_starts(rng, 8)
+    errs = []
+    for sub in substeps:
+        sim = make_backend("analytic", integrator=integrator, substeps=sub, cart_friction="off")
+        ref = make_backend("analytic", integrator="rk4", substeps=ref_substeps, cart_friction="off")
+        f = np.array([10.0, -10.0, 10.0])
+        errs.append(max(np.max(np.abs(sim.rollout(s, f)[-1] - ref.rollout(s, f)[-1])) for s in starts))
+    return np.array(errs)
+
+
+def test_rk4_order_four():
+    e = _one_decision_errors("rk4", [2, 4, 8], 64)
+    orders = np.log2(e[:-1] / e[1:])
+    assert np.all((orders > 3.5) & (orders < 4.5)), orders
+
+
+def test_euler_order_one():
+    # At h = 0.02 s the short pole's omega h = 0.24 is pre-asymptotic; from h = 0.005 on it is not.
+    e = _one_decision_errors("euler", [4, 8, 16], 64)
+    orders = np.log2(e[:-1] / e[1:])
+    assert np.all((orders > 0.8) & (orders < 1.2)), orders
+
+
+# ---------------------------------------------------------------- energy
+
+
+def _energy_drift(sim, n: int = 1000) -> float:
+    start = np.array([0.0, 0.0, 0.3, 0.0, -0.2, 0.0])
+    traj = sim.rollout(start, np.zeros(n))
+    e = energy(traj, FRICTIONLESS)
+    scale = sum(m * PHYSICS.gravity * l for m, l in zip(PHYSICS.pole_masses, PHYSICS.pole_half_lengths, strict=True))
+    return float(np.max(np.abs(e - e[0])) / scale)
+
+
+def test_energy_rk4_bounded_by_order():
+    d2 = _energy_drift(make_backend("analytic", cart_friction="off", params=FRICTIONLESS))
+    d4 = _energy_drift(make_backend("analytic", substeps=4, cart_friction="off", params=FRICTIONLESS))
+    # h = 0.01, omega ~ 12 /s: (omega h)^4 ~ 2e-4 per unit time at most; measured ~1e-6 over 20 s.
+    assert d2 < 1e-5
+    # O(h^4) global error (O(h^5) for near-harmonic motion): halving h gives 16x-32x.
+    assert 12 < d2 / d4 < 40
+
+
+def test_energy_mujoco_rk4_matches_analytic():
+    sim = make_backend("mujoco", cart_friction="off")
+    sim.model.dof_damping[1:] = 0.0
+    d = _energy_drift(sim)
+    assert d < 1e-5
+
+
+def test_energy_semi_implicit_bounded_euler_grows():
+    semi = _energy_drift(make_backend("analytic", integrator="semi-implicit", cart_friction="off", params=FRICTIONLESS))
+    eul = make_backend("analytic", integrator="euler", cart_friction="off", params=FRICTIONLESS)
+    traj = eul.rollout(np.array([0.0, 0.0, 0.3, 0.0, -0.2, 0.0]), np.zeros(1000))
+    e = energy(traj, FRICTIONLESS)
+    assert semi < 0.2  # symplectic: bounded O(h) oscillation
+    assert e[-1] - e[0] > 0.1  # explicit Euler pumps energy in
+
+
+def test_friction_dissipates():
+    sim = make_backend("analytic")  # hinge and cart friction on
+    traj = sim.rollout(np.array([0.0, 1.0, 0.3, 0.0, -0.2, 0.0]), np.zeros(500))
+    e = energy(traj)
+    assert np.all(np.diff(e) < 1e-9)  # RK4 error << friction loss per step here
+
+
+# ---------------------------------------------------------------- hand-checkable values
+
+
+def test_upright_push(ana_off):
+    m1, m2 = PHYSICS.pole_masses
+    l1, l2 = PHYSICS.pole_half_lengths
+    xdd, t1dd, t2dd = ana_off.accelerations(np.zeros(6), np.array([10.0]))[0]
+    want = 10.0 / (PHYSICS.cart_mass + m1 / 4 + m2 / 4)  # m_hat = m (1 - 3/4) at theta = 0
+    assert xdd == pytest.approx(want, rel=1e-15)
+    assert t1dd == pytest.approx(-3 / (4 * l1) * want, rel=1e-15)
+    assert t2dd == pytest.approx(-3 / (4 * l2) * want, rel=1e-15)
+
+
+@pytest.mark.parametrize("backend", ["analytic", "mujoco"])
+def test_gravity_sign(backend):
+    sim = make_backend(backend, cart_friction="off")
+    s = np.array([0.0, 0.0, 0.1, 0.0, 0.0, 0.0])
+    xdd, t1dd, _ = sim.accelerations(s, np.array([0.0]))[0]
+    assert t1dd > 0  # falls toward +x
+    assert xdd < 0  # and pushes the cart to -x
+    traj = sim.rollout(s, np.zeros(10))
+    assert traj[-1, 2] > 0.1 and traj[-1, 0] < 0
+
+
+# ---------------------------------------------------------------- bad inputs
+
+
+def test_bad_state_shape(analytic):
+    with pytest.raises(PhysicsError, match=r"shape \(6,\) or \(N, 6\).*got shape \(5,\)"):
+        analytic.accelerations(np.zeros(5), np.zeros(1))
+
+
+@pytest.mark.parametrize("bad", [np.nan, np.inf])
+def test_non_finite_state(analytic, mujoco_backend, bad):
+    s = np.zeros(6)
+    s[3] = bad
+    for sim in (analytic, mujoco_backend):
+        with pytest.raises(PhysicsError, match=r"non-finite value at index \(0, 3\)"):
+            sim.rollout(s, np.zeros(3))
+        with pytest.raises(PhysicsError, match="starts has a non-finite"):
+            sim.evaluate(constant_network(1), s[None], 10)
+
+
+def test_non_finite_force(analytic, mujoco_backend):
+    for sim in (analytic, mujoco_backend):
+        with pytest.raises(PhysicsError, match="forces has a non-finite value at index 2"):
+            sim.rollout(np.zeros(6), np.array([1.0, 2.0, np.nan]))
+
+
+def test_force_count_mismatch(analytic):
+    with pytest.raises(PhysicsError, match=r"forces must have shape \(2,\)"):
+        analytic.accelerations(np.zeros((2, 6)), np.zeros(3))
+
+
+def test_unknown_backend():
+    with pytest.raises(PhysicsError, match="unknown backend 'bullet'"):
+        make_backend("bullet")
+
+
+@pytest.mark.parametrize("backend", ["analytic", "mujoco"])
+def test_unknown_integrator(backend):
+    with pytest.raises(PhysicsError, match=f"unknown integrator 'leapfrog' for the {backend} backend"):
+        make_backend(backend, integrator="leapfrog")
+
+
+def test_euler_refused_by_mujoco():
+    with pytest.raises(PhysicsError, match="no explicit Euler"):
+        make_backend("mujoco", integrator="euler")
+
+
+@pytest.mark.parametrize(("backend", "mode"), [("analytic", "frictionloss"), ("mujoco", "viscous")])
+def test_bad_cart_friction(backend, mode):
+    with pytest.raises(PhysicsError, match=f"cart_friction '{mode}' is not offered by the {backend} backend"):
+        make_backend(backend, cart_friction=mode)
+
+
+def test_bad_max_steps(analytic):
+    with pytest.raises(PhysicsError, match="positive integer"):
+        analytic.evaluate(constant_network(1), np.zeros(6), 0)
+
+
+# ---------------------------------------------------------------- closed loop
+
+
+def test_constant_push_fails_fast_and_backends_agree(analytic, mujoco_backend):
+    # Always +10 N: x_ddot ~ 9.7 m/s^2 tips both poles back (theta_ddot = -3/(4l) x_ddot), the
+    # short pole (-146 rad/s^2) passes 0.628 rad after ~0.09 s: a handful of decisions.
+    for sign in (1, -1):
+        net = constant_network(sign)
+        assert net.force(np.zeros(6)) == sign * TASK.force
+        n_a = analytic.evaluate(net, np.zeros(6), 1000)
+        n_m = mujoco_backend.evaluate(net, np.zeros(6), 1000)
+        assert 1 <= n_a[0] <= 10
+        assert n_a[0] == n_m[0]
+        # the short pole is what fails
+        states, _ = analytic.trajectory(net, np.zeros(6), 1000)
+        assert abs(states[-1, 4]) > TASK.angle_limit
+
+
+@pytest.mark.parametrize("backend", ["analytic", "mujoco"])
+def test_evaluate_matches_trajectory(backend):
+    sim = make_backend(backend)
+    rng = np.random.default_rng(6)
+    w = lqr_weights((1, 1, 10, 1, 10, 1), 0.1)
+    for k in range(4):
+        net = Network(6, np.array([1]), np.array([6]), np.arange(6)[None, :], (w * np.exp(rng.normal(0, 0.7, 6)))[None],
+                      np.array([6]))  # fmt: skip
+        start = np.array([0.0, 0.0, 0.07 * k, 0.0, 0.0, 0.0])
+        n = int(sim.evaluate(net, start[None], 300)[0])
+        states, forces = sim.trajectory(net, start, 300)
+        # evaluate counts decisions survived; trajectory also records the failing decision
+        # and its (failed) state, so it is one longer whenever the run ends in failure.
+        failed_at_end = n < 300
+        assert len(states) - 1 == len(forces) == n + failed_at_end
+        assert not np.any(np.abs(states[: n + 1, [2, 4]]) > TASK.angle_limit)
+        if failed_at_end:
+            last = states[-1]
+            assert abs(last[0]) > TASK.track_limit or np.any(np.abs(last[[2, 4]]) > TASK.angle_limit)
+        # the forces are the network's decisions on the recorded states
+        assert all(net.force(states[t]) == forces[t] for t in range(0, n, 17))
+
+
+def test_lqr_controller_balances_on_both_backends():
+    w = lqr_weights((1, 1, 10, 1, 10, 1), 0.1)
+    net = Network(6, np.array([1]), np.array([6]), np.arange(6)[None, :], w[None], np.array([6]))
+    starts = np.array([np.zeros(6), [0.0, 0.0, 0.07, 0.0, 0.0, 0.0]])
+    for backend in ("analytic", "mujoco"):
+        assert np.all(make_backend(backend).evaluate(net, starts, 2000) == 2000)
+
+
+def test_failure_at_start_counts_zero(analytic, mujoco_backend):
+    start = np.array([0.0, 0.0, math.radians(40), 0.0, 0.0, 0.0])
+    for sim in (analytic, mujoco_backend):
+        assert sim.evaluate(constant_network(1), start[None], 10)[0] == 0
+        states, forces = sim.trajectory(constant_network(1), start, 10)
+        assert len(states) == 1 and len(forces) == 0
