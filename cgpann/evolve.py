@@ -96,7 +96,34 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--goal", type=positive_int, default=TASK.goal)
     ap.add_argument("--generalize", action="store_true", help="run the 625-state test on every champion")
     ap.add_argument("--out", type=Path, default=None, help="default: runs/<backend>-<init>-<time>")
+    rr_group = ap.add_argument_group("Rerun logging (progress and each champion; see cgpann/recording.py)")
+    rr_group.add_argument("--rerun", type=Path, default=None, metavar="PATH.rrd", help="save a recording to this file")
+    rr_group.add_argument("--rerun-spawn", action="store_true", help="stream to a newly spawned local viewer")
+    rr_group.add_argument("--rerun-connect", default=None, metavar="URL",
+                          help="stream to a running viewer, e.g. rerun+http://127.0.0.1:9876/proxy")  # fmt: skip
     return ap
+
+
+def open_rerun_logger(args, config: RunConfig):
+    """The Rerun logger the flags ask for, or None; without a display, spawning is skipped with a warning."""
+    if args.rerun is None and not args.rerun_spawn and args.rerun_connect is None:
+        return None
+    from cgpann.experiment import backend_for
+    from cgpann.recording import EvolutionLogger, ViewerUnavailable, open_recording
+
+    spawn, connect = args.rerun_spawn, args.rerun_connect
+    while args.rerun is not None or spawn or connect is not None:
+        try:
+            rec = open_recording(args.rerun, spawn=spawn, connect=connect, app_id="cgpann-evolve")
+            return EvolutionLogger(rec, backend_for(config), live=spawn or connect is not None)
+        except ViewerUnavailable as err:  # drop the live viewer, keep any file
+            print(f"warning: {err}; evolving without that viewer", file=sys.stderr)
+            spawn, connect = (False, connect) if err.sink == "spawn" else (spawn, None)
+        except OSError as err:
+            print(f"warning: cannot write the Rerun recording {args.rerun}: {err}; evolving without it",
+                  file=sys.stderr)  # fmt: skip
+            return None
+    return None
 
 
 def prepare_out_dir(out: Path) -> Path:
@@ -156,6 +183,7 @@ def main(argv: list[str] | None = None) -> int:
         ap.error(f"cannot write to output folder {out}: {err.strerror or err}")
 
     seeds = [args.seed + i for i in range(args.runs)]
+    rerun_log = open_rerun_logger(args, config)
     results: list[RunResult] = []
     t0 = time.perf_counter()
     live: dict[int, tuple[int, float]] = {}
@@ -183,6 +211,8 @@ def main(argv: list[str] | None = None) -> int:
               f"({r.evaluations_performed} simulated), {r.wall_time:.1f} s{gtxt}", file=sys.stderr, flush=True)  # fmt: skip
         write_json(out / "summary.json", summary_doc(config, seeds, results, time.perf_counter() - t0,
                                                      interrupted=False, generalize=args.generalize))  # fmt: skip
+        if rerun_log is not None:
+            rerun_log.run_finished(r)
 
     print(f"evolving {len(seeds)} runs on {args.backend}/{args.integrator}, {args.rows}x{args.cols}, "
           f"rate {args.mutation_rate}, {args.outputs} outputs, {args.init} start -> {out}", file=sys.stderr)  # fmt: skip
@@ -192,7 +222,13 @@ def main(argv: list[str] | None = None) -> int:
         write_json(out / "summary.json", summary_doc(config, seeds, results, time.perf_counter() - t0,
                                                      interrupted=True, generalize=args.generalize))  # fmt: skip
         print(f"interrupted: {len(results)} finished runs kept in {out}", file=sys.stderr)
+        if rerun_log is not None:
+            rerun_log.close()
         return 130
+    if rerun_log is not None:
+        rerun_log.close()
+        where = args.rerun or "the viewer"
+        print(f"rerun: logged {len(results)} runs to {where} in {rerun_log.seconds:.2f} s", file=sys.stderr)
     doc = summary_doc(config, seeds, results, time.perf_counter() - t0, interrupted=False, generalize=args.generalize)
     if args.generalize:
         gens = [r.champion.meta["generalization"]["successes"] for r in results]

@@ -1,0 +1,176 @@
+"""Replay a saved champion controller and log it to Rerun.
+
+    python -m analysis.review CHAMPION.json [--backend analytic|mujoco|both] [--init champion|zero|canonical|random]
+                              [--steps N] [--rrd PATH | --spawn | --connect URL]
+
+Simulates the champion (file format ``cgpann-genome/1``) closed loop for up to N
+decisions (default: the champion's goal) and records its trajectory, the moving 3D
+scene and its network (see cgpann/recording.py). With ``--backend both`` the analytic
+and MuJoCo runs share the ``step``/``sim_time`` timelines, stand side by side in the
+3D scene, and ``difference/{x,theta1,theta2,force}`` plots MuJoCo minus analytic: a
+visual cross-validation of the two physics. Without ``--rrd``/``--spawn``/``--connect``
+the recording goes to CHAMPION.rrd next to the champion file. ``--spawn`` where no
+viewer can start (no display) exits with status 3 and says so.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from cgpann import recording
+from cgpann.genome import Genome, GenomeError
+from cgpann.params import TASK
+from cgpann.physics import PhysicsError, make_backend
+from cgpann.physics.model import ModelError
+from cgpann.starts import fixed_start, random_start
+
+SIDE_BY_SIDE = 0.6  # m between the two backends' tracks in the 3D scene
+DIVERGENCE = 1e-3  # |state difference| that counts as the trajectories parting
+
+
+def positive_int(text: str) -> int:
+    """argparse type: an integer >= 1."""
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {v}")
+    return v
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The command-line interface."""
+    ap = argparse.ArgumentParser(prog="python -m analysis.review", description=__doc__.strip().splitlines()[0])
+    ap.add_argument("champion", type=Path, help="champion file (cgpann-genome/1 JSON)")
+    ap.add_argument("--backend", choices=("analytic", "mujoco", "both"), default=None,
+                    help="default: the backend the champion was evolved on")  # fmt: skip
+    ap.add_argument("--integrator", choices=("rk4", "euler", "semi-implicit"), default=None,
+                    help="default: the champion's (rk4 where a backend lacks it)")  # fmt: skip
+    ap.add_argument("--init", choices=("champion", "zero", "canonical", "random"), default="champion",
+                    help="start state; champion: the one it was evolved from (zero if it had none)")  # fmt: skip
+    ap.add_argument("--seed", type=int, default=0, help="seed of --init random")
+    ap.add_argument("--steps", type=positive_int, default=None, help="decisions to simulate (default: its goal)")
+    sink = ap.add_mutually_exclusive_group()
+    sink.add_argument("--rrd", type=Path, default=None, help="save the recording here (default: CHAMPION.rrd)")
+    sink.add_argument("--spawn", action="store_true", help="open a local Rerun viewer")
+    sink.add_argument("--connect", default=None, metavar="URL", help="stream to a running viewer")
+    return ap
+
+
+def start_state(genome: Genome, init: str, seed: int) -> np.ndarray:
+    """The start state --init asks for."""
+    if init == "champion":
+        s = genome.meta.get("start_state")
+        return np.zeros(6) if s is None else np.asarray(s, dtype=np.float64)
+    if init == "random":
+        return random_start(np.random.default_rng(seed))
+    return fixed_start(init)
+
+
+def backends_for(genome: Genome, which: str | None, integrator: str | None) -> dict:
+    """{name: backend}: the champion's physics options where they apply to that backend."""
+    physics = genome.meta.get("physics") or {}
+    home = physics.get("backend", "analytic")
+    names = ("analytic", "mujoco") if which == "both" else ((which or home),)
+    out = {}
+    for name in names:
+        integ = integrator or physics.get("integrator", "rk4")
+        opts = {"cart_friction": physics["cart_friction"]} if name == home and physics.get("cart_friction") else {}
+        try:
+            out[name] = make_backend(name, integrator=integ, **opts)
+        except (PhysicsError, ModelError, ValueError) as err:
+            if integrator is not None:
+                raise
+            print(f"note: {name} cannot use the champion's {integ!r} ({err}); using rk4", file=sys.stderr)
+            out[name] = make_backend(name, integrator="rk4")
+    return out
+
+
+def divergence_step(a: np.ndarray, b: np.ndarray, threshold: float = DIVERGENCE) -> int | None:
+    """First decision where any state coordinate differs by more than threshold, or None."""
+    n = min(len(a), len(b))
+    over = np.flatnonzero(np.max(np.abs(a[:n] - b[:n]), axis=1) > threshold)
+    return int(over[0]) if len(over) else None
+
+
+def review(
+    genome: Genome, rec, backend: str | None = None, init: str = "champion", steps: int | None = None,
+    integrator: str | None = None, seed: int = 0,
+) -> dict:  # fmt: skip
+    """Simulate and log the champion on one or both backends; return a summary dict."""
+    start = start_state(genome, init, seed)
+    steps = steps or int(genome.meta.get("goal", TASK.goal))
+    sims = backends_for(genome, backend, integrator)
+    runs, summary = {}, {"start_state": [float(v) for v in start], "steps": steps, "backends": {}}
+    for i, (name, sim) in enumerate(sims.items()):
+        states, forces = recording.log_champion(rec, name, genome, sim, start=start, max_steps=steps,
+                                                offset=(0.0, i * SIDE_BY_SIDE, 0.0), label=name)  # fmt: skip
+        runs[name] = (states, forces)
+        summary["backends"][name] = {"physics": sim.describe(), "decisions": len(forces),
+                                     "balanced": len(forces) >= steps}  # fmt: skip
+    if len(runs) == 2:
+        a, b = runs["analytic"], runs["mujoco"]
+        rows = recording.log_difference(rec, "difference", a, b, names=("mujoco", "analytic"))
+        n = rows
+        summary["difference"] = {
+            "rows": rows,
+            "max_abs": {k: float(np.max(np.abs(b[0][:n, c] - a[0][:n, c]))) for k, c in recording.STATE_COLUMN.items()},
+            "divergence_step": divergence_step(a[0], b[0]),
+            "first_force_change": next((int(t) for t in np.flatnonzero(a[1][: n - 1] != b[1][: n - 1])[:1]), None),
+        }  # fmt: skip
+    recording.send_blueprint(rec, recording.build_blueprint(list(runs), together=len(runs) > 1,
+                                                            difference="difference" if len(runs) > 1 else None))  # fmt: skip
+    return summary
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Command-line entry point."""
+    ap = build_parser()
+    args = ap.parse_args(argv)
+    try:
+        genome = Genome.load(args.champion)
+    except GenomeError as err:
+        ap.error(str(err))
+    rrd = args.rrd
+    if rrd is None and not args.spawn and args.connect is None:
+        rrd = args.champion.with_suffix(".rrd")
+    try:
+        rec = recording.open_recording(rrd, spawn=args.spawn, connect=args.connect, app_id="cgpann-review")
+    except recording.ViewerUnavailable as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 3
+    except OSError as err:
+        ap.error(f"cannot write {rrd}: {err}")
+    t0 = time.perf_counter()
+    try:
+        summary = review(genome, rec, args.backend, args.init, args.steps, args.integrator, args.seed)
+    except (PhysicsError, ModelError, ValueError) as err:
+        recording.close(rec)
+        ap.error(str(err))
+    recording.close(rec)
+    wall = time.perf_counter() - t0
+    for name, b in summary["backends"].items():
+        p = b["physics"]
+        status = "balanced" if b["balanced"] else "failed after"
+        print(f"{name} ({p['integrator']}, cart friction {p['cart_friction']}): {status} {b['decisions']} decisions")
+    d = summary.get("difference")
+    if d:
+        div = d["divergence_step"]
+        print(f"mujoco - analytic over {d['rows']} rows: max |dx| {d['max_abs']['x']:.3g} m, "
+              f"|dtheta1| {d['max_abs']['theta1']:.3g}, |dtheta2| {d['max_abs']['theta2']:.3g} rad; "
+              f"states part by > {DIVERGENCE:g} at decision {div if div is not None else 'never'}, "
+              f"first different force at {d['first_force_change']}")  # fmt: skip
+    where = rrd if rrd is not None else "the viewer"
+    print(f"logged to {where} in {wall:.2f} s" + (f" ({Path(rrd).stat().st_size} bytes); open it with: rerun {rrd}"
+                                                   if rrd is not None else ""))  # fmt: skip
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
