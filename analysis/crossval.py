@@ -625,51 +625,7 @@ def friction_comparison(n: int = 4000, seed: int = 0, survival: dict | None = No
         ),
     }
     out["max_steps"] = survival["max_steps"]
-    out["passive_callback_rk4"] = passive_callback_coulomb(n_passive_starts, n_passive_decisions, seed)
     return out
-
-
-def passive_callback_coulomb(n_starts: int = 20, n_decisions: int = 200, seed: int = 0) -> dict:
-    """RK4 with -mu_c sgn(x_dot) applied in mjcb_passive (every RK4 stage) vs the analytic RK4 Coulomb.
-
-    The callback is a Python function (slow, process-global), installed only for this
-    measurement and always removed afterwards.
-    """
-    rng = np.random.default_rng(seed + 1)
-    starts = trajectory_starts(rng, n_starts)
-    forces = bang_bang(rng, n_starts, n_decisions)
-    mu_c = PHYSICS.cart_friction
-    ana = make_backend("analytic", cart_friction="coulomb")
-    sim = make_backend("mujoco", cart_friction="off")  # frictionloss zeroed, no qfrc_applied friction
-    m, d = sim.model, mujoco.MjData(sim.model)
-
-    def passive(model, data):
-        if model is m or model._address == m._address:
-            data.qfrc_passive[0] -= mu_c * np.sign(data.qvel[0])
-
-    runs = []
-    mujoco.set_mjcb_passive(passive)
-    try:
-        for s, f in zip(starts, forces, strict=True):
-            mujoco.mj_resetData(m, d)
-            d.qpos[:], d.qvel[:] = s[[0, 2, 4]], s[[1, 3, 5]]
-            traj = np.empty((n_decisions + 1, 6))
-            traj[0] = s
-            for t, u in enumerate(f):
-                d.ctrl[0] = u
-                mujoco.mj_step(m, d, nstep=sim.substeps)
-                traj[t + 1] = (d.qpos[0], d.qvel[0], d.qpos[1], d.qvel[1], d.qpos[2], d.qvel[2])
-            runs.append(traj)
-    finally:
-        mujoco.set_mjcb_passive(None)
-    ra = _rollouts(ana, starts, forces)
-    rq = _rollouts(make_backend("mujoco", cart_friction="coulomb"), starts, forces)
-    return {
-        "n_starts": n_starts,
-        "n_decisions": n_decisions,
-        "passive callback": _curve_stats(_state_error(np.stack(runs), ra)),
-        "qfrc_applied (coulomb mode)": _curve_stats(_state_error(rq, ra)),
-    }
 
 
 # ----------------------------------------------------------------------------- driver
@@ -822,13 +778,13 @@ def to_markdown(results: dict) -> str:
         "(and errors at decision 1-10 of 1e-15..1e-13) means the two simulators are the same map up to "
         "round-off. Open loop the poles fall within about a second; the swinging motion that follows amplifies "
         "differences far more slowly than the upright instability, so the measured horizons are longer than "
-        "that estimate, and what growth there is later is chaotic amplification of round-off, not model error. With friction on, semi-implicit vs semi-implicit "
-        "in `coulomb` mode still agrees to round-off (both sample sgn(x_dot) once per step). RK4 in `coulomb` "
-        "mode does not: MuJoCo holds the friction sampled at the start of each 0.01 s step through the four "
-        "RK4 stages, the analytic RK4 re-evaluates sgn at every stage, so in a step where x_dot reverses "
-        "they differ by 2 mu_c for part of the step: delta x_ddot ~ 2 mu_c / 1.1 kg ~ 1e-3 m/s^2, i.e. "
-        "~1e-5 m/s in x_dot and ~15x that in theta2_dot (theta2_ddot = -3/(4 l2) x_ddot + ...) after one "
-        "step, which the instability then amplifies. `frictionloss` differs from Coulomb wherever |x_dot| is "
+        "that estimate, and what growth there is later is chaotic amplification of round-off, not model error. "
+        "With friction on, MuJoCo's `coulomb` mode adds -mu_c sgn(x_dot) to qfrc_passive from a compiled "
+        "passive callback, which MuJoCo calls at every RK4 stage with that stage's velocity, exactly where the "
+        "analytic RK4 evaluates sgn; so both integrators still agree to round-off, except that where x_dot "
+        "passes through zero inside a step, a round-off difference in a stage velocity can flip sgn there "
+        "(a 2 mu_c jump), which is why the friction-on rows sit a little above the friction-off ones. "
+        "`frictionloss` is a different friction law wherever |x_dot| is "
         "below ~0.1 m/s (section 5), i.e. far more often, so its horizon is shorter still."
     )
     L.append("")
@@ -941,15 +897,6 @@ def to_markdown(results: dict) -> str:
         "Trajectory effect: section 2's friction-on rows."
     )
     L.append("")
-    pc = fr["passive_callback_rk4"]
-    L.append(
-        f"RK4 with friction on, {pc['n_starts']} starts x {pc['n_decisions']} decisions (section 2's set-up): "
-        "MuJoCo with the Coulomb force applied in a passive-force callback (evaluated at every RK4 stage) "
-        "against the analytic RK4 Coulomb, next to the backend's `coulomb` mode (qfrc_applied, sampled per step):"
-    )
-    L.append("")
-    L.extend(_curve_table({k: v for k, v in pc.items() if isinstance(v, dict)}))
-    L.append("")
     L.append(f"Closed-loop survival (cap {fr['max_steps']}), reference controllers:")
     L.append("")
     L.extend(_reference_table(fr["reference_controllers"]))
@@ -959,23 +906,22 @@ def to_markdown(results: dict) -> str:
     L.append("### Decision")
     L.append("")
     L.append(
-        'The MuJoCo backend should default to `cart_friction="coulomb"`. Its job is to be an independent '
+        'The MuJoCo backend defaults to `cart_friction="coulomb"`. Its job is to be an independent '
         "implementation of the paper's physics, so that a disagreement between the backends means a bug. "
         "With `coulomb` the friction law is the paper's: accelerations match the closed form to round-off "
-        "and semi-implicit trajectories match to the round-off horizon. `frictionloss` is a different law "
+        "and RK4 and semi-implicit trajectories match to the round-off horizon. `frictionloss` is a different law "
         "(sign set by the acceleration below ~0.1 m/s, static friction at rest; up to 2 mu_c from Coulomb); "
         "it stays available as the MuJoCo-native option. On closed-loop survival the choice is at the chaos "
         "floor: every perturbation here (either MuJoCo friction mode, or cart friction switched off "
         "altogether) flips the survival class of a few percent of controller/start pairs, because a "
         "bang-bang closed loop amplifies any difference, down to round-off. "
-        "Limitation of `coulomb`: -mu_c sgn(x_dot) is sampled once per MuJoCo step (qfrc_applied set before "
-        "mj_step), so RK4's stages do not see a velocity reversal inside a 0.01 s step, whereas the analytic "
-        "RK4 re-evaluates sgn at every stage. In such a step the two differ by 2 mu_c for part of the step "
-        "(~1e-5 m/s in x_dot, ~1e-4 rad/s in theta2_dot), so RK4 `coulomb` trajectories diverge almost as "
-        "early as `frictionloss` ones (section 2). The fix is to apply the Coulomb force in MuJoCo's "
-        "passive-force callback (`mjcb_passive`), which runs at every RK4 stage: with it RK4 vs RK4 with "
-        "friction on agrees to round-off (the passive-callback rows above). The callback is process-global, "
-        "so a production version should be a compiled (numba cfunc) callback that reads mu_c per model."
+        "How `coulomb` is applied: MuJoCo's frictionloss constraint is switched off and a compiled (numba "
+        "cfunc) `mjcb_passive` callback adds -mu_c sgn(x_dot) to qfrc_passive, with mu_c read from the "
+        "model's own frictionloss. MuJoCo calls it at every RK4 stage, so friction is re-evaluated with each "
+        "stage's velocity exactly as in the analytic RK4 (an earlier version set it once per step through "
+        "qfrc_applied and lost agreement after ~49 decisions). The callback is process-global; it acts only "
+        "on the mjData of live `coulomb` backends (a registry keyed by address, cleared when a backend is "
+        "collected), and the backend refuses to run if another passive callback has replaced it."
     )
     L.append("")
     return "\n".join(L)

@@ -300,3 +300,43 @@ def test_failure_at_start_counts_zero(analytic, mujoco_backend):
         assert sim.evaluate(constant_network(1), start[None], 10)[0] == 0
         states, forces = sim.trajectory(constant_network(1), start, 10)
         assert len(states) == 1 and len(forces) == 0
+
+
+def test_rk4_coulomb_agrees():
+    """Coulomb friction is re-evaluated at every RK4 stage on both backends (MuJoCo: the passive callback).
+
+    Where x_dot passes through zero inside a step a round-off difference in a stage velocity can flip
+    sgn (a 2 mu_c jump), so the bound is the friction-off one times a small margin, 1e-9 over 100 decisions.
+    """
+    rng = np.random.default_rng(7)
+    ana, mj = make_backend("analytic"), make_backend("mujoco")  # both default to Coulomb
+    worst = 0.0
+    for _ in range(20):
+        s = rng.uniform(-0.3, 0.3, 6)
+        f = rng.choice([-10.0, 10.0], 100)
+        worst = max(worst, float(np.max(np.abs(ana.rollout(s, f) - mj.rollout(s, f)))))
+    assert worst < 1e-9
+
+
+def test_coulomb_callback_touches_only_its_own_data():
+    rng = np.random.default_rng(8)
+    s, f = rng.normal(size=(200, 6)), rng.uniform(-10, 10, 200)
+    alive = make_backend("mujoco", cart_friction="coulomb")  # installs the global callback
+    off = make_backend("mujoco", cart_friction="off").accelerations(s, f)
+    np.testing.assert_allclose(off, make_backend("analytic", cart_friction="off").accelerations(s, f), atol=1e-11)
+    assert np.max(np.abs(alive.accelerations(s, f) - off)) > 1e-4  # and the Coulomb one does see friction
+
+
+def test_replaced_passive_callback_is_refused():
+    import mujoco
+
+    from cgpann.physics import PhysicsError
+
+    sim = make_backend("mujoco")
+    mujoco.set_mjcb_passive(lambda m, d: None)
+    try:
+        with pytest.raises(PhysicsError, match="passive callback"):
+            sim.rollout(np.zeros(6), np.ones(3))
+    finally:
+        mujoco.set_mjcb_passive(None)
+    sim.rollout(np.zeros(6), np.ones(3))  # re-installed on the next call

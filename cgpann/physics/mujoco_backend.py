@@ -9,11 +9,14 @@ from __future__ import annotations
 import ctypes
 import glob
 import os
+import weakref
 from pathlib import Path
 
 import mujoco
 import numba
 import numpy as np
+from numba import types
+from numba.extending import intrinsic
 
 from cgpann.network import Network, failed, network_force
 from cgpann.params import PHYSICS, TASK, CartPoleParams
@@ -28,10 +31,10 @@ from cgpann.physics.base import (
 from cgpann.physics.model import DEFAULT_MODEL_PATH, load_model
 
 INTEGRATORS = ("rk4", "semi-implicit")
-# coulomb (default): the model's frictionloss value mu_c applied as the paper's Coulomb
-#   force -mu_c sgn(x_dot) (a generalized force set at the start of every MuJoCo step,
-#   so RK4's inner stages do not see a velocity reversal inside a step), with MuJoCo's
-#   frictionloss constraint switched off;
+# coulomb (default): the paper's Coulomb force -mu_c sgn(x_dot), mu_c read from the
+#   model's frictionloss, added to qfrc_passive by a compiled MuJoCo passive callback,
+#   so it is re-evaluated at every RK4 stage exactly as the equations are (MuJoCo's
+#   frictionloss constraint is switched off);
 # frictionloss: MuJoCo's own soft dry friction from the model, which equals Coulomb while
 #   |x_dot| > ~0.2 m/s but differs by up to 2 mu_c below that and acts as static
 #   friction at rest (measured in analysis/crossval);
@@ -56,6 +59,90 @@ for _fn in (_mj_step, _mj_forward, _mj_reset):
     _fn.restype = None
 
 
+# --- Exact Coulomb cart friction through mjcb_passive -----------------------------------
+# MuJoCo's passive callback is process-global, so it only acts on the mjData registered
+# here: each row holds (mjData address, qvel address, qfrc_passive address, mu_c bits).
+# A backend registers its data on creation and a finalizer clears the row when the
+# backend is collected, so a recycled address is never mistaken for ours.
+_REGISTRY_SIZE = 256
+_REGISTRY = np.zeros((_REGISTRY_SIZE, 4), dtype=np.int64)
+_REGISTRY_ADDR = _REGISTRY.ctypes.data
+
+
+@intrinsic
+def _f64_pointer(typingctx, addr):
+    sig = types.CPointer(types.float64)(types.int64)
+
+    def codegen(context, builder, signature, args):
+        return builder.inttoptr(args[0], context.get_value_type(types.CPointer(types.float64)))
+
+    return sig, codegen
+
+
+@intrinsic
+def _i64_pointer(typingctx, addr):
+    sig = types.CPointer(types.int64)(types.int64)
+
+    def codegen(context, builder, signature, args):
+        return builder.inttoptr(args[0], context.get_value_type(types.CPointer(types.int64)))
+
+    return sig, codegen
+
+
+@intrinsic
+def _address_of(typingctx, ptr):
+    sig = types.int64(types.voidptr)
+
+    def codegen(context, builder, signature, args):
+        return builder.ptrtoint(args[0], context.get_value_type(types.int64))
+
+    return sig, codegen
+
+
+@numba.cfunc(types.void(types.voidptr, types.voidptr), nopython=True)
+def _coulomb_passive(m, d):
+    """mjcb_passive: qfrc_passive[0] -= mu_c sgn(qvel[0]) for registered mjData only."""
+    rows = numba.carray(_i64_pointer(_REGISTRY_ADDR), (_REGISTRY_SIZE, 4))
+    mus = numba.carray(_f64_pointer(_REGISTRY_ADDR), (_REGISTRY_SIZE, 4))
+    addr = _address_of(d)
+    for i in range(_REGISTRY_SIZE):
+        if rows[i, 0] == addr:
+            v = numba.carray(_f64_pointer(rows[i, 1]), (1,))[0]
+            frc = numba.carray(_f64_pointer(rows[i, 2]), (1,))
+            if v > 0.0:
+                frc[0] -= mus[i, 3]
+            elif v < 0.0:
+                frc[0] += mus[i, 3]
+            return
+
+
+def _install_coulomb_callback() -> None:
+    current = mujoco.get_mjcb_passive()
+    if current is None:
+        mujoco.set_mjcb_passive(_coulomb_passive.ctypes)
+    elif current is not _coulomb_passive.ctypes:
+        raise PhysicsError(
+            "cart_friction='coulomb' needs MuJoCo's passive callback (mjcb_passive), but another one is "
+            "installed in this process; remove it or use cart_friction='frictionloss'"
+        )
+
+
+def _register_coulomb(data: mujoco.MjData, mu_c: float) -> int:
+    free = np.flatnonzero(_REGISTRY[:, 0] == 0)
+    if len(free) == 0:
+        raise PhysicsError(f"more than {_REGISTRY_SIZE} live MuJoCo backends with Coulomb friction in one process")
+    row = int(free[0])
+    _REGISTRY[row, 1] = data.qvel.ctypes.data
+    _REGISTRY[row, 2] = data.qfrc_passive.ctypes.data
+    _REGISTRY[row, 3] = np.float64(mu_c).view(np.int64)
+    _REGISTRY[row, 0] = data._address  # last: the row goes live only once complete
+    return row
+
+
+def _unregister_coulomb(row: int) -> None:
+    _REGISTRY[row, :] = 0
+
+
 @numba.njit(inline="always")
 def _set_state(mp, dp, qpos, qvel, s):
     _mj_reset(mp, dp)
@@ -68,38 +155,33 @@ def _get_state(qpos, qvel, s):
 
 
 @numba.njit(inline="always")
-def _decision(mp, dp, qvel, ctrl, qfrc, force, substeps, mu_c):
+def _decision(mp, dp, ctrl, force, substeps):
     ctrl[0] = force
     for _ in range(substeps):
-        if mu_c > 0.0:
-            v = qvel[0]
-            qfrc[0] = -mu_c if v > 0.0 else (mu_c if v < 0.0 else 0.0)
         _mj_step(mp, dp)
 
 
 @numba.njit(nogil=True)
-def _accelerations(mp, dp, qpos, qvel, ctrl, qfrc, qacc, states, forces, mu_c, out):
+def _accelerations(mp, dp, qpos, qvel, ctrl, qacc, states, forces, out):
     for i in range(states.shape[0]):
         s = states[i]
         _set_state(mp, dp, qpos, qvel, s)
         ctrl[0] = forces[i]
-        if mu_c > 0.0:
-            qfrc[0] = -mu_c if s[1] > 0.0 else (mu_c if s[1] < 0.0 else 0.0)
         _mj_forward(mp, dp)
         out[i, 0], out[i, 1], out[i, 2] = qacc[0], qacc[1], qacc[2]
 
 
 @numba.njit(nogil=True)
-def _rollout(mp, dp, qpos, qvel, ctrl, qfrc, s0, forces, substeps, mu_c, out):
+def _rollout(mp, dp, qpos, qvel, ctrl, s0, forces, substeps, out):
     _set_state(mp, dp, qpos, qvel, s0)
     out[0] = s0
     for t in range(forces.shape[0]):
-        _decision(mp, dp, qvel, ctrl, qfrc, forces[t], substeps, mu_c)
+        _decision(mp, dp, ctrl, forces[t], substeps)
         _get_state(qpos, qvel, out[t + 1])
 
 
 @numba.njit(nogil=True)
-def _evaluate(mp, dp, qpos, qvel, ctrl, qfrc, starts, max_steps, substeps, mu_c,
+def _evaluate(mp, dp, qpos, qvel, ctrl, starts, max_steps, substeps,
               fns, fan, src, w, outs, fmag, xlim, alim, out):  # fmt: skip
     buf = np.empty(6 + fns.shape[0])
     s = np.empty(6)
@@ -110,7 +192,7 @@ def _evaluate(mp, dp, qpos, qvel, ctrl, qfrc, starts, max_steps, substeps, mu_c,
         if not failed(s, xlim, alim):
             while t < max_steps:
                 f = network_force(s, buf, fns, fan, src, w, outs, fmag)
-                _decision(mp, dp, qvel, ctrl, qfrc, f, substeps, mu_c)
+                _decision(mp, dp, ctrl, f, substeps)
                 _get_state(qpos, qvel, s)
                 if failed(s, xlim, alim):
                     break
@@ -119,7 +201,7 @@ def _evaluate(mp, dp, qpos, qvel, ctrl, qfrc, starts, max_steps, substeps, mu_c,
 
 
 @numba.njit(nogil=True)
-def _trajectory(mp, dp, qpos, qvel, ctrl, qfrc, start, max_steps, substeps, mu_c,
+def _trajectory(mp, dp, qpos, qvel, ctrl, start, max_steps, substeps,
                 fns, fan, src, w, outs, fmag, xlim, alim, states, forces):  # fmt: skip
     buf = np.empty(6 + fns.shape[0])
     _set_state(mp, dp, qpos, qvel, start)
@@ -130,7 +212,7 @@ def _trajectory(mp, dp, qpos, qvel, ctrl, qfrc, start, max_steps, substeps, mu_c
     while t < max_steps:
         f = network_force(states[t], buf, fns, fan, src, w, outs, fmag)
         forces[t] = f
-        _decision(mp, dp, qvel, ctrl, qfrc, f, substeps, mu_c)
+        _decision(mp, dp, ctrl, f, substeps)
         t += 1
         _get_state(qpos, qvel, states[t])
         if failed(states[t], xlim, alim):
@@ -176,14 +258,19 @@ class MujocoBackend(Backend):
         else:
             m.opt.integrator = mujoco.mjtIntegrator.mjINT_EULER
             m.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_EULERDAMP
-        self._mu_c = float(m.dof_frictionloss[0]) if cart_friction == "coulomb" else 0.0
+        self.mu_c = float(m.dof_frictionloss[0]) if cart_friction == "coulomb" else 0.0
         if cart_friction != "frictionloss":
             m.dof_frictionloss[0] = 0.0
         self.data = mujoco.MjData(m)
+        if cart_friction == "coulomb":
+            _install_coulomb_callback()
+            weakref.finalize(self, _unregister_coulomb, _register_coulomb(self.data, self.mu_c))
 
     def _views(self) -> tuple:
+        if self.cart_friction == "coulomb":
+            _install_coulomb_callback()  # re-check: someone may have replaced or removed it
         d = self.data
-        return (self.model._address, d._address, d.qpos, d.qvel, d.ctrl, d.qfrc_applied)
+        return (self.model._address, d._address, d.qpos, d.qvel, d.ctrl)
 
     def describe(self) -> dict:
         """The backend's configuration, with the model file and MuJoCo version."""
@@ -194,7 +281,7 @@ class MujocoBackend(Backend):
         s = check_states(states)
         f = check_forces(forces, len(s))
         out = np.empty((len(s), 3))
-        _accelerations(*self._views(), self.data.qacc, s, f, self._mu_c, out)
+        _accelerations(*self._views(), self.data.qacc, s, f, out)
         return out
 
     def rollout(self, initial_state: np.ndarray, forces: np.ndarray) -> np.ndarray:
@@ -204,14 +291,14 @@ class MujocoBackend(Backend):
             raise PhysicsError("rollout takes a single initial state of shape (6,)")
         f = check_forces(forces)
         out = np.empty((len(f) + 1, 6))
-        _rollout(*self._views(), s0[0], f, self.substeps, self._mu_c, out)
+        _rollout(*self._views(), s0[0], f, self.substeps, out)
         return out
 
     def evaluate(self, network: Network, starts: np.ndarray, max_steps: int = TASK.goal) -> np.ndarray:
         """Decisions each start state survives under the controller, capped at max_steps."""
         s = check_states(starts, "starts")
         out = np.empty(len(s), dtype=np.int64)
-        _evaluate(*self._views(), s, check_steps(max_steps), self.substeps, self._mu_c, *network.arrays(),
+        _evaluate(*self._views(), s, check_steps(max_steps), self.substeps, *network.arrays(),
                   TASK.force, TASK.track_limit, TASK.angle_limit, out)  # fmt: skip
         return out
 
@@ -224,6 +311,6 @@ class MujocoBackend(Backend):
             raise PhysicsError("trajectory takes a single start state of shape (6,)")
         n = check_steps(max_steps)
         states, forces = np.empty((n + 1, 6)), np.empty(n)
-        t = _trajectory(*self._views(), s[0], n, self.substeps, self._mu_c, *network.arrays(),
+        t = _trajectory(*self._views(), s[0], n, self.substeps, *network.arrays(),
                         TASK.force, TASK.track_limit, TASK.angle_limit, states, forces)  # fmt: skip
         return states[: t + 1].copy(), forces[:t].copy()
