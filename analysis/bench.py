@@ -248,8 +248,13 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="small sizes, for a smoke test")
     ap.add_argument("--out", default="results/bench.json", help="JSON output (default results/bench.json)")
-    ap.add_argument("--cell", choices=("analytic", "mujoco"), action="append", default=[],
-                    help="also time a full 50-run cell of the paper on this backend (minutes)")
+    ap.add_argument(
+        "--cell",
+        choices=("analytic", "mujoco"),
+        action="append",
+        default=[],
+        help="also time a full 50-run cell of the paper on this backend (minutes)",
+    )
     ap.add_argument("--cell-runs", type=int, default=50)
     ap.add_argument("--workers", type=int, default=2)
     args = ap.parse_args(argv)

@@ -1,0 +1,642 @@
+"""The paper's experiments (Tables II-IV, generalization, backend effect) as one resumable study.
+
+    python -m analysis.study [--backend analytic|mujoco] [--runs 50] [--workers K]
+                             [--cells GLOB ...] [--out DIR] [--resume] [--quick]
+                             [--executor local|ray [--address auto|HOST:PORT]]
+
+Reading order of this file: the paper's figures, the cells (what is run), the run
+files (how one finished run is stored and checked), one task (what a worker does),
+the executors (local processes or Ray), and the command line.
+
+Every finished run is written atomically to ``DIR/runs/<cell>/seed-<S>.json`` (with
+its champion beside it) by the driver process as soon as it completes. Running the
+same command again skips every run whose file exists and parses, and re-runs any
+file that is corrupt (it is moved aside as ``*.corrupt`` and reported). A run that
+reaches the evaluation budget is recorded as a failure at the budget, never dropped.
+At the end (and with ``--report-only``) ``DIR/report.md``, ``DIR/report.json`` and the
+PNG figures are written from the run files (see analysis/report.py).
+"""
+
+from __future__ import annotations
+
+import argparse
+import fnmatch
+import json
+import os
+import platform
+import sys
+import time
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
+from pathlib import Path
+
+from cgpann.baselines import WeightsESConfig, run_weights_es
+from cgpann.experiment import RunConfig, backend_for, run_evolution
+from cgpann.params import TASK
+from cgpann.provenance import versions
+
+RUN_FORMAT = "cgpann-study-run/1"
+STUDY_FORMAT = "cgpann-study/1"
+
+# ---------------------------------------------------------------------------------------
+# The paper's figures (facts.md section 4): mean evaluations over 50 runs.
+# ---------------------------------------------------------------------------------------
+
+# (size, rate, outputs) -> mean evaluations; None where the printed figure is not legible.
+PAPER_TABLE_II = {
+    (5, 0.1, 1): 205, (5, 0.1, 4): 241, (10, 0.1, 1): 93, (10, 0.1, 4): 157, (15, 0.1, 1): 77, (15, 0.1, 4): 77,
+    (5, 0.2, 1): 141, (5, 0.2, 4): 117, (10, 0.2, 1): 97, (10, 0.2, 4): 133, (15, 0.2, 1): 93, (15, 0.2, 4): 93,
+}  # fmt: skip
+PAPER_TABLE_III = {
+    (5, 0.1, 1): 1183, (5, 0.1, 4): None, (10, 0.1, 1): 437, (10, 0.1, 4): 333, (15, 0.1, 1): 181, (15, 0.1, 4): 93,
+    (5, 0.2, 1): 297, (5, 0.2, 4): 121, (10, 0.2, 1): 205, (10, 0.2, 4): 133, (15, 0.2, 1): 162, (15, 0.2, 4): 93,
+}  # fmt: skip
+PAPER_NOTES = {
+    ("III", 5, 0.1, 4): "not legible in the paper",
+    ("III", 5, 0.2, 4): 'printed "12.1", read as 121',
+}
+# Paper Table IV. The peer figures come from the canonical benchmark (continuous force,
+# long pole at 0.07 rad, RK4), not from the paper's own setup.
+LITERATURE_TABLE_IV = {"CNE": 22100, "SANE": 12600, "ESP": 3800, "NEAT": 3600, "CoSyNE": 954, "CGPANN": 77}
+PAPER_GENERALIZATION = 532  # mean successes out of 625 over 28 champions
+
+SIZES = (5, 10, 15)
+RATES = (0.1, 0.2)
+OUTPUTS = (1, 4)
+
+# ---------------------------------------------------------------------------------------
+# Cells: one configuration run with seeds first_seed .. first_seed + runs - 1.
+# ---------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Cell:
+    """One row of a table: an id, what it compares to, and the run configuration."""
+
+    id: str
+    group: str  # "II", "III", "IV", "backend"
+    config: RunConfig | WeightsESConfig
+    label: str
+    paper: float | None = None
+    note: str = ""
+
+    @property
+    def method(self) -> str:
+        return self.config.method
+
+
+@dataclass(frozen=True)
+class Settings:
+    """Study-wide settings that shape every cell."""
+
+    backend: str = "analytic"
+    sizes: tuple[int, ...] = SIZES
+    max_evals: int = 100_000
+    goal: int = TASK.goal
+    hidden: int = 5  # hidden neurons of the weight-only baseline
+
+
+def define_cells(s: Settings) -> list[Cell]:
+    """Every cell of the study, in the order they are run and reported."""
+    common = {"max_evals": s.max_evals, "goal": s.goal}
+    cells: list[Cell] = []
+    for group, init, paper in (("II", "zero", PAPER_TABLE_II), ("III", "random", PAPER_TABLE_III)):
+        for rate in RATES:
+            for size in s.sizes:
+                for outputs in OUTPUTS:
+                    cfg = RunConfig(backend=s.backend, rows=size, cols=size, outputs=outputs, mutation_rate=rate,
+                                    init=init, init_draw="run", **common)  # fmt: skip
+                    start = "zero start" if init == "zero" else "random start (drawn once per run)"
+                    cells.append(Cell(f"{group}-{size}x{size}-r{rate:g}-o{outputs}", group, cfg,
+                                      f"{size}x{size}, rate {rate:g}, {outputs} output(s), {start}",
+                                      paper.get((size, rate, outputs)), PAPER_NOTES.get((group, size, rate, outputs), "")))  # fmt: skip
+    big = max(s.sizes)
+    headline = {"rows": big, "cols": big, "outputs": 4, "mutation_rate": 0.1}
+    canonical = RunConfig(backend=s.backend, init="canonical", **headline, **common)
+    cells += [
+        Cell("IV-cgpann", "IV", canonical, f"CGPANN (1+4)-ES, {big}x{big}, rate 0.1, 4 outputs",
+             LITERATURE_TABLE_IV["CGPANN"] if big == 15 else None,
+             "the paper's 77 is its zero-start 15x15 cell, not the canonical start"),
+        Cell("IV-random-search", "IV", RunConfig(backend=s.backend, init="canonical", method="random-search",
+                                                 **headline, **common),
+             f"random search over the same {big}x{big} CGPANN genotype"),
+        Cell("IV-weights-es", "IV", WeightsESConfig(backend=s.backend, init="canonical", hidden=s.hidden,
+                                                    mutation_rate=0.1, **common),
+             f"(1+4)-ES on the weights of a fixed 6-{s.hidden}-1 tanh network, rate 0.1"),
+    ]  # fmt: skip
+    for backend, integrator in (("mujoco", "rk4"), ("analytic", "euler"), ("analytic", "rk4")):
+        cfg = RunConfig(backend=backend, integrator=integrator, init="zero", **headline, **common)
+        what = (
+            "explicit Euler, 1 step per decision (the paper's)"
+            if integrator == "euler"
+            else "RK4, 2 steps per decision"
+        )
+        cells.append(Cell(f"backend-{backend}-{integrator}", "backend", cfg,
+                          f"{backend} {what}; {big}x{big}, rate 0.1, 4 outputs, zero start",
+                          PAPER_TABLE_II.get((big, 0.1, 4))))  # fmt: skip
+    return cells
+
+
+def select_cells(cells: list[Cell], patterns: Iterable[str] | None) -> list[Cell]:
+    """The cells whose id matches any glob pattern (all cells when no pattern is given)."""
+    patterns = list(patterns or [])
+    if not patterns:
+        return cells
+    chosen = [c for c in cells if any(fnmatch.fnmatchcase(c.id, p) for p in patterns)]
+    unmatched = [p for p in patterns if not any(fnmatch.fnmatchcase(c.id, p) for c in cells)]
+    if unmatched:
+        raise StudyError(f"no cell matches {unmatched}; cell ids: {', '.join(c.id for c in cells)}")
+    return chosen
+
+
+def storage_ids(cells: list[Cell]) -> dict[str, str]:
+    """Cell id -> the folder its runs live in: cells with the same configuration share one.
+
+    E.g. ``backend-analytic-rk4`` is ``II-15x15-r0.1-o4`` on the analytic backend, so its
+    runs are not run twice. The first cell (in definition order) owns the folder.
+    """
+    owner: dict[str, str] = {}
+    first_by_config: dict[str, str] = {}
+    for c in cells:
+        key = json.dumps(c.config.as_dict(), sort_keys=True)
+        owner[c.id] = first_by_config.setdefault(key, c.id)
+    return owner
+
+
+class StudyError(Exception):
+    """A problem the user must resolve (bad option, mismatched run files, missing Ray)."""
+
+
+# ---------------------------------------------------------------------------------------
+# Run files: DIR/runs/<storage id>/seed-<S>.json plus seed-<S>.champion.json
+# ---------------------------------------------------------------------------------------
+
+
+def write_json(path: Path, doc: dict) -> None:
+    """Write JSON atomically: a temporary file in the same folder, then os.replace."""
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    with open(tmp, "w") as fh:
+        json.dump(doc, fh, indent=1)
+        fh.flush()
+        os.fsync(fh.fileno())
+    os.replace(tmp, path)
+
+
+def run_path(out: Path, storage: str, seed: int) -> Path:
+    return out / "runs" / storage / f"seed-{seed}.json"
+
+
+def champion_path(out: Path, storage: str, seed: int) -> Path:
+    return out / "runs" / storage / f"seed-{seed}.champion.json"
+
+
+def normalized(config: RunConfig | WeightsESConfig) -> dict:
+    """The configuration as it reads back from JSON (tuples become lists, etc.)."""
+    return json.loads(json.dumps(config.as_dict()))
+
+
+class CorruptRun(Exception):
+    """A run file that cannot be counted (truncated, wrong seed, missing champion...)."""
+
+
+class ConfigMismatch(Exception):
+    """A valid run file made with another configuration than the cell's current one."""
+
+
+def load_run(path: Path, config: RunConfig | WeightsESConfig, seed: int) -> dict:
+    """Read and check one run file; raise CorruptRun or ConfigMismatch."""
+    try:
+        doc = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
+        raise CorruptRun(f"{path}: unreadable ({err})") from None
+    if not isinstance(doc, dict) or doc.get("format") != RUN_FORMAT:
+        raise CorruptRun(f"{path}: not a {RUN_FORMAT} document")
+    res = doc.get("result")
+    needed = ("seed", "success", "evaluations", "evaluations_performed", "best_fitness")
+    if not isinstance(res, dict) or any(k not in res for k in needed):
+        raise CorruptRun(f"{path}: result block missing or incomplete")
+    if doc.get("seed") != seed or res["seed"] != seed:
+        raise CorruptRun(f"{path}: records seed {res.get('seed')}, expected {seed}")
+    if not (champion_path(path.parent.parent.parent, path.parent.name, seed)).exists():
+        raise CorruptRun(f"{path}: its champion file is missing")
+    if doc.get("config") != normalized(config):
+        raise ConfigMismatch(f"{path}: made with another configuration")
+    return doc
+
+
+def scan(out: Path, cells: list[Cell], seeds: list[int], owners: dict[str, str]) -> tuple[dict, list, list]:
+    """Finished runs per storage id, the (storage, seed) pairs still to run, and corrupt files found.
+
+    Corrupt files are moved aside (``*.corrupt``) so they are re-run and never counted;
+    stale temporary files of killed writers are deleted. A file made with another
+    configuration stops the study: mixing configurations in one folder would be silent.
+    """
+    finished: dict[str, dict[int, dict]] = {}
+    todo, corrupt, mismatched = [], [], []
+    for c in cells:
+        storage = owners[c.id]
+        if storage in finished:
+            continue
+        folder = out / "runs" / storage
+        folder.mkdir(parents=True, exist_ok=True)
+        for tmp in folder.glob(".*.tmp"):
+            tmp.unlink(missing_ok=True)
+        finished[storage] = {}
+        for s in seeds:
+            p = run_path(out, storage, s)
+            if not p.exists():
+                todo.append((storage, s))
+                continue
+            try:
+                finished[storage][s] = load_run(p, c.config, s)
+            except CorruptRun as err:
+                aside = p.with_name(f"{p.name}.corrupt-{time.strftime('%Y%m%d-%H%M%S')}")
+                os.replace(p, aside)
+                corrupt.append(f"{err} -> moved to {aside.name}, will re-run")
+                todo.append((storage, s))
+            except ConfigMismatch as err:
+                mismatched.append(str(err))
+    if mismatched:
+        raise StudyError(
+            f"{len(mismatched)} run file(s) in {out} were made with another configuration (e.g. another "
+            f"--max-evals, --goal or --backend); use another --out folder. First: {mismatched[0]}"
+        )
+    return finished, todo, corrupt
+
+
+def load_finished(out: Path, cells: list[Cell], seeds: list[int], owners: dict[str, str]) -> dict[str, list[dict]]:
+    """Cell id -> its finished run documents (seed order), for the report; never modifies files."""
+    runs: dict[str, list[dict]] = {}
+    for c in cells:
+        docs = []
+        for s in seeds:
+            p = run_path(out, owners[c.id], s)
+            if p.exists():
+                try:
+                    docs.append(load_run(p, c.config, s))
+                except (CorruptRun, ConfigMismatch) as err:
+                    print(f"report: skipping {err}", file=sys.stderr)
+        runs[c.id] = docs
+    return runs
+
+
+# ---------------------------------------------------------------------------------------
+# One task: one seed of one cell, run in a worker (local process or Ray).
+# ---------------------------------------------------------------------------------------
+
+_SOURCE: dict | None = None
+
+
+def source_state() -> dict:
+    """A digest of the cgpann sources actually imported, and whether git sees them modified.
+
+    ``versions()`` records the git commit; with uncommitted edits the commit alone does not
+    pin the code that produced a run, the digest does.
+    """
+    global _SOURCE
+    if _SOURCE is None:
+        import hashlib
+        import subprocess
+
+        import cgpann
+
+        root = Path(cgpann.__file__).resolve().parent
+        h = hashlib.sha256()
+        for f in sorted(root.rglob("*.py")):
+            h.update(f.relative_to(root).as_posix().encode() + b"\0" + f.read_bytes())
+        try:
+            dirty = subprocess.run(["git", "-C", str(root.parent), "status", "--porcelain", "--", "cgpann"],
+                                   capture_output=True, text=True, timeout=5, check=False).stdout.strip()  # fmt: skip
+            modified = bool(dirty)
+        except (OSError, subprocess.SubprocessError):
+            modified = None
+        _SOURCE = {"cgpann_sha256": h.hexdigest(), "cgpann_modified_since_commit": modified}
+    return _SOURCE
+
+
+@dataclass(frozen=True)
+class Task:
+    storage: str
+    seed: int
+    config: RunConfig | WeightsESConfig
+    generalize: bool = True
+
+
+def execute(task: Task) -> dict:
+    """Run one seed, test its champion on the 625 starts, return the documents to write."""
+    from cgpann.generalize import generalization
+
+    if isinstance(task.config, WeightsESConfig):
+        result = run_weights_es(task.config, task.seed)
+        sim = backend_for(task.config.physics_config())
+    else:
+        result = run_evolution(task.config, task.seed)
+        sim = backend_for(task.config)
+    gen = generalization(result.champion, sim) if task.generalize else None
+    if gen is not None:
+        result.champion.meta["generalization"] = gen
+    run = {
+        "format": RUN_FORMAT,
+        "cell": task.storage,
+        "seed": task.seed,
+        "method": task.config.method,
+        "config": normalized(task.config),
+        "result": result.as_dict(),
+        "generalization": gen,
+        "champion_file": champion_path(Path("."), task.storage, task.seed).name,
+        "versions": versions(),
+        "source": source_state(),
+        "host": platform.node(),
+        "pid": os.getpid(),
+        "finished_at": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+    }
+    return {"run": run, "champion": result.champion.to_json()}
+
+
+def store(out: Path, task: Task, docs: dict) -> None:
+    """Write the champion, then the run file (so a run file always has its champion)."""
+    write_json(champion_path(out, task.storage, task.seed), docs["champion"])
+    write_json(run_path(out, task.storage, task.seed), docs["run"])
+
+
+# ---------------------------------------------------------------------------------------
+# Executors: each calls on_done(task, docs) in this process as every task finishes.
+# ---------------------------------------------------------------------------------------
+
+OnDone = Callable[[Task, dict], None]
+OnError = Callable[[Task, BaseException], None]
+
+
+def run_local(tasks: list[Task], workers: int, on_done: OnDone, on_error: OnError) -> None:
+    """Spread the tasks over ``workers`` spawned processes (in this process when workers is 1)."""
+    if workers <= 1:
+        for t in tasks:
+            try:
+                docs = execute(t)
+            except Exception as err:  # noqa: BLE001 - reported, the other runs go on
+                on_error(t, err)
+                continue
+            on_done(t, docs)
+        return
+    import multiprocessing
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"))
+    try:
+        pending = {pool.submit(execute, t): t for t in tasks}
+        while pending:
+            done, _ = wait(pending, timeout=60, return_when=FIRST_COMPLETED)
+            if not done:
+                print(f"  ... {len(pending)} runs pending, none finished in the last minute", file=sys.stderr)
+            for fut in done:
+                t = pending.pop(fut)
+                err = fut.exception()
+                if err is not None:
+                    on_error(t, err)
+                else:
+                    on_done(t, fut.result())
+    except BaseException:
+        procs = list((getattr(pool, "_processes", None) or {}).values())
+        pool.shutdown(wait=False, cancel_futures=True)
+        for p in procs:  # our own workers: stop them now rather than after their current run
+            p.terminate()
+        raise
+    pool.shutdown(wait=True)
+
+
+def run_ray(tasks: list[Task], address: str | None, workers: int, on_done: OnDone, on_error: OnError) -> None:
+    """Run the tasks as Ray tasks (one CPU each); the driver writes the files, as locally.
+
+    ``address`` None starts a local Ray instance with ``workers`` CPUs; "auto" or
+    "HOST:PORT" joins a running cluster. Every node needs this package installed.
+    """
+    try:
+        import ray
+    except ImportError:
+        raise StudyError("--executor ray needs Ray, an optional extra: pip install 'cgpann[ray]'") from None
+    if address is None:
+        ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
+    else:
+        ray.init(address=address, log_to_driver=False)
+    remote = ray.remote(num_cpus=1, max_retries=2)(execute)
+    refs = {remote.remote(t): t for t in tasks}
+    try:
+        while refs:
+            done, _ = ray.wait(list(refs), num_returns=1, timeout=60)
+            if not done:
+                print(f"  ... {len(refs)} ray tasks pending, none finished in the last minute", file=sys.stderr)
+            for ref in done:
+                t = refs.pop(ref)
+                try:
+                    docs = ray.get(ref)
+                except Exception as err:  # noqa: BLE001 - ray.exceptions.RayTaskError and friends
+                    on_error(t, err)
+                    continue
+                on_done(t, docs)
+    except BaseException:
+        for ref in refs:
+            ray.cancel(ref, force=True)
+        raise
+    finally:
+        ray.shutdown()
+
+
+# ---------------------------------------------------------------------------------------
+# Command line
+# ---------------------------------------------------------------------------------------
+
+QUICK = {"sizes": (5,), "runs": 3, "goal": 200, "max_evals": 1000}
+
+
+def positive_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {v}")
+    return v
+
+
+def size_list(text: str) -> tuple[int, ...]:
+    try:
+        sizes = tuple(int(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected sizes like 5,10,15, got {text!r}") from None
+    if not sizes or min(sizes) < 1:
+        raise argparse.ArgumentTypeError(f"grid sizes must be positive, got {text!r}")
+    return sizes
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="python -m analysis.study", description=__doc__.splitlines()[0],
+                                 formatter_class=argparse.ArgumentDefaultsHelpFormatter)  # fmt: skip
+    ap.add_argument("--backend", choices=("analytic", "mujoco"), default="analytic",
+                    help="physics of the Table II/III/IV cells (the backend-* cells fix their own)")  # fmt: skip
+    ap.add_argument("--runs", type=positive_int, default=None, help="runs per cell (default 50; --quick: 3)")
+    ap.add_argument("--seed", type=int, default=0, help="first seed; cell runs use seeds S .. S+runs-1")
+    ap.add_argument("--workers", type=positive_int, default=min(2, os.cpu_count() or 1))
+    ap.add_argument("--cells", nargs="+", default=None, metavar="GLOB", help="cell ids to run, e.g. 'II-15x15-*'")
+    ap.add_argument("--out", type=Path, default=None, help="default: results/study-<backend>[-quick]")
+    ap.add_argument("--resume", action="store_true",
+                    help="require DIR to hold a study already (running again resumes in any case)")  # fmt: skip
+    ap.add_argument("--max-evals", type=positive_int, default=None, help="budget per run (default 100000)")
+    ap.add_argument("--goal", type=positive_int, default=None, help=f"decisions to balance (default {TASK.goal})")
+    ap.add_argument("--sizes", type=size_list, default=None, help="grid sizes of Tables II/III (default 5,10,15)")
+    ap.add_argument("--hidden", type=positive_int, default=5, help="hidden neurons of the weight-only baseline")
+    ap.add_argument("--quick", action="store_true",
+                    help=f"smoke-test settings: {QUICK} (explicit options override them)")  # fmt: skip
+    ap.add_argument("--no-generalize", action="store_true", help="skip the 625-state test of the champions")
+    ap.add_argument("--executor", choices=("local", "ray"), default="local")
+    ap.add_argument("--address", default=None, help="Ray cluster: auto or HOST:PORT (default: start a local Ray)")
+    ap.add_argument("--list", action="store_true", help="list the selected cells and exit")
+    ap.add_argument("--report-only", action="store_true", help="write the report from the run files; run nothing")
+    ap.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    return ap
+
+
+def resolve(args: argparse.Namespace) -> tuple[Settings, int]:
+    """Study settings and runs per cell from the options (--quick fills what is not given)."""
+    q = QUICK if args.quick else {}
+    settings = Settings(
+        backend=args.backend,
+        sizes=args.sizes or q.get("sizes", SIZES),
+        max_evals=args.max_evals or q.get("max_evals", 100_000),
+        goal=args.goal or q.get("goal", TASK.goal),
+        hidden=args.hidden,
+    )
+    return settings, args.runs or q.get("runs", 50)
+
+
+def fmt_time(seconds: float) -> str:
+    seconds = int(round(seconds))
+    h, rem = divmod(seconds, 3600)
+    m, s = divmod(rem, 60)
+    return f"{h}h{m:02d}m" if h else (f"{m}m{s:02d}s" if m else f"{s}s")
+
+
+def record_invocation(out: Path, argv: list[str], settings: Settings, runs: int, seeds: list[int],
+                      cells: list[Cell], owners: dict[str, str]) -> dict:  # fmt: skip
+    """DIR/study.json: settings, seeds, cells and their configurations, and every invocation."""
+    path = out / "study.json"
+    doc = {}
+    if path.exists():
+        try:
+            doc = json.loads(path.read_text())
+        except (OSError, json.JSONDecodeError):
+            doc = {}
+    cell_docs = dict(doc.get("cells", {}))
+    for c in cells:
+        cell_docs[c.id] = {"group": c.group, "label": c.label, "storage": owners[c.id], "method": c.method,
+                           "paper": c.paper, "note": c.note, "config": normalized(c.config)}  # fmt: skip
+    invocations = list(doc.get("invocations", []))
+    invocations.append({"command": ["python", "-m", "analysis.study", *argv], "cwd": os.getcwd(),
+                        "started_at": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "host": platform.node(),
+                        "versions": versions()})  # fmt: skip
+    doc = {"format": STUDY_FORMAT, "settings": {**normalized_settings(settings), "runs": runs, "seeds": seeds},
+           "cells": cell_docs, "invocations": invocations}  # fmt: skip
+    write_json(path, doc)
+    return doc
+
+
+def normalized_settings(s: Settings) -> dict:
+    return {"backend": s.backend, "sizes": list(s.sizes), "max_evals": s.max_evals, "goal": s.goal,
+            "hidden": s.hidden}  # fmt: skip
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    ap = build_parser()
+    args = ap.parse_args(argv)
+    settings, runs = resolve(args)
+    try:
+        all_cells = define_cells(settings)
+        cells = select_cells(all_cells, args.cells)
+    except (StudyError, ValueError) as err:
+        ap.error(str(err))
+    owners = storage_ids(all_cells)
+    seeds = [args.seed + i for i in range(runs)]
+    if args.list:
+        for c in cells:
+            shared = f"  (runs shared with {owners[c.id]})" if owners[c.id] != c.id else ""
+            print(f"{c.id:28s} {c.label}{shared}")
+        return 0
+    out = args.out or Path("results") / f"study-{settings.backend}{'-quick' if args.quick else ''}"
+    if args.resume and not (out / "study.json").exists():
+        ap.error(f"--resume: {out} holds no study (no study.json)")
+    out.mkdir(parents=True, exist_ok=True)
+
+    try:
+        if args.report_only:
+            study = record_invocation(out, argv, settings, runs, seeds, cells, owners)
+            return write_report(out, cells, seeds, owners, settings, study, args)
+        finished, todo, corrupt = scan(out, cells, seeds, owners)  # refuses mismatched run files first
+        study = record_invocation(out, argv, settings, runs, seeds, cells, owners)
+    except StudyError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    for msg in corrupt:
+        print(f"corrupt run file: {msg}", file=sys.stderr)
+
+    config_of = {owners[c.id]: c.config for c in cells}
+    tasks = [Task(storage, s, config_of[storage], not args.no_generalize) for storage, s in todo]
+    n_done = sum(len(v) for v in finished.values())
+    print(f"study in {out}: {len(set(owners[c.id] for c in cells))} cell folder(s) x {runs} runs; "
+          f"{n_done} finished, {len(tasks)} to run on {args.executor} ({args.workers} workers); budget "
+          f"{settings.max_evals} evaluations, goal {settings.goal} decisions", file=sys.stderr)  # fmt: skip
+
+    per_cell_total = {st: len(seeds) for st in finished}
+    per_cell_done = {st: len(v) for st, v in finished.items()}
+    t0 = time.perf_counter()
+    session = {"done": 0, "errors": 0}
+
+    def on_done(task: Task, docs: dict) -> None:
+        store(out, task, docs)
+        session["done"] += 1
+        per_cell_done[task.storage] += 1
+        r = docs["run"]["result"]
+        elapsed = time.perf_counter() - t0
+        eta = elapsed / session["done"] * (len(tasks) - session["done"] - session["errors"])
+        status = "success" if r["success"] else f"FAILED at budget (best {r['best_fitness']})"
+        gen = docs["run"]["generalization"]
+        gtxt = f", {gen['successes']}/625 general" if gen else ""
+        print(f"[{session['done']}/{len(tasks)}] {task.storage} seed {task.seed}: {status} after "
+              f"{r['evaluations']} evals, {r['wall_time']:.1f} s{gtxt}; cell {per_cell_done[task.storage]}/"
+              f"{per_cell_total[task.storage]}; elapsed {fmt_time(elapsed)}, ETA {fmt_time(eta)}",
+              file=sys.stderr, flush=True)  # fmt: skip
+
+    def on_error(task: Task, err: BaseException) -> None:
+        session["errors"] += 1
+        print(f"ERROR {task.storage} seed {task.seed}: {type(err).__name__}: {err} (not recorded; run again to retry)",
+              file=sys.stderr, flush=True)  # fmt: skip
+
+    try:
+        if tasks and args.executor == "ray":
+            run_ray(tasks, args.address, args.workers, on_done, on_error)
+        elif tasks:
+            run_local(tasks, args.workers, on_done, on_error)
+    except StudyError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"interrupted: {session['done']} runs finished in this session are kept in {out}; "
+              f"run the same command again to resume", file=sys.stderr)  # fmt: skip
+        return 130
+    errors = f", {session['errors']} errors" if session["errors"] else ""
+    print(f"{session['done']} runs finished in {fmt_time(time.perf_counter() - t0)}{errors}", file=sys.stderr)
+    rc = write_report(out, cells, seeds, owners, settings, study, args)
+    return 1 if session["errors"] else rc
+
+
+def write_report(out: Path, cells: list[Cell], seeds: list[int], owners: dict[str, str], settings: Settings,
+                 study: dict, args: argparse.Namespace) -> int:  # fmt: skip
+    from analysis.report import build_report
+
+    runs = load_finished(out, cells, seeds, owners)
+    path = build_report(out, cells, runs, owners, settings, seeds, study, figures=not args.no_figures)
+    print(f"report: {path}", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

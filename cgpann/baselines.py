@@ -1,0 +1,240 @@
+"""Baseline: the (1 + 4)-ES mutating only the weights of a fixed, fully connected network.
+
+This is what the CGP representation is measured against (paper Table IV): the same
+selection scheme, the same physics, start state, goal and budget as a CGPANN run, but
+no topology, switches or node functions to evolve. The network is
+
+    6 inputs (raw state, paper order) -> H tanh hidden neurons -> 1 tanh output
+
+fully connected, no bias (like CGPANN nodes), every weight in [-1, 1]; the force is
++10 N if the output is >= 0, else -10 N. It runs as a :class:`cgpann.network.Network`
+on ``backend.evaluate``, exactly like a decoded CGPANN genome.
+
+Evolution mirrors :func:`cgpann.experiment.run_evolution`: ``initial`` (5) random
+networks, then ``offspring`` (4) mutated copies of the parent per generation; the best
+offspring replaces the parent if its fitness is at least the parent's (ties go to the
+newest). A mutation resamples ``max(1, round(rate * n_weights))`` distinct weights
+uniformly in [-1, 1]. Every network asked for is counted as an evaluation (a weight
+mutation always changes the network, so every one is simulated). The start state is
+drawn from the same seed stream as a CGPANN run, so CGPANN and this baseline see the
+same random start for the same seed.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from cgpann.experiment import RunConfig, RunResult, backend_for
+from cgpann.functions import TANH
+from cgpann.network import Network
+from cgpann.params import NETWORK_INPUT_NAMES, TASK
+from cgpann.provenance import versions
+from cgpann.starts import DRAWS, INITS, fixed_start, random_start
+
+FORMAT = "cgpann-fixed-network/1"
+N_INPUTS = len(NETWORK_INPUT_NAMES)
+
+
+@dataclass(frozen=True)
+class WeightsESConfig:
+    """Everything that, with a seed, fixes a weight-only ES run (fields shared with RunConfig mean the same)."""
+
+    backend: str = "analytic"
+    integrator: str = "rk4"
+    cart_friction: str | None = None
+    hidden: int = 5
+    mutation_rate: float = 0.1
+    init: str = "zero"
+    init_draw: str = "run"
+    max_evals: int = 100_000
+    goal: int = TASK.goal
+    offspring: int = 4
+    initial: int = 5
+    method: str = "weights-es"
+
+    def __post_init__(self) -> None:
+        if self.init not in INITS:
+            raise ValueError(f"init must be one of {INITS}; got {self.init!r}")
+        if self.init_draw not in DRAWS:
+            raise ValueError(f"init_draw must be one of {DRAWS}; got {self.init_draw!r}")
+        if self.method != "weights-es":
+            raise ValueError(f"method must be 'weights-es'; got {self.method!r}")
+        if self.hidden < 1 or self.offspring < 1 or self.initial < 1:
+            raise ValueError("hidden, offspring and initial must be >= 1")
+        if not 0.0 < self.mutation_rate <= 1.0:
+            raise ValueError(f"mutation rate must be in (0, 1]; got {self.mutation_rate}")
+        if self.max_evals < 1 or self.goal < 1:
+            raise ValueError(f"max_evals and goal must be >= 1; got {self.max_evals}, {self.goal}")
+
+    @property
+    def n_weights(self) -> int:
+        """Weights of the network: inputs x hidden plus hidden x 1."""
+        return N_INPUTS * self.hidden + self.hidden
+
+    @property
+    def n_mutated(self) -> int:
+        """Weights resampled per offspring (rounded like cgpann.mutation's count mode)."""
+        return max(1, int(round(self.mutation_rate * self.n_weights)))
+
+    def physics_config(self) -> RunConfig:
+        """A RunConfig with this run's physics, so backends are shared via backend_for."""
+        return RunConfig(backend=self.backend, integrator=self.integrator, cart_friction=self.cart_friction)
+
+    def as_dict(self) -> dict:
+        """The configuration as JSON-ready values."""
+        return asdict(self)
+
+
+@dataclass(eq=False)
+class FixedNetwork:
+    """Weights of the fully connected 6 -> H -> 1 tanh network; ``meta`` as for a champion Genome."""
+
+    hidden_weights: np.ndarray  # (H, 6): hidden neuron j reads every input
+    output_weights: np.ndarray  # (H,): the output neuron reads every hidden neuron
+    meta: dict = field(default_factory=dict)
+
+    @property
+    def hidden(self) -> int:
+        return len(self.output_weights)
+
+    @classmethod
+    def random(cls, hidden: int, rng: np.random.Generator) -> FixedNetwork:
+        """All weights uniform in [-1, 1]."""
+        return cls(rng.uniform(-1.0, 1.0, (hidden, N_INPUTS)), rng.uniform(-1.0, 1.0, hidden))
+
+    def flat(self) -> np.ndarray:
+        """All weights as one vector (hidden weights row by row, then output weights)."""
+        return np.concatenate([self.hidden_weights.ravel(), self.output_weights])
+
+    @classmethod
+    def from_flat(cls, hidden: int, w: np.ndarray) -> FixedNetwork:
+        n = N_INPUTS * hidden
+        return cls(np.array(w[:n]).reshape(hidden, N_INPUTS), np.array(w[n : n + hidden]))
+
+    def mutated(self, n_genes: int, rng: np.random.Generator) -> FixedNetwork:
+        """A copy with ``n_genes`` distinct weights resampled uniformly in [-1, 1]."""
+        w = self.flat()
+        idx = rng.choice(len(w), size=min(n_genes, len(w)), replace=False)
+        w[idx] = rng.uniform(-1.0, 1.0, len(idx))
+        return FixedNetwork.from_flat(self.hidden, w)
+
+    def network(self) -> Network:
+        """The controller as the simulators run it: slots [inputs, hidden..., output]."""
+        h = self.hidden
+        width = max(N_INPUTS, h)
+        sources = np.zeros((h + 1, width), dtype=np.int64)
+        weights = np.zeros((h + 1, width))
+        sources[:h, :N_INPUTS] = np.arange(N_INPUTS)
+        weights[:h, :N_INPUTS] = self.hidden_weights
+        sources[h, :h] = N_INPUTS + np.arange(h)
+        weights[h, :h] = self.output_weights
+        fan_in = np.array([N_INPUTS] * h + [h], dtype=np.int64)
+        functions = np.full(h + 1, TANH, dtype=np.int64)
+        return Network(N_INPUTS, functions, fan_in, sources, weights, np.array([N_INPUTS + h], dtype=np.int64))
+
+    def to_json(self) -> dict:
+        """The network as a ``cgpann-fixed-network/1`` document (``meta`` merged in)."""
+        doc = {
+            "format": FORMAT,
+            "input_names": list(NETWORK_INPUT_NAMES),
+            "hidden": self.hidden,
+            "function": "tanh",
+            "decision": f"force = +{TASK.force:g} N if output >= 0 else -{TASK.force:g} N",
+            "hidden_weights": [[float(v) for v in row] for row in self.hidden_weights],
+            "output_weights": [float(v) for v in self.output_weights],
+        }
+        doc.update({k: v for k, v in self.meta.items() if k not in doc})
+        return doc
+
+    def save(self, path: str | Path) -> None:
+        """Write atomically (temporary file, then rename)."""
+        path = Path(path)
+        tmp = path.with_name(path.name + ".tmp")
+        tmp.write_text(json.dumps(self.to_json(), indent=1))
+        tmp.replace(path)
+
+    @classmethod
+    def from_json(cls, doc: dict) -> FixedNetwork:
+        if doc.get("format") != FORMAT:
+            raise ValueError(f"format is {doc.get('format')!r}, expected {FORMAT!r}")
+        hw = np.array(doc["hidden_weights"], dtype=np.float64)
+        ow = np.array(doc["output_weights"], dtype=np.float64)
+        if hw.shape != (len(ow), N_INPUTS):
+            raise ValueError(f"hidden_weights has shape {hw.shape}, expected ({len(ow)}, {N_INPUTS})")
+        known = {"format", "input_names", "hidden", "function", "decision", "hidden_weights", "output_weights"}
+        return cls(hw, ow, {k: v for k, v in doc.items() if k not in known})
+
+    @classmethod
+    def load(cls, path: str | Path) -> FixedNetwork:
+        return cls.from_json(json.loads(Path(path).read_text()))
+
+
+def run_weights_es(config: WeightsESConfig, seed: int) -> RunResult:
+    """One weight-only (1 + 4)-ES run; counting and stopping rules as in run_evolution."""
+    t0 = time.perf_counter()
+    sim = backend_for(config.physics_config())
+    evo_seq, start_seq = np.random.SeedSequence(seed).spawn(2)  # the same streams as run_evolution
+    rng, start_rng = np.random.default_rng(evo_seq), np.random.default_rng(start_seq)
+    per_eval = config.init == "random" and config.init_draw == "evaluation"
+    if config.init == "random":
+        start = None if per_eval else random_start(start_rng)
+    else:
+        start = fixed_start(config.init)
+
+    counted, generations = 0, 0
+    best, best_net = -1, None
+    parent, parent_fit = None, -1
+    history: list[list[int]] = []
+
+    def evaluate(net: FixedNetwork) -> int:
+        s0 = random_start(start_rng) if per_eval else start
+        return int(sim.evaluate(net.network(), s0[None, :], config.goal)[0])
+
+    while counted < config.max_evals and best < config.goal:
+        if parent is None:
+            batch = [FixedNetwork.random(config.hidden, rng) for _ in range(config.initial)]
+        else:
+            batch = [parent.mutated(config.n_mutated, rng) for _ in range(config.offspring)]
+        fits = []
+        for net in batch:
+            fit = evaluate(net)
+            counted += 1
+            fits.append(fit)
+            if fit > best:
+                best, best_net = fit, net
+            if fit >= config.goal or counted >= config.max_evals:
+                break
+        winner = len(fits) - 1 - int(np.argmax(np.asarray(fits)[::-1]))  # last index of the maximum
+        if parent is None or fits[winner] >= parent_fit:
+            if fits[winner] != parent_fit:
+                history.append([counted, int(fits[winner])])
+            parent, parent_fit = batch[winner], fits[winner]
+        generations += 1
+
+    success = best >= config.goal
+    champion = FixedNetwork(best_net.hidden_weights.copy(), best_net.output_weights.copy())
+    champion.meta = {
+        "physics": sim.describe(),
+        "init": config.init,
+        "init_draw": config.init_draw,
+        "start_state": None if start is None else [float(v) for v in start],
+        "seed": int(seed),
+        "fitness": int(best),
+        "goal": int(config.goal),
+        "success": bool(success),
+        "evaluations": int(counted),
+        "evaluations_performed": int(counted),
+        "config": config.as_dict(),
+        "versions": versions(),
+    }
+    return RunResult(
+        seed=int(seed), success=bool(success), evaluations=int(counted), evaluations_performed=int(counted),
+        generations=generations, best_fitness=int(best),
+        start_state=None if start is None else [float(v) for v in start],
+        history=history, wall_time=time.perf_counter() - t0, champion=champion,
+    )  # fmt: skip

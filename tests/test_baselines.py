@@ -1,0 +1,82 @@
+"""The weight-only (1+4)-ES baseline on a fixed fully connected network."""
+
+import numpy as np
+import pytest
+
+from cgpann.baselines import FixedNetwork, WeightsESConfig, run_weights_es
+from cgpann.experiment import RunConfig, run_evolution
+from cgpann.generalize import generalization
+from cgpann.params import NETWORK_INPUT_ORDER
+
+
+def test_network_is_the_fully_connected_tanh_net():
+    rng = np.random.default_rng(1)
+    net = FixedNetwork.random(5, rng)
+    n = net.network()
+    assert n.n_nodes == 6 and list(n.fan_in) == [6, 6, 6, 6, 6, 5] and list(n.outputs) == [11]
+    for _ in range(5):
+        state = rng.normal(size=6)
+        x = state[list(NETWORK_INPUT_ORDER)]
+        expected = np.tanh(net.output_weights @ np.tanh(net.hidden_weights @ x))
+        assert n.output(state) == pytest.approx(expected, abs=1e-12)
+
+
+def test_wide_hidden_layer_builds():
+    net = FixedNetwork.random(9, np.random.default_rng(0))
+    assert net.network().n_nodes == 10
+
+
+def test_sizes_and_mutation_count():
+    c = WeightsESConfig(hidden=5, mutation_rate=0.1)
+    assert c.n_weights == 35 and c.n_mutated == 4  # round(3.5) = 4, as cgpann.mutation rounds
+    assert WeightsESConfig(hidden=5, mutation_rate=0.2).n_mutated == 7
+    assert WeightsESConfig(hidden=1, mutation_rate=0.01).n_mutated == 1
+
+
+def test_mutation_resamples_exactly_k_weights_and_keeps_the_parent():
+    rng = np.random.default_rng(3)
+    parent = FixedNetwork.random(5, rng)
+    before = parent.flat().copy()
+    child = parent.mutated(4, rng)
+    assert np.array_equal(parent.flat(), before)
+    assert int(np.sum(child.flat() != before)) == 4
+    assert np.all(np.abs(child.flat()) <= 1.0)
+
+
+def test_json_round_trip(tmp_path):
+    net = FixedNetwork.random(4, np.random.default_rng(2))
+    net.meta = {"seed": 3}
+    net.save(tmp_path / "n.json")
+    back = FixedNetwork.load(tmp_path / "n.json")
+    assert np.array_equal(back.flat(), net.flat()) and back.meta["seed"] == 3
+
+
+def test_run_counts_and_reproducibility(analytic):
+    cfg = WeightsESConfig(init="canonical", goal=150, max_evals=400)
+    a, b = run_weights_es(cfg, 5), run_weights_es(cfg, 5)
+    assert a.evaluations == b.evaluations and a.best_fitness == b.best_fitness
+    assert a.evaluations == a.evaluations_performed <= cfg.max_evals
+    if a.success:
+        assert a.best_fitness >= cfg.goal
+        fit = analytic.evaluate(a.champion.network(), np.array([a.start_state]), cfg.goal)[0]
+        assert fit >= cfg.goal  # the champion really balances
+    else:
+        assert a.evaluations == cfg.max_evals  # a failure is recorded at the budget
+    assert a.champion.meta["config"]["method"] == "weights-es"
+
+
+def test_failure_is_recorded_at_the_budget():
+    r = run_weights_es(WeightsESConfig(init="zero", goal=100_000, max_evals=23), 0)
+    assert not r.success and r.evaluations == 23 and r.generations == 1 + 5  # 5 initial, then 4 per generation
+
+
+def test_same_random_start_as_cgpann_for_the_same_seed():
+    w = run_weights_es(WeightsESConfig(init="random", goal=100_000, max_evals=5), 11)
+    c = run_evolution(RunConfig(rows=3, cols=3, init="random", goal=100_000, max_evals=5), 11)
+    assert w.start_state == c.start_state and w.start_state is not None
+
+
+def test_generalization_accepts_the_champion(analytic):
+    r = run_weights_es(WeightsESConfig(init="canonical", goal=100, max_evals=50), 1)
+    g = generalization(r.champion, analytic)
+    assert g["total"] == 625 and 0 <= g["successes"] <= 625
