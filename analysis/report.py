@@ -472,11 +472,9 @@ def build_report(out: Path, cells: list, runs: dict, owners: dict, settings, see
         "git_commits": commits,
         "cgpann_source_digests": digests,
     }
-    from analysis.study import write_json
+    from cgpann.jsonio import write_json, write_text_atomic
 
     write_json(out / "report.json", doc)
     path = out / "report.md"
-    tmp = path.with_name(".report.md.tmp")
-    tmp.write_text("\n".join(md) + "\n")
-    tmp.replace(path)
+    write_text_atomic(path, "\n".join(md) + "\n")
     return path

@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from cgpann import recording
+from cgpann.cli import positive_int
 from cgpann.genome import Genome, GenomeError
 from cgpann.params import TASK
 from cgpann.physics import PhysicsError, make_backend
@@ -31,17 +32,6 @@ from cgpann.starts import fixed_start, random_start
 
 SIDE_BY_SIDE = 0.6  # m between the two backends' tracks in the 3D scene
 DIVERGENCE = 1e-3  # |state difference| that counts as the trajectories parting
-
-
-def positive_int(text: str) -> int:
-    """argparse type: an integer >= 1."""
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {v}")
-    return v
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -31,7 +31,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from cgpann.baselines import WeightsESConfig, run_weights_es
+from cgpann.cli import positive_int
 from cgpann.experiment import RunConfig, backend_for, run_evolution
+from cgpann.jsonio import write_json
 from cgpann.params import TASK
 from cgpann.provenance import versions
 
@@ -170,16 +172,6 @@ class StudyError(Exception):
 # ---------------------------------------------------------------------------------------
 # Run files: DIR/runs/<storage id>/seed-<S>.json plus seed-<S>.champion.json
 # ---------------------------------------------------------------------------------------
-
-
-def write_json(path: Path, doc: dict) -> None:
-    """Write JSON atomically: a temporary file in the same folder, then os.replace."""
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    with open(tmp, "w") as fh:
-        json.dump(doc, fh, indent=1)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
 
 
 def run_path(out: Path, storage: str, seed: int) -> Path:
@@ -446,16 +438,6 @@ def run_ray(tasks: list[Task], address: str | None, workers: int, on_done: OnDon
 # ---------------------------------------------------------------------------------------
 
 QUICK = {"sizes": (5,), "runs": 3, "goal": 200, "max_evals": 1000}
-
-
-def positive_int(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {v}")
-    return v
 
 
 def size_list(text: str) -> tuple[int, ...]:

@@ -29,11 +29,11 @@ from pathlib import Path
 
 import numpy as np
 
-from cgpann.experiment import RunConfig, RunResult, backend_for
+from cgpann.experiment import RunConfig, RunResult, backend_for, champion_meta
 from cgpann.functions import TANH
+from cgpann.jsonio import write_json
 from cgpann.network import Network
 from cgpann.params import NETWORK_INPUT_NAMES, TASK
-from cgpann.provenance import versions
 from cgpann.starts import DRAWS, INITS, fixed_start, random_start
 
 FORMAT = "cgpann-fixed-network/1"
@@ -153,10 +153,7 @@ class FixedNetwork:
 
     def save(self, path: str | Path) -> None:
         """Write atomically (temporary file, then rename)."""
-        path = Path(path)
-        tmp = path.with_name(path.name + ".tmp")
-        tmp.write_text(json.dumps(self.to_json(), indent=1))
-        tmp.replace(path)
+        write_json(path, self.to_json())
 
     @classmethod
     def from_json(cls, doc: dict) -> FixedNetwork:
@@ -171,7 +168,14 @@ class FixedNetwork:
 
     @classmethod
     def load(cls, path: str | Path) -> FixedNetwork:
-        return cls.from_json(json.loads(Path(path).read_text()))
+        """Read a fixed-network champion file; ValueError naming the file for a missing or corrupt one."""
+        try:
+            doc = json.loads(Path(path).read_text())
+            return cls.from_json(doc)
+        except OSError as err:
+            raise ValueError(f"cannot read {path}: {err.strerror}") from None
+        except (json.JSONDecodeError, KeyError, TypeError, ValueError) as err:
+            raise ValueError(f"{path}: not a valid {FORMAT} file ({err})") from None
 
 
 def run_weights_es(config: WeightsESConfig, seed: int) -> RunResult:
@@ -218,20 +222,7 @@ def run_weights_es(config: WeightsESConfig, seed: int) -> RunResult:
 
     success = best >= config.goal
     champion = FixedNetwork(best_net.hidden_weights.copy(), best_net.output_weights.copy())
-    champion.meta = {
-        "physics": sim.describe(),
-        "init": config.init,
-        "init_draw": config.init_draw,
-        "start_state": None if start is None else [float(v) for v in start],
-        "seed": int(seed),
-        "fitness": int(best),
-        "goal": int(config.goal),
-        "success": bool(success),
-        "evaluations": int(counted),
-        "evaluations_performed": int(counted),
-        "config": config.as_dict(),
-        "versions": versions(),
-    }
+    champion.meta = champion_meta(sim, config, start, seed, best, counted, counted)
     return RunResult(
         seed=int(seed), success=bool(success), evaluations=int(counted), evaluations_performed=int(counted),
         generations=generations, best_fitness=int(best),

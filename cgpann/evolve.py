@@ -11,14 +11,15 @@ recorded as a failure. Interrupting (Ctrl-C) keeps every finished run.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import sys
 import time
 from pathlib import Path
 
+from cgpann.cli import positive_int, rate
 from cgpann.experiment import METHODS, RunConfig, RunResult, run_many
 from cgpann.genome import GenomeError
+from cgpann.jsonio import write_json
 from cgpann.mutation import MODES
 from cgpann.params import TASK
 from cgpann.physics import BACKENDS, PhysicsError
@@ -26,28 +27,6 @@ from cgpann.physics.model import ModelError
 from cgpann.provenance import versions
 from cgpann.starts import DRAWS, INITS
 from cgpann.stats import summarize
-
-
-def positive_int(text: str) -> int:
-    """argparse type: an integer >= 1."""
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {v}")
-    return v
-
-
-def rate(text: str) -> float:
-    """argparse type: a mutation rate in (0, 1]."""
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number in (0, 1], got {text!r}") from None
-    if not 0.0 < v <= 1.0:
-        raise argparse.ArgumentTypeError(f"the mutation rate must be in (0, 1], got {v}")
-    return v
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -133,13 +112,6 @@ def prepare_out_dir(out: Path) -> Path:
     probe.write_text("ok")
     probe.unlink()
     return out
-
-
-def write_json(path: Path, doc: dict) -> None:
-    """Write JSON atomically."""
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(doc, indent=1))
-    tmp.replace(path)
 
 
 def summary_doc(config: RunConfig, seeds: list[int], results: list[RunResult], wall: float, **extra) -> dict:

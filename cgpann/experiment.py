@@ -117,6 +117,25 @@ def backend_for(config: RunConfig) -> Backend:
     return _BACKENDS[key]
 
 
+def champion_meta(sim: Backend, config, start: np.ndarray | None, seed: int, fitness: int, evaluations: int,
+                  performed: int) -> dict:  # fmt: skip
+    """What a champion file records beside the genes: physics, start, seed, fitness, counts, config, versions."""
+    return {
+        "physics": sim.describe(),
+        "init": config.init,
+        "init_draw": config.init_draw,
+        "start_state": None if start is None else [float(v) for v in start],
+        "seed": int(seed),
+        "fitness": int(fitness),
+        "goal": int(config.goal),
+        "success": bool(fitness >= config.goal),
+        "evaluations": int(evaluations),
+        "evaluations_performed": int(performed),
+        "config": config.as_dict(),
+        "versions": versions(),
+    }
+
+
 ProgressFn = Callable[[int, int, float], None]  # (seed, evaluations, best fitness)
 
 
@@ -172,20 +191,7 @@ def run_evolution(config: RunConfig, seed: int, progress: ProgressFn | None = No
             last_report = time.perf_counter()
     champion = best_genome.copy()
     success = best >= config.goal
-    champion.meta = {
-        "physics": sim.describe(),
-        "init": config.init,
-        "init_draw": config.init_draw,
-        "start_state": None if start is None else [float(v) for v in start],
-        "seed": int(seed),
-        "fitness": int(best),
-        "goal": int(config.goal),
-        "success": bool(success),
-        "evaluations": int(counted),
-        "evaluations_performed": int(performed),
-        "config": config.as_dict(),
-        "versions": versions(),
-    }
+    champion.meta = champion_meta(sim, config, start, seed, best, counted, performed)
     if progress is not None:
         progress(seed, counted, best)
     return RunResult(

@@ -23,6 +23,7 @@ import numba
 import numpy as np
 
 from cgpann.functions import FUNCTION_NAMES
+from cgpann.jsonio import write_json
 from cgpann.network import Network
 from cgpann.params import NETWORK_INPUT_NAMES, TASK
 
@@ -206,10 +207,7 @@ class Genome:
 
     def save(self, path: str | Path) -> None:
         """Write the champion file atomically (temporary file, then rename)."""
-        path = Path(path)
-        tmp = path.with_name(path.name + ".tmp")
-        tmp.write_text(json.dumps(self.to_json(), indent=1))
-        tmp.replace(path)
+        write_json(path, self.to_json())
 
     @classmethod
     def from_json(cls, doc: dict, source: str = "genome") -> Genome:
