@@ -772,7 +772,7 @@ def to_markdown(results: dict) -> str:
     L.append("")
     L.append(
         f"Argument: the upright linearization has an unstable eigenvalue of {tr['upright_lyapunov_rate']:.2f} /s "
-        f"(short pole), i.e. a difference grows by e^{tr['upright_lyapunov_rate'] * 0.02:.3f} per decision while "
+        f"(short pole), i.e. a difference grows by e^{tr['upright_lyapunov_rate'] * TASK.decision_interval:.3f} per decision while "
         "the poles are up. Round-off differences of ~10 eps therefore reach 1e-3 after about "
         f"{tr['predicted_roundoff_horizon']:.0f} decisions; a matched-integrator horizon of at least that order "
         "(and errors at decision 1-10 of 1e-15..1e-13) means the two simulators are the same map up to "

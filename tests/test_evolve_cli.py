@@ -81,3 +81,27 @@ def test_gruau_grid():
     assert s.shape == (625, 6) and np.all(s[:, 4:] == 0)
     assert np.isclose(s[:, 0].max(), 0.9 * 2.16) and np.isclose(s[:, 2].min(), -0.9 * 0.06283152)
     assert len(np.unique(s[:, :4], axis=0)) == 625
+
+
+def test_interrupted_evolve_keeps_every_finished_run(tmp_path):
+    """Ctrl-C (SIGINT to the process group) mid-batch: exit 130, finished runs and their champions kept."""
+    import os
+    import signal
+    import time
+
+    out = tmp_path / "int"
+    p = subprocess.Popen([sys.executable, "-m", "cgpann.evolve", "--runs", "20", "--workers", "2",
+                          "--max-evals", "20000", "--out", str(out)],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)  # fmt: skip
+    summary = out / "summary.json"
+    deadline = time.time() + 120
+    while time.time() < deadline and not (summary.exists() and json.loads(summary.read_text())["completed"] >= 1):
+        time.sleep(0.2)
+    os.killpg(p.pid, signal.SIGINT)
+    _, err = p.communicate(timeout=60)
+    assert p.returncode == 130, err
+    doc = json.loads(summary.read_text())
+    assert doc["interrupted"] is True and 1 <= doc["completed"] < 20
+    for run in doc["runs"]:
+        assert Genome.load(out / "champions" / f"seed-{run['seed']}.json").meta["seed"] == run["seed"]
+    assert "Traceback" not in err
