@@ -1,0 +1,71 @@
+"""How much of the paper's random-start range a good controller can recover at all.
+
+    python -m analysis.recoverable [--starts 2000] [--steps 1000] [--seed 0] [--backend analytic]
+
+Draws start states from the paper's random range (theta1, theta2 in (-0.6, 0.6) rad,
+x in (-2.4, 2.4) m, velocities 0; cgpann.starts.random_start) and runs the three
+bang-bang LQR reference controllers of the cross-validation on each. A start that none
+of them balances for ``--steps`` decisions is one where a random-start CGPANN run
+(whose start is drawn once) faces a far harder, possibly unsolvable, task.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+import numpy as np
+
+from analysis.crossval import REFERENCE_LQR, lqr_weights, three_node_network
+from cgpann.cli import positive_int
+from cgpann.physics import BACKENDS, make_backend
+from cgpann.provenance import versions
+from cgpann.starts import random_start
+
+THETA2_BINS = ((0.0, 0.1), (0.1, 0.2), (0.2, 0.3), (0.3, 0.6))
+
+
+def recoverable(n_starts: int = 2000, steps: int = 1000, seed: int = 0, backend: str = "analytic") -> dict:
+    """Share of random starts each LQR reference controller (and any of them) balances for ``steps``."""
+    sim = make_backend(backend)
+    rng = np.random.default_rng(seed)
+    starts = np.array([random_start(rng) for _ in range(n_starts)])
+    any_ok = np.zeros(n_starts, dtype=bool)
+    per = {}
+    for name, design in REFERENCE_LQR.items():
+        ok = sim.evaluate(three_node_network(lqr_weights(*design)), starts, steps) >= steps
+        per[name] = float(ok.mean())
+        any_ok |= ok
+    bins = {}
+    for lo, hi in THETA2_BINS:
+        m = (np.abs(starts[:, 4]) >= lo) & (np.abs(starts[:, 4]) < hi)
+        bins[f"|theta2| in [{lo}, {hi})"] = {"starts": int(m.sum()), "recoverable": float(any_ok[m].mean())}
+    return {"starts": n_starts, "steps": steps, "seed": seed, "physics": sim.describe(), "per_controller": per,
+            "any_controller": float(any_ok.mean()), "by_theta2": bins, "versions": versions()}  # fmt: skip
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Command-line entry point: prints a short table, or JSON with --json."""
+    ap = argparse.ArgumentParser(prog="python -m analysis.recoverable", description=__doc__.splitlines()[0])
+    ap.add_argument("--starts", type=positive_int, default=2000)
+    ap.add_argument("--steps", type=positive_int, default=1000)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--backend", choices=BACKENDS, default="analytic")
+    ap.add_argument("--json", action="store_true")
+    args = ap.parse_args(argv)
+    res = recoverable(args.starts, args.steps, args.seed, args.backend)
+    if args.json:
+        print(json.dumps(res, indent=1))
+        return 0
+    print(f"{res['starts']} starts from the paper's random range, balanced for {res['steps']} decisions by:")
+    for name, share in res["per_controller"].items():
+        print(f"  {name}: {100 * share:.1f}%")
+    print(f"  any of them: {100 * res['any_controller']:.1f}%")
+    for label, b in res["by_theta2"].items():
+        print(f"  {label}: {100 * b['recoverable']:.1f}% of {b['starts']}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
