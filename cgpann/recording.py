@@ -22,6 +22,7 @@ spawn a viewer where none can start (:class:`ViewerUnavailable`) instead of fail
 
 from __future__ import annotations
 
+import functools
 import os
 import sys
 import time
@@ -36,19 +37,38 @@ import rerun.blueprint.archetypes as rrba
 
 from cgpann.functions import FUNCTION_NAMES
 from cgpann.genome import Genome
-from cgpann.params import NETWORK_INPUT_NAMES, PHYSICS, TASK
+from cgpann.params import NETWORK_INPUT_NAMES, TASK
 
 APP_ID = "cgpann"
 DEFAULT_PORT = 9876
 
-# Geometry of models/double_pole.xml (visual only; the physics reads cgpann.params).
-CART_HALF_SIZE = (0.15, 0.12, 0.05)
-HINGE_Z = 0.05  # hinges at the top of the cart
-POLE_Y = (-0.06, 0.06)  # long pole first, side by side
-POLE_RADII = (0.01, 0.008)
-TRACK_HALF_SIZE = (TASK.track_limit, 0.2, 0.005)
-TRACK_Z = -0.105
-STOP_X = TASK.track_limit + 0.01
+
+@functools.cache
+def scene_geometry() -> dict:
+    """The visual geometry of the scene, read from models/double_pole.xml (one source for the model)."""
+    import mujoco
+
+    from cgpann.physics.model import load_model
+
+    m = load_model()
+
+    def geom(name: str) -> tuple[np.ndarray, np.ndarray]:
+        g = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, name)
+        return m.geom_pos[g].copy(), m.geom_size[g].copy()
+
+    def body_pos(name: str) -> np.ndarray:
+        return m.body_pos[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, name)].copy()
+
+    boxes = [geom(n) for n in ("track", "left_stop", "right_stop")]
+    return {
+        "track_centers": [tuple(map(float, c)) for c, _ in boxes],
+        "track_half_sizes": [tuple(map(float, h)) for _, h in boxes],
+        "cart_half_size": tuple(map(float, geom("cart")[1])),
+        "hinges": [tuple(map(float, body_pos(f"pole{i + 1}"))) for i in range(2)],
+        "pole_radii": [float(geom(f"pole{i + 1}")[1][0]) for i in range(2)],
+        "pole_lengths": [2.0 * float(geom(f"pole{i + 1}")[1][1]) for i in range(2)],
+    }
+
 
 COLORS = {
     "track": (102, 102, 102),
@@ -212,22 +232,22 @@ def log_scene(
     n = len(states)
     root = f"{prefix}/scene"
     rec.log(root, rr.Transform3D(translation=[float(v) for v in offset]), static=True)
-    hx, hy, hz = TRACK_HALF_SIZE
+    geo = scene_geometry()
     rec.log(f"{root}/track", rr.Boxes3D(
-        centers=[(0.0, 0.0, TRACK_Z), (-STOP_X, 0.0, -0.06), (STOP_X, 0.0, -0.06)],
-        half_sizes=[(hx, hy, hz), (0.01, hy, 0.05), (0.01, hy, 0.05)],
+        centers=geo["track_centers"], half_sizes=geo["track_half_sizes"],
         colors=[COLORS["track"], COLORS["stop"], COLORS["stop"]], fill_mode="solid",
     ), static=True)  # fmt: skip
     cart = f"{root}/cart"
-    rec.log(cart, rr.Boxes3D(half_sizes=[CART_HALF_SIZE], colors=[COLORS["cart"]], fill_mode="solid"), static=True)
+    rec.log(cart, rr.Boxes3D(half_sizes=[geo["cart_half_size"]], colors=[COLORS["cart"]], fill_mode="solid"),
+            static=True)  # fmt: skip
     translation = np.zeros((n, 3))
     translation[:, 0] = states[:, 0]
     rec.send_columns(cart, indexes=_times(n, dt), columns=rr.Transform3D.columns(translation=translation))
     for i, col in enumerate((2, 4)):
         pole = f"{cart}/pole{i + 1}"
-        rec.log(pole, rr.Transform3D(translation=(0.0, POLE_Y[i], HINGE_Z)), static=True)
+        rec.log(pole, rr.Transform3D(translation=geo["hinges"][i]), static=True)
         rod = f"{pole}/rod"
-        rec.log(rod, rr.Capsules3D(lengths=[2.0 * PHYSICS.pole_half_lengths[i]], radii=[POLE_RADII[i]],
+        rec.log(rod, rr.Capsules3D(lengths=[geo["pole_lengths"][i]], radii=[geo["pole_radii"][i]],
                                    colors=[COLORS[f"pole{i + 1}"]]), static=True)  # fmt: skip
         rec.send_columns(rod, indexes=_times(n, dt),
                          columns=rr.Transform3D.columns(quaternion=_pole_quaternions(states[:, col])))  # fmt: skip
