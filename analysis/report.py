@@ -232,7 +232,7 @@ def trajectory_figure(path: Path, champion_file: Path, cell_id: str, steps: int 
         ax.plot(t, states[:, k], lw=0.4)
         ax.set_ylabel(name, fontsize=8)
     axes[-1].set_xlabel("time (minutes)")
-    fig.suptitle(f"Champion {champion_file.name} of {cell_id} on {phys.get('backend')}/{phys.get('integrator')}: "
+    fig.suptitle(f"Champion {champion_file.name} of {cell_id} on {phys.get('backend')}/{phys.get('integrator')}:\n"
                  f"{n:,} of {steps:,} decisions balanced (cf. paper Figs. 6-9)", fontsize=9)  # fmt: skip
     fig.tight_layout()
     fig.savefig(path, dpi=120)
