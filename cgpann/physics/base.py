@@ -87,10 +87,18 @@ class Backend(ABC):
 
     @abstractmethod
     def evaluate(self, network: Network, starts: np.ndarray, max_steps: int = TASK.goal) -> np.ndarray:
-        """Decisions each start state survives under the controller, capped at max_steps."""
+        """Decisions each start state survives under the controller, capped at max_steps.
+
+        A decision counts when the state after it is still within the track and angle
+        limits; a start state already outside them survives 0 decisions.
+        """
 
     @abstractmethod
     def trajectory(
         self, network: Network, start: np.ndarray, max_steps: int = TASK.goal
     ) -> tuple[np.ndarray, np.ndarray]:
-        """Closed-loop run until failure or max_steps: (T+1, 6) states and (T,) forces."""
+        """Closed-loop run until failure or max_steps: (T+1, 6) states and (T,) forces.
+
+        The failing decision and its state are included, so T = evaluate(...) + 1 when
+        the run fails and T = max_steps when it does not (T = 0 for a start already outside the limits).
+        """
