@@ -29,12 +29,12 @@ from pathlib import Path
 
 import numpy as np
 
-from cgpann.experiment import RunConfig, RunResult, backend_for, champion_meta
+from cgpann.experiment import RunConfig, RunResult, backend_for, champion_meta, seeded_start
 from cgpann.functions import TANH
 from cgpann.jsonio import write_json
 from cgpann.network import Network
 from cgpann.params import NETWORK_INPUT_NAMES, TASK
-from cgpann.starts import DRAWS, INITS, fixed_start, random_start
+from cgpann.starts import DRAWS, INITS, random_start
 
 FORMAT = "cgpann-fixed-network/1"
 N_INPUTS = len(NETWORK_INPUT_NAMES)
@@ -182,13 +182,7 @@ def run_weights_es(config: WeightsESConfig, seed: int) -> RunResult:
     """One weight-only (1 + 4)-ES run; counting and stopping rules as in run_evolution."""
     t0 = time.perf_counter()
     sim = backend_for(config.physics_config())
-    evo_seq, start_seq = np.random.SeedSequence(seed).spawn(2)  # the same streams as run_evolution
-    rng, start_rng = np.random.default_rng(evo_seq), np.random.default_rng(start_seq)
-    per_eval = config.init == "random" and config.init_draw == "evaluation"
-    if config.init == "random":
-        start = None if per_eval else random_start(start_rng)
-    else:
-        start = fixed_start(config.init)
+    rng, start_rng, start, per_eval = seeded_start(config.init, config.init_draw, seed)  # as run_evolution
 
     counted, generations = 0, 0
     best, best_net = -1, None

@@ -136,6 +136,23 @@ def champion_meta(sim: Backend, config, start: np.ndarray | None, seed: int, fit
     }
 
 
+def seeded_start(init: str, init_draw: str, seed: int):
+    """A run's random streams and start state: (evolution rng, start rng, start or None, per-evaluation draw).
+
+    Both streams are spawned from ``SeedSequence(seed)``, so the start state of a seed
+    is the same for every method; with ``init_draw="evaluation"`` the start is None and
+    each evaluation draws its own from the start stream.
+    """
+    evo_seq, start_seq = np.random.SeedSequence(seed).spawn(2)
+    rng, start_rng = np.random.default_rng(evo_seq), np.random.default_rng(start_seq)
+    per_eval = init == "random" and init_draw == "evaluation"
+    if init == "random":
+        start = None if per_eval else random_start(start_rng)
+    else:
+        start = fixed_start(init)
+    return rng, start_rng, start, per_eval
+
+
 ProgressFn = Callable[[int, int, float], None]  # (seed, evaluations, best fitness)
 
 
@@ -143,13 +160,7 @@ def run_evolution(config: RunConfig, seed: int, progress: ProgressFn | None = No
     """One independent run from a seed; see the module docstring for the counting rules."""
     t0 = time.perf_counter()
     sim = backend_for(config)
-    evo_seq, start_seq = np.random.SeedSequence(seed).spawn(2)
-    rng, start_rng = np.random.default_rng(evo_seq), np.random.default_rng(start_seq)
-    per_eval = config.init == "random" and config.init_draw == "evaluation"
-    if config.init == "random":
-        start = None if per_eval else random_start(start_rng)
-    else:
-        start = fixed_start(config.init)
+    rng, start_rng, start, per_eval = seeded_start(config.init, config.init_draw, seed)
     skip = config.skip_identical and not per_eval and config.method == "cgpann"
     es = OnePlusLambda(config.spec(), config.mutation(), rng, config.offspring,
                        1 if config.method == "random-search" else config.initial)  # fmt: skip
