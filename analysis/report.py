@@ -138,18 +138,20 @@ def evaluations_figure(path: Path, title: str, cells: list, runs: dict, budget: 
             ax.scatter(jit[~ok], ev[~ok], s=18, marker="x", color="tab:red")
         if c.paper:
             ax.scatter([i], [c.paper], marker="D", color="black", zorder=5)
-    for k, (name, v) in enumerate((lines or {}).items()):
+    for k, (name, v) in enumerate(sorted((lines or {}).items(), key=lambda kv: kv[1])):
         ax.axhline(v, color="grey", lw=0.8, ls=":")
-        x, ha = (len(cells) - 0.5, "left") if k % 2 == 0 else (-0.5, "right")
-        ax.text(x, v, f" {name} {v:,} ", va="center", ha=ha, fontsize=7, color="grey")
+        # labels just outside the right edge, alternately above and below their line (close values don't collide)
+        ax.text(len(cells) - 0.45, v, f" {name} {v:,}", va="bottom" if k % 2 == 0 else "top", ha="left",
+                fontsize=7, color="grey", clip_on=False)  # fmt: skip
     ax.axhline(budget, color="tab:red", lw=0.8, ls="--")
     ax.set_yscale("log")
     ax.set_xticks(range(len(cells)), [c.id for c in cells], rotation=60, ha="right", fontsize=7)
     ax.set_ylabel("evaluations to reach the goal")
     ax.set_title(f"{title}\nblue: runs; red x: failed at the budget ({budget:,}, dashed); black diamond: paper",
                  fontsize=9)  # fmt: skip
+    ax.set_xlim(-0.5, len(cells) - 0.5)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    fig.savefig(path, dpi=120, bbox_inches="tight")
     plt.close(fig)
 
 
