@@ -938,6 +938,7 @@ def write(results: dict, out: str | Path) -> tuple[Path, Path]:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Command-line entry point: run every section, write Markdown and JSON (and a Rerun file)."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="results/crossval", help="output directory (default results/crossval)")
     ap.add_argument("--quick", action="store_true", help="small sizes (a few seconds), for tests")

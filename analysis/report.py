@@ -74,16 +74,19 @@ def num(v: float | None, digits: int | None = None) -> str:
 
 
 def ci(v: list[float] | None) -> str:
+    """A confidence interval as '[lo, hi]' text."""
     return "n/a" if not v else f"[{num(v[0])}, {num(v[1])}]"
 
 
 def table(header: list[str], rows: list[list[str]]) -> str:
+    """A Markdown table."""
     lines = ["| " + " | ".join(header) + " |", "|" + "|".join(" --- " for _ in header) + "|"]
     lines += ["| " + " | ".join(r) + " |" for r in rows]
     return "\n".join(lines)
 
 
 def runs_txt(st: dict, planned: int) -> str:
+    """Runs finished, marked when fewer than planned."""
     return f"{st['runs']}" if st["runs"] == planned else f"{st['runs']}/{planned} (incomplete)"
 
 
@@ -95,6 +98,7 @@ def ratio(ours: float | None, paper: float | None, lower_bound: bool = False) ->
 
 
 def eval_ratio(st: dict, paper: float | None) -> str:
+    """Our mean over the paper's, as a lower bound ('>=') when any run failed."""
     return ratio(st.get("mean"), paper, lower_bound=st["successes"] < st["runs"])
 
 
@@ -103,6 +107,7 @@ EVAL_HEADER = ["cell", "runs", "success", "mean", "median", "std", "95% CI of me
 
 
 def eval_cells(st: dict, planned: int) -> list[str]:
+    """The statistics columns of one cell's table row."""
     rate = "n/a" if st["success_rate"] is None else f"{st['successes']}/{st['runs']} ({100 * st['success_rate']:.0f}%)"
     return [runs_txt(st, planned), rate, num(st.get("mean")), num(st.get("median")), num(st.get("std")),
             ci(st.get("ci95")), num(st.get("mean_successful")), num(st.get("median_successful"))]  # fmt: skip

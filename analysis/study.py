@@ -84,6 +84,7 @@ class Cell:
 
     @property
     def method(self) -> str:
+        """The search method of the cell's configuration."""
         return self.config.method
 
 
@@ -175,10 +176,12 @@ class StudyError(Exception):
 
 
 def run_path(out: Path, storage: str, seed: int) -> Path:
+    """Where one finished run's file lives."""
     return out / "runs" / storage / f"seed-{seed}.json"
 
 
 def champion_path(out: Path, storage: str, seed: int) -> Path:
+    """Where one finished run's champion lives."""
     return out / "runs" / storage / f"seed-{seed}.champion.json"
 
 
@@ -441,6 +444,7 @@ QUICK = {"sizes": (5,), "runs": 3, "goal": 200, "max_evals": 1000}
 
 
 def size_list(text: str) -> tuple[int, ...]:
+    """argparse type: comma-separated grid sizes, e.g. '5,10,15'."""
     try:
         sizes = tuple(int(v) for v in text.split(","))
     except ValueError:
@@ -451,6 +455,7 @@ def size_list(text: str) -> tuple[int, ...]:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The command-line interface."""
     ap = argparse.ArgumentParser(prog="python -m analysis.study", description=__doc__.splitlines()[0],
                                  formatter_class=argparse.ArgumentDefaultsHelpFormatter)  # fmt: skip
     ap.add_argument("--backend", choices=("analytic", "mujoco"), default="analytic",
@@ -491,6 +496,7 @@ def resolve(args: argparse.Namespace) -> tuple[Settings, int]:
 
 
 def fmt_time(seconds: float) -> str:
+    """Seconds as '1h02m03s' text."""
     seconds = int(round(seconds))
     h, rem = divmod(seconds, 3600)
     m, s = divmod(rem, 60)
@@ -522,11 +528,13 @@ def record_invocation(out: Path, argv: list[str], settings: Settings, runs: int,
 
 
 def normalized_settings(s: Settings) -> dict:
+    """The study settings as they read back from JSON."""
     return {"backend": s.backend, "sizes": list(s.sizes), "max_evals": s.max_evals, "goal": s.goal,
             "hidden": s.hidden}  # fmt: skip
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Command-line entry point: run the missing runs, then write the report."""
     argv = list(sys.argv[1:] if argv is None else argv)
     ap = build_parser()
     args = ap.parse_args(argv)
@@ -612,6 +620,7 @@ def main(argv: list[str] | None = None) -> int:
 
 def write_report(out: Path, cells: list[Cell], seeds: list[int], owners: dict[str, str], settings: Settings,
                  study: dict, args: argparse.Namespace) -> int:  # fmt: skip
+    """Build report.md, report.json and the figures from the run files; return the exit code."""
     from analysis.report import build_report
 
     runs = load_finished(out, cells, seeds, owners)

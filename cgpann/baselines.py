@@ -100,6 +100,7 @@ class FixedNetwork:
 
     @property
     def hidden(self) -> int:
+        """Number of hidden neurons."""
         return len(self.output_weights)
 
     @classmethod
@@ -113,6 +114,7 @@ class FixedNetwork:
 
     @classmethod
     def from_flat(cls, hidden: int, w: np.ndarray) -> FixedNetwork:
+        """A network from a flat weight vector (hidden weights row by row, then output weights)."""
         n = N_INPUTS * hidden
         return cls(np.array(w[:n]).reshape(hidden, N_INPUTS), np.array(w[n : n + hidden]))
 
@@ -157,6 +159,7 @@ class FixedNetwork:
 
     @classmethod
     def from_json(cls, doc: dict) -> FixedNetwork:
+        """Read a fixed-network champion document; ValueError naming what is wrong."""
         if doc.get("format") != FORMAT:
             raise ValueError(f"format is {doc.get('format')!r}, expected {FORMAT!r}")
         hw = np.array(doc["hidden_weights"], dtype=np.float64)
