@@ -29,12 +29,13 @@ from pathlib import Path
 
 import numpy as np
 
-from cgpann.experiment import RunConfig, RunResult, backend_for, champion_meta, seeded_start
+from cgpann.es import OnePlusLambda
+from cgpann.experiment import RunConfig, RunResult, backend_for, champion_meta, search, seeded_start
 from cgpann.functions import TANH
 from cgpann.jsonio import write_json
 from cgpann.network import Network
 from cgpann.params import NETWORK_INPUT_NAMES, TASK
-from cgpann.starts import DRAWS, INITS, random_start
+from cgpann.starts import DRAWS, INITS
 
 FORMAT = "cgpann-fixed-network/1"
 N_INPUTS = len(NETWORK_INPUT_NAMES)
@@ -185,44 +186,20 @@ def run_weights_es(config: WeightsESConfig, seed: int) -> RunResult:
     """One weight-only (1 + 4)-ES run; counting and stopping rules as in run_evolution."""
     t0 = time.perf_counter()
     sim = backend_for(config.physics_config())
-    rng, start_rng, start, per_eval = seeded_start(config.init, config.init_draw, seed)  # as run_evolution
+    rng, start_rng, start, _ = seeded_start(config.init, config.init_draw, seed)  # as run_evolution
 
-    counted, generations = 0, 0
-    best, best_net = -1, None
-    parent, parent_fit = None, -1
-    history: list[list[int]] = []
-
-    def evaluate(net: FixedNetwork) -> int:
-        s0 = random_start(start_rng) if per_eval else start
-        return int(sim.evaluate(net.network(), s0[None, :], config.goal)[0])
-
-    while counted < config.max_evals and best < config.goal:
-        if parent is None:
-            batch = [FixedNetwork.random(config.hidden, rng) for _ in range(config.initial)]
-        else:
-            batch = [parent.mutated(config.n_mutated, rng) for _ in range(config.offspring)]
-        fits = []
-        for net in batch:
-            fit = evaluate(net)
-            counted += 1
-            fits.append(fit)
-            if fit > best:
-                best, best_net = fit, net
-            if fit >= config.goal or counted >= config.max_evals:
-                break
-        winner = len(fits) - 1 - int(np.argmax(np.asarray(fits)[::-1]))  # last index of the maximum
-        if parent is None or fits[winner] >= parent_fit:
-            if fits[winner] != parent_fit:
-                history.append([counted, int(fits[winner])])
-            parent, parent_fit = batch[winner], fits[winner]
-        generations += 1
-
+    optimizer = OnePlusLambda(lambda r: FixedNetwork.random(config.hidden, r),
+                              lambda parent, r: parent.mutated(config.n_mutated, r), rng,
+                              config.offspring, config.initial)  # fmt: skip
+    # a weight mutation always changes the network, so nothing is skipped
+    counted, _, best, best_net, history = search(optimizer, sim, config.goal, config.max_evals, start, start_rng,
+                                                 skip_identical=False, seed=seed)  # fmt: skip
     success = best >= config.goal
     champion = FixedNetwork(best_net.hidden_weights.copy(), best_net.output_weights.copy())
     champion.meta = champion_meta(sim, config, start, seed, best, counted, counted)
     return RunResult(
         seed=int(seed), success=bool(success), evaluations=int(counted), evaluations_performed=int(counted),
-        generations=generations, best_fitness=int(best),
+        generations=optimizer.generation, best_fitness=int(best),
         start_state=None if start is None else [float(v) for v in start],
         history=history, wall_time=time.perf_counter() - t0, champion=champion,
     )  # fmt: skip

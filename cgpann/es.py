@@ -1,46 +1,51 @@
-"""The (1 + lambda) evolution strategy of CGP, as an ask/tell optimizer.
+"""Ask/tell optimizers over genotypes: the (1 + lambda)-ES of CGP, and random search.
 
-The first ``ask`` returns ``initial`` random genotypes (the paper: 5); later asks
-return ``offspring`` mutated copies of the parent (the paper: 4). ``tell`` selects:
-the best of the initial population becomes the parent; afterwards the best
-offspring replaces the parent if its fitness is at least the parent's (neutral
-drift: ties go to the offspring). Among equally fit candidates the last one asked
-wins, so the newest genotype is always preferred on ties.
+Both work on any genotype (a CGPANN :class:`~cgpann.genome.Genome`, or the fixed
+network of the weight-only baseline): they are given a function that draws a random
+genotype and, for the ES, one that mutates a parent.
+
+:class:`OnePlusLambda`: the first ``ask`` returns ``initial`` random genotypes (the
+paper: 5); later asks return ``offspring`` mutated copies of the parent (the paper:
+4). ``tell`` selects: the best of the initial population becomes the parent;
+afterwards the best offspring replaces the parent if its fitness is at least the
+parent's (neutral drift: ties go to the offspring). Among equally fit candidates the
+last one asked wins, so the newest genotype is always preferred on ties.
+
+:class:`RandomSearch`: every ``ask`` returns one fresh random genotype; its "parent"
+is the best genotype so far (ties: the newest), so progress reads the same way.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from typing import Any
 
 import numpy as np
 
-from cgpann.genome import Genome, GenomeSpec
+RandomFn = Callable[[np.random.Generator], Any]
+MutateFn = Callable[[Any, np.random.Generator], Any]
 
 
 class OnePlusLambda:
-    """(1 + lambda)-ES over CGPANN genotypes with ask/tell."""
+    """(1 + lambda)-ES with ask/tell."""
 
     def __init__(
-        self,
-        spec: GenomeSpec,
-        mutate: Callable[[Genome, np.random.Generator], Genome],
-        rng: np.random.Generator,
-        offspring: int = 4,
+        self, random_genotype: RandomFn, mutate: MutateFn, rng: np.random.Generator, offspring: int = 4,
         initial: int = 5,
-    ) -> None:
+    ) -> None:  # fmt: skip
         if offspring < 1 or initial < 1:
             raise ValueError(f"offspring and initial must be >= 1; got {offspring}, {initial}")
-        self.spec, self.mutate, self.rng = spec, mutate, rng
+        self.random_genotype, self.mutate, self.rng = random_genotype, mutate, rng
         self.offspring, self.initial = offspring, initial
-        self.parent: Genome | None = None
+        self.parent: Any = None
         self.parent_fitness = -np.inf
         self.generation = 0
-        self._pending: list[Genome] = []
+        self._pending: list = []
 
-    def ask(self) -> list[Genome]:
+    def ask(self) -> list:
         """The next genotypes to evaluate."""
         if self.parent is None:
-            self._pending = [Genome.random(self.spec, self.rng) for _ in range(self.initial)]
+            self._pending = [self.random_genotype(self.rng) for _ in range(self.initial)]
         else:
             self._pending = [self.mutate(self.parent, self.rng) for _ in range(self.offspring)]
         return list(self._pending)
@@ -58,3 +63,15 @@ class OnePlusLambda:
         self._pending = []
         self.generation += 1
         return changed
+
+
+class RandomSearch(OnePlusLambda):
+    """Fresh random genotypes, one per ask; the parent is the best so far (ties: the newest)."""
+
+    def __init__(self, random_genotype: RandomFn, rng: np.random.Generator) -> None:
+        super().__init__(random_genotype, lambda parent, rng: random_genotype(rng), rng, offspring=1, initial=1)
+
+    def ask(self) -> list:
+        """One fresh random genotype."""
+        self._pending = [self.random_genotype(self.rng)]
+        return list(self._pending)

@@ -20,7 +20,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from cgpann.es import OnePlusLambda
+from cgpann.es import OnePlusLambda, RandomSearch
 from cgpann.genome import Genome, GenomeSpec
 from cgpann.mutation import Mutation
 from cgpann.params import TASK
@@ -156,58 +156,75 @@ def seeded_start(init: str, init_draw: str, seed: int):
 ProgressFn = Callable[[int, int, float], None]  # (seed, evaluations, best fitness)
 
 
-def run_evolution(config: RunConfig, seed: int, progress: ProgressFn | None = None) -> RunResult:
-    """One independent run from a seed; see the module docstring for the counting rules."""
-    t0 = time.perf_counter()
-    sim = backend_for(config)
-    rng, start_rng, start, per_eval = seeded_start(config.init, config.init_draw, seed)
-    skip = config.skip_identical and not per_eval and config.method == "cgpann"
-    es = OnePlusLambda(config.spec(), config.mutation(), rng, config.offspring,
-                       1 if config.method == "random-search" else config.initial)  # fmt: skip
+def search(optimizer: OnePlusLambda, sim: Backend, goal: int, max_evals: int, start: np.ndarray | None,
+           start_rng: np.random.Generator, skip_identical: bool, seed: int = 0,
+           progress: ProgressFn | None = None) -> tuple[int, int, int, object, list[list[int]]]:  # fmt: skip
+    """Ask and tell until a genotype reaches the goal or max_evals are counted (the module's counting rules).
+
+    Genotypes are anything with ``.network()``. ``start`` None means each evaluation draws
+    its own start from ``start_rng``. Returns (evaluations counted, evaluations simulated,
+    best fitness, best genotype, history of [evaluations, parent fitness] at each change).
+    """
     counted = performed = 0
-    best, best_genome = -1, None
+    best, best_genotype = -1, None
     parent_key, history = None, []
     last_report = 0.0
-    while counted < config.max_evals:
-        if config.method == "random-search":
-            es.parent = None  # every ask draws fresh random genotypes
-        batch = es.ask()
+    while counted < max_evals:
+        batch = optimizer.ask()
         fits, keys = [], []
-        for genome in batch:
-            net = genome.network()
-            key = net.key() if skip else None
-            if skip and key == parent_key:
-                fit = int(es.parent_fitness)
+        for genotype in batch:
+            net = genotype.network()
+            key = net.key() if skip_identical else None
+            if skip_identical and key == parent_key:
+                fit = int(optimizer.parent_fitness)
             else:
-                s0 = random_start(start_rng) if per_eval else start
-                fit = int(sim.evaluate(net, s0[None, :], config.goal)[0])
+                s0 = random_start(start_rng) if start is None else start
+                fit = int(sim.evaluate(net, s0[None, :], goal)[0])
                 performed += 1
             counted += 1
             fits.append(fit)
             keys.append(key)
             if fit > best:
-                best, best_genome = fit, genome
-            if fit >= config.goal or counted >= config.max_evals:
+                best, best_genotype = fit, genotype
+            if fit >= goal or counted >= max_evals:
                 break
-        before = es.parent_fitness
-        if es.tell(fits):
-            winner = len(fits) - 1 - int(np.argmax(np.asarray(fits)[::-1]))
-            parent_key = keys[winner]
-            if es.parent_fitness != before:
-                history.append([counted, int(es.parent_fitness)])
-        if best >= config.goal:
+        before = optimizer.parent_fitness
+        if optimizer.tell(fits):
+            parent_key = keys[batch.index(optimizer.parent)]
+            if optimizer.parent_fitness != before:
+                history.append([counted, int(optimizer.parent_fitness)])
+        if best >= goal:
             break
         if progress is not None and time.perf_counter() - last_report > 0.5:
             progress(seed, counted, best)
             last_report = time.perf_counter()
-    champion = best_genome.copy()
-    success = best >= config.goal
-    champion.meta = champion_meta(sim, config, start, seed, best, counted, performed)
     if progress is not None:
         progress(seed, counted, best)
+    return counted, performed, best, best_genotype, history
+
+
+def run_evolution(config: RunConfig, seed: int, progress: ProgressFn | None = None) -> RunResult:
+    """One independent run from a seed; see the module docstring for the counting rules."""
+    t0 = time.perf_counter()
+    sim = backend_for(config)
+    rng, start_rng, start, per_eval = seeded_start(config.init, config.init_draw, seed)
+    spec = config.spec()
+
+    def random_genome(r: np.random.Generator) -> Genome:
+        return Genome.random(spec, r)
+
+    if config.method == "random-search":
+        optimizer = RandomSearch(random_genome, rng)
+    else:
+        optimizer = OnePlusLambda(random_genome, config.mutation(), rng, config.offspring, config.initial)
+    skip = config.skip_identical and not per_eval and config.method == "cgpann"
+    counted, performed, best, best_genome, history = search(optimizer, sim, config.goal, config.max_evals, start,
+                                                            start_rng, skip, seed, progress)  # fmt: skip
+    champion = best_genome.copy()
+    champion.meta = champion_meta(sim, config, start, seed, best, counted, performed)
     return RunResult(
-        seed=int(seed), success=bool(success), evaluations=int(counted), evaluations_performed=int(performed),
-        generations=es.generation, best_fitness=int(best),
+        seed=int(seed), success=bool(best >= config.goal), evaluations=int(counted),
+        evaluations_performed=int(performed), generations=optimizer.generation, best_fitness=int(best),
         start_state=None if start is None else [float(v) for v in start],
         history=history, wall_time=time.perf_counter() - t0, champion=champion,
     )  # fmt: skip

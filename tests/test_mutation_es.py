@@ -73,7 +73,7 @@ def test_bad_mutation_rates(r):
 
 def test_es_selection_ties_go_to_the_offspring():
     spec = GenomeSpec(rows=2, cols=2)
-    es = OnePlusLambda(spec, Mutation(0.2), np.random.default_rng(0))
+    es = OnePlusLambda(lambda r: Genome.random(spec, r), Mutation(0.2), np.random.default_rng(0))
     first = es.ask()
     assert len(first) == 5
     es.tell([3, 7, 7, 1, 2])
