@@ -93,15 +93,6 @@ class GenomeSpec:
         node_id = self.n_inputs + self.first_source_node(col) + (index - self.n_inputs)
         return np.where(index < self.n_inputs, index, node_id)
 
-    def source_index(self, col: np.ndarray | int, source: np.ndarray | int) -> np.ndarray | int:
-        """Inverse of :meth:`source_id`."""
-        return np.where(source < self.n_inputs, source, source - self.first_source_node(col))
-
-    def as_dict(self) -> dict:
-        """The spec as JSON-ready values."""
-        return {"rows": self.rows, "cols": self.cols, "arity": self.arity, "outputs": self.outputs,
-                "levels_back": self.levels_back, "n_inputs": self.n_inputs}  # fmt: skip
-
 
 @dataclass(eq=False)
 class Genome:

@@ -43,9 +43,9 @@ class Network:
         cols = np.arange(self.sources.shape[1])[None, :]
         used = cols < self.fan_in[:, None]
         limit = self.n_inputs + np.arange(k)[:, None]
-        if np.any(used & ((self.sources < 0) | (self.sources >= limit))):
-            j = int(np.argwhere(used & ((self.sources < 0) | (self.sources >= limit)))[0][0])
-            raise ValueError(f"node {j} reads a slot that is not computed before it")
+        bad = used & ((self.sources < 0) | (self.sources >= limit))
+        if bad.any():
+            raise ValueError(f"node {int(np.argwhere(bad)[0][0])} reads a slot that is not computed before it")
         if np.any(self.outputs < 0) or np.any(self.outputs >= self.n_inputs + k):
             raise ValueError("an output points outside the network")
 

@@ -69,24 +69,22 @@ _REGISTRY = np.zeros((_REGISTRY_SIZE, 4), dtype=np.int64)
 _REGISTRY_ADDR = _REGISTRY.ctypes.data
 
 
-@intrinsic
-def _f64_pointer(typingctx, addr):
-    sig = types.CPointer(types.float64)(types.int64)
+def _pointer_cast(element: types.Type):
+    """A numba intrinsic turning an int64 address into a pointer to ``element``."""
+    pointer = types.CPointer(element)
 
-    def codegen(context, builder, signature, args):
-        return builder.inttoptr(args[0], context.get_value_type(types.CPointer(types.float64)))
+    @intrinsic
+    def cast(typingctx, addr):
+        def codegen(context, builder, signature, args):
+            return builder.inttoptr(args[0], context.get_value_type(pointer))
 
-    return sig, codegen
+        return pointer(types.int64), codegen
+
+    return cast
 
 
-@intrinsic
-def _i64_pointer(typingctx, addr):
-    sig = types.CPointer(types.int64)(types.int64)
-
-    def codegen(context, builder, signature, args):
-        return builder.inttoptr(args[0], context.get_value_type(types.CPointer(types.int64)))
-
-    return sig, codegen
+_f64_pointer = _pointer_cast(types.float64)
+_i64_pointer = _pointer_cast(types.int64)
 
 
 @intrinsic
