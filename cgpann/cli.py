@@ -29,6 +29,17 @@ def rate(text: str) -> float:
     return v
 
 
+def function_set(text: str) -> tuple[str, ...]:
+    """A CGPANN node function set: distinct comma-separated names of cgpann.functions.FUNCTION_NAMES."""
+    from cgpann.functions import FUNCTION_NAMES
+
+    names = tuple(t.strip() for t in text.split(","))
+    unknown = [n for n in names if n not in FUNCTION_NAMES]
+    if unknown or len(set(names)) != len(names):
+        raise argparse.ArgumentTypeError(f"expected distinct names from {','.join(FUNCTION_NAMES)}; got {text!r}")
+    return names
+
+
 def angle_limit(text: str) -> float | str:
     """An angle limit in radians (> 0), or 'none' for no angle failure."""
     if text.strip().lower() == "none":

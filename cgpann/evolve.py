@@ -24,6 +24,7 @@ from cgpann.cli import (
     OutputError,
     add_model_option,
     add_task_arguments,
+    function_set,
     nonnegative_int,
     positive_float,
     positive_int,
@@ -32,12 +33,14 @@ from cgpann.cli import (
     task_from_args,
 )
 from cgpann.experiment import RunConfig, RunResult, run_many
+from cgpann.functions import FUNCTION_NAMES
 from cgpann.genome import GenomeError
 from cgpann.jsonio import write_json
 from cgpann.methods import METHODS, make_config, option_defaults
 from cgpann.mutation import MODES
 from cgpann.physics import BACKENDS, PhysicsError
 from cgpann.physics.model import ModelError
+from cgpann.presets import PRESETS, preset_options
 from cgpann.provenance import versions
 from cgpann.stats import summarize
 
@@ -56,6 +59,9 @@ def build_parser() -> argparse.ArgumentParser:
         default="rk4",
         help="euler (the paper's explicit scheme) exists on the analytic backend only",
     )
+    ap.add_argument("--preset", choices=PRESETS, default="paper",
+                    help="CGPANN settings: paper (the paper's headline cell, the defaults) or tuned (chosen by "
+                         "analysis.sweep for the task and start; results/sweep/report.md); explicit options override it")  # fmt: skip
     ap.add_argument("--method", choices=tuple(METHODS), default="cgpann",
                     help="; ".join(f"{m.name}: {m.summary}" for m in METHODS.values()))  # fmt: skip
     g = ap.add_argument_group("method options (each applies to the methods named; others reject it)")
@@ -72,6 +78,7 @@ def build_parser() -> argparse.ArgumentParser:
     opt("--arity", "inputs per CGPANN node", type=positive_int)
     opt("--outputs", "CGPANN output genes", type=positive_int)
     opt("--levels-back", "CGPANN levels-back (default: unrestricted)", type=positive_int)
+    opt("--functions", "CGPANN node function set, comma-separated from " + ",".join(FUNCTION_NAMES), type=function_set)
     opt("--mutation-rate", "mutation rate", type=rate)
     opt(
         "--mutation-mode",
@@ -148,7 +155,9 @@ def method_text(config) -> str:
     """The method's settings in a few words, for the progress line."""
     d = config.as_dict()
     if "rows" in d:
-        return f"{d['rows']}x{d['cols']}, rate {d['mutation_rate']}, {d['outputs']} outputs"
+        lb = "" if d.get("levels_back") is None else f" levels-back {d['levels_back']}"
+        return (f"{d['rows']}x{d['cols']}{lb}, arity {d['arity']}, {d['outputs']} outputs, "
+                f"{'+'.join(d['functions'])}, {d['mutation_mode']} rate {d['mutation_rate']}")  # fmt: skip
     skip = {"task", "backend", "integrator", "max_evals", "method"}
     return ", ".join(f"{k} {v}" for k, v in d.items() if k not in skip)
 
@@ -193,9 +202,15 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     try:
         task = task_from_args(args)
+        options = {o: getattr(args, o, None) for o in ALL_OPTIONS}
+        if args.preset == "tuned":
+            if args.method != "cgpann":
+                raise ValueError(f"--preset tuned is a CGPANN setting; it does not apply to --method {args.method}")
+            for k, v in preset_options("tuned", task).items():
+                if options.get(k) is None:  # explicit options override the preset
+                    options[k] = v
         config = make_config(args.method, task=task, backend=args.backend, integrator=args.integrator,
-                             max_evals=args.max_evals, model=args.model,
-                             **{o: getattr(args, o, None) for o in ALL_OPTIONS})  # fmt: skip
+                             max_evals=args.max_evals, model=args.model, **options)  # fmt: skip
         from cgpann.experiment import backend_for
 
         backend_for(config)  # fail now on a bad backend, integrator or model

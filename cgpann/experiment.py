@@ -29,6 +29,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from cgpann.es import OnePlusLambda, RandomSearch
+from cgpann.functions import FUNCTION_NAMES
 from cgpann.genome import Genome, GenomeSpec
 from cgpann.loop import Genotypes, run_search
 from cgpann.mutation import Mutation
@@ -52,6 +53,7 @@ class RunConfig:
     arity: int = 6
     outputs: int = 4
     levels_back: int | None = None
+    functions: tuple[str, ...] = FUNCTION_NAMES  # the node function set (names of cgpann.functions.FUNCTION_NAMES)
     mutation_rate: float = 0.1
     mutation_mode: str = "count"
     max_evals: int = 100_000
@@ -64,6 +66,8 @@ class RunConfig:
     model: str | None = None
 
     def __post_init__(self) -> None:
+        if isinstance(self.functions, list):  # as read back from JSON
+            object.__setattr__(self, "functions", tuple(self.functions))
         if not isinstance(self.task, Task):
             raise ValueError(f"task must be a cgpann.task.Task; got {type(self.task).__name__}")
         if self.method not in METHODS:
@@ -93,7 +97,8 @@ class RunConfig:
     def spec(self) -> GenomeSpec:
         """The genotype shape of this run."""
         return GenomeSpec(rows=self.rows, cols=self.cols, arity=self.arity, outputs=self.outputs,
-                          levels_back=self.levels_back, n_inputs=self.task.n_inputs)  # fmt: skip
+                          levels_back=self.levels_back, n_inputs=self.task.n_inputs,
+                          functions=self.functions)  # fmt: skip
 
     def mutation(self) -> Mutation:
         """The mutation operator of this run."""

@@ -3,7 +3,8 @@
 Node k (k = col * rows + row, numbered column by column) has id ``n_inputs + k``.
 Each node has ``arity`` inputs, and per input three genes: a connection (a program
 input or a node in one of the ``levels_back`` previous columns), a weight in
-[-1, 1] and an on/off switch; plus one function gene (sigmoid or tanh). Output genes
+[-1, 1] and an on/off switch; plus one function gene, an index into the spec's
+function set (default sigmoid and tanh; ``GenomeSpec.functions``). Output genes
 point at any node or program input. Only nodes reachable from the outputs through
 switched-on connections are active; decoding computes exactly those, in id order.
 
@@ -91,13 +92,20 @@ class GenomeSpec:
     outputs: int = 4
     levels_back: int | None = None  # None: unrestricted (any earlier column)
     n_inputs: int = len(NETWORK_INPUT_NAMES)
-    n_functions: int = len(FUNCTION_NAMES)
+    functions: tuple[str, ...] = FUNCTION_NAMES  # the function set a function gene chooses from
 
     def __post_init__(self) -> None:
-        for name in ("rows", "cols", "arity", "outputs", "n_inputs", "n_functions"):
+        for name in ("rows", "cols", "arity", "outputs", "n_inputs"):
             v = getattr(self, name)
             if not isinstance(v, int | np.integer) or v < 1:
                 raise GenomeError(f"{name} must be a positive integer; got {v!r}")
+        fs = self.functions
+        if isinstance(fs, str) or not isinstance(fs, tuple | list) or not fs:
+            raise GenomeError(f"functions must be a non-empty list of names from {list(FUNCTION_NAMES)}; got {fs!r}")
+        unknown = [f for f in fs if f not in FUNCTION_NAMES]
+        if unknown or len(set(fs)) != len(fs):
+            raise GenomeError(f"functions must be distinct names from {list(FUNCTION_NAMES)}; got {list(fs)}")
+        object.__setattr__(self, "functions", tuple(fs))
         if self.levels_back is not None and (
             not isinstance(self.levels_back, int | np.integer) or self.levels_back < 1
         ):
@@ -107,6 +115,16 @@ class GenomeSpec:
     def n_nodes(self) -> int:
         """Number of neuron nodes in the grid."""
         return self.rows * self.cols
+
+    @property
+    def n_functions(self) -> int:
+        """Number of functions a function gene chooses from."""
+        return len(self.functions)
+
+    @property
+    def function_ids(self) -> np.ndarray:
+        """The network function id (cgpann.functions) of each function gene value, as int64."""
+        return np.array([FUNCTION_NAMES.index(f) for f in self.functions], dtype=np.int64)
 
     @property
     def genes_per_node(self) -> int:
@@ -214,7 +232,8 @@ class Genome:
         """Decode to the network of active neurons, in evaluation order."""
         n_in = self.spec.n_inputs
         fns, fan_in, sources, weights, outs = _compile(self.connections, self.switches, self.weights,
-                                                       self.functions, self.outputs, n_in)  # fmt: skip
+                                                       self.functions, self.outputs, n_in,
+                                                       self.spec.function_ids)  # fmt: skip
         return Network(n_in, fns, fan_in, sources, weights, outs, check=False)
 
     def validate(self) -> None:
@@ -265,7 +284,7 @@ class Genome:
         """
         s = self.spec
         nodes = [
-            {"function": FUNCTION_NAMES[int(self.functions[k])],
+            {"function": s.functions[int(self.functions[k])],
              "inputs": [int(v) for v in self.connections[k]],
              "weights": [float(v) for v in self.weights[k]],
              "switches": [int(v) for v in self.switches[k]]}
@@ -279,7 +298,7 @@ class Genome:
             "cols": s.cols,
             "arity": s.arity,
             "levels_back": s.levels_back,
-            "functions": list(FUNCTION_NAMES),
+            "functions": list(s.functions),
             "decision": f"u = mean(outputs); {task_of_champion(self.meta).decision_rule()}",
             "nodes": nodes,
             "outputs": [int(v) for v in self.outputs],
@@ -315,11 +334,14 @@ class Genome:
         unknown = [f for f in fnames if not isinstance(f, str) or f not in FUNCTION_NAMES]
         if unknown:
             raise GenomeError(f"unknown node functions {unknown}; known {list(FUNCTION_NAMES)}")
+        if not fnames or len(set(fnames)) != len(fnames):
+            raise GenomeError(f"functions must list distinct node functions; got {fnames}")
         lb = doc["levels_back"]
         spec = GenomeSpec(rows=json_int(doc["rows"], "rows"), cols=json_int(doc["cols"], "cols"),
                           arity=json_int(doc["arity"], "arity"), n_inputs=json_int(doc["n_inputs"], "n_inputs"),
                           outputs=len(json_list(doc["outputs"], "outputs")),
-                          levels_back=None if lb is None else json_int(lb, "levels_back (an integer or null)"))  # fmt: skip
+                          levels_back=None if lb is None else json_int(lb, "levels_back (an integer or null)"),
+                          functions=tuple(fnames))  # fmt: skip
         nodes = json_list(doc["nodes"], "nodes")
         if len(nodes) != spec.n_nodes:
             raise GenomeError(f"{len(nodes)} nodes, expected rows x cols = {spec.n_nodes}")
@@ -335,7 +357,7 @@ class Genome:
                     raise GenomeError(f"{tag} lacks {key!r}")
             if not isinstance(node["function"], str) or node["function"] not in fnames:
                 raise GenomeError(f"{tag} function {_json_text(node['function'])} is not listed in functions")
-            functions[k] = FUNCTION_NAMES.index(node["function"])
+            functions[k] = fnames.index(node["function"])
             ins, ws, sws = (
                 json_list(node[key], f"{tag} {key}", a, "arity") for key in ("inputs", "weights", "switches")
             )
@@ -394,9 +416,10 @@ def _active_mask(connections, switches, outputs, n_in):
 
 
 @numba.njit(cache=True)
-def decode(connections, switches, weights, functions, outputs, n_in, active, slot, fns, fan, src, wts, outs):
+def decode(connections, switches, weights, functions, outputs, n_in, fids, active, slot, fns, fan, src, wts, outs):
     """Write the Network arrays of the active nodes into fns, fan, src, wts, outs; return their number.
 
+    ``fids`` maps a function gene value to its network function id (GenomeSpec.function_ids).
     ``active`` (n_nodes) and ``slot`` (n_inputs + n_nodes) are scratch; the network
     arrays need room for every node. Switched-off inputs are dropped.
     """
@@ -413,7 +436,7 @@ def decode(connections, switches, weights, functions, outputs, n_in, active, slo
     j = 0
     for k in range(n):
         if active[k]:
-            fns[j] = functions[k]
+            fns[j] = fids[functions[k]]
             f = 0
             for c in range(a):
                 if switches[k, c]:
@@ -431,7 +454,7 @@ def decode(connections, switches, weights, functions, outputs, n_in, active, slo
 
 
 @numba.njit(cache=True)
-def _compile(connections, switches, weights, functions, outputs, n_in):
+def _compile(connections, switches, weights, functions, outputs, n_in, fids):
     """Arrays of the Network of active nodes (switched-off inputs dropped)."""
     n, a = connections.shape
     fns = np.empty(n, dtype=np.int64)
@@ -441,7 +464,7 @@ def _compile(connections, switches, weights, functions, outputs, n_in):
     outs = np.empty(len(outputs), dtype=np.int64)
     active = np.empty(n, dtype=np.bool_)
     slot = np.empty(n_in + n, dtype=np.int64)
-    m = decode(connections, switches, weights, functions, outputs, n_in, active, slot, fns, fan, src, wts, outs)
+    m = decode(connections, switches, weights, functions, outputs, n_in, fids, active, slot, fns, fan, src, wts, outs)
     return fns[:m].copy(), fan[:m].copy(), src[:m].copy(), wts[:m].copy(), outs
 
 

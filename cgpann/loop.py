@@ -110,7 +110,7 @@ def copy_genome(pool, src, dst):
 def new_genome(pool, slot, template, varying, u, pos, shape):
     """A random genome in slot: the template with every varying gene drawn; returns the next uniform's index."""
     conn, weights, switches, functions, outputs = pool
-    table, n_in = shape
+    table, n_in = shape[0], shape[1]
     if varying.shape[0] < conn.shape[1] * (3 * conn.shape[2] + 1) + outputs.shape[1]:  # fixed genes exist
         t_conn, t_weights, t_switches, t_functions, t_outputs = template
         conn[slot] = t_conn
@@ -128,7 +128,7 @@ def new_genome(pool, slot, template, varying, u, pos, shape):
 def mutate_genome(pool, slot, varying, u, pos, shape, mutation, chosen, picked):
     """Point-mutate the genome in slot (module docstring); returns the next uniform's index."""
     conn, weights, switches, functions, outputs = pool
-    table, n_in = shape
+    table, n_in = shape[0], shape[1]
     by_probability, n_changed, rate = mutation
     m = varying.shape[0]
     if by_probability:
@@ -145,11 +145,11 @@ def mutate_genome(pool, slot, varying, u, pos, shape, mutation, chosen, picked):
 
 
 @numba.njit(cache=True)
-def decode_slot(pool, nets, slot, n_in, active, where):
+def decode_slot(pool, nets, slot, n_in, fids, active, where):
     """Decode the genome in slot into the network arrays of the same slot."""
     conn, weights, switches, functions, outputs = pool
     fns, fan, src, wts, outs, sizes = nets
-    sizes[slot] = decode(conn[slot], switches[slot], weights[slot], functions[slot], outputs[slot], n_in, active,
+    sizes[slot] = decode(conn[slot], switches[slot], weights[slot], functions[slot], outputs[slot], n_in, fids, active,
                          where, fns[slot], fan[slot], src[slot], wts[slot], outs[slot])  # fmt: skip
 
 
@@ -204,7 +204,7 @@ def generation(episode, phys, ctrl, genotypes, es, run, u, su, start):
         else:
             copy_genome(pool, order[PARENT_SLOT], child)
             state[U_POS] = mutate_genome(pool, child, varying, u, state[U_POS], shape, mutation, chosen, picked)
-        decode_slot(pool, nets, child, n_in, active, where)
+        decode_slot(pool, nets, child, n_in, shape[2], active, where)
         if skip and not first and same_network(nets, child, order[PARENT_SLOT]):
             fit = state[PARENT_FITNESS]
         else:
@@ -319,7 +319,7 @@ def run_search(genotypes: Genotypes, sim, goal: int, max_evals: int, start: np.n
     else:
         template = (t.connections.astype(np.int64), t.weights.astype(np.float64), t.switches.astype(np.bool_),
                     t.functions.astype(np.int64), t.outputs.astype(np.int64))  # fmt: skip
-    shape = (gene_table(spec), spec.n_inputs)
+    shape = (gene_table(spec), spec.n_inputs, spec.function_ids)
     mutation = (genotypes.mutation.mode == "probability", genotypes.n_changed(), float(genotypes.mutation.rate))
     scratch = (np.zeros(len(varying), np.bool_), np.zeros(len(varying) + 1, np.int64), np.zeros(n, np.bool_),
                np.zeros(spec.n_inputs + n, np.int64))  # fmt: skip

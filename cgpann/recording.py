@@ -41,7 +41,6 @@ import pyarrow as pa
 import rerun as rr
 import rerun.blueprint as rrb
 
-from cgpann.functions import FUNCTION_NAMES
 from cgpann.genome import INPUT_NAMES, Genome
 from cgpann.params import TASK
 from cgpann.task import Task, task_of_champion
@@ -418,7 +417,7 @@ def _graph_of(champion) -> tuple:
         active = [int(k) for k in champion.active_nodes()]
         sources = {n_in + k: [(int(champion.connections[k, c]), float(champion.weights[k, c]))
                               for c in range(s.arity) if champion.switches[k, c]] for k in active}  # fmt: skip
-        return n_in, sources, [int(o) for o in champion.outputs], lambda nid: FUNCTION_NAMES[
+        return n_in, sources, [int(o) for o in champion.outputs], lambda nid: s.functions[
             int(champion.functions[nid - n_in])]  # fmt: skip
     from cgpann.functions import ALL_FUNCTION_NAMES
 

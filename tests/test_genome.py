@@ -7,6 +7,7 @@ import pytest
 
 from cgpann.functions import SIGMOID, TANH
 from cgpann.genome import FORMAT, Genome, GenomeError, GenomeSpec
+from cgpann.mutation import Mutation
 from cgpann.network import Network
 from cgpann.task import PAPER
 
@@ -244,3 +245,27 @@ def test_corrupt_and_missing_files(tmp_path):
 def test_nonsense_sizes(kw):
     with pytest.raises(GenomeError):
         GenomeSpec(**kw)
+
+
+def test_a_function_set_is_part_of_the_genotype_and_its_champion_file():
+    spec = GenomeSpec(rows=3, cols=4, outputs=2, functions=("tanh",))
+    assert spec.n_functions == 1 and list(spec.function_ids) == [TANH]
+    g = Genome.random(spec, np.random.default_rng(5))
+    assert not g.functions.any()  # the only choice, index 0
+    net = g.network()
+    assert net.n_nodes > 0 and set(net.functions.tolist()) == {TANH}
+    child = Mutation(1.0)(g, np.random.default_rng(3))  # every gene chosen: a lone function gene cannot change
+    assert not child.functions.any()
+    doc = g.to_json()
+    assert doc["functions"] == ["tanh"] and {n["function"] for n in doc["nodes"]} == {"tanh"}
+    back = Genome.from_json(json.loads(json.dumps(doc)))
+    assert back.spec == spec and np.array_equal(back.network().functions, net.functions)
+    # the default set maps gene value i to function id i: files written before sets existed read the same
+    d = Genome.random(GenomeSpec(rows=3, cols=3), np.random.default_rng(0))
+    assert np.array_equal(d.network().functions, d.functions[d.active_nodes()])
+
+
+@pytest.mark.parametrize("functions", [(), ("relu",), ("tanh", "tanh"), "tanh"])
+def test_a_bad_function_set_is_named(functions):
+    with pytest.raises(GenomeError, match="functions"):
+        GenomeSpec(functions=functions)

@@ -38,6 +38,7 @@ CONFIGS = {
     "random search": RunConfig(
         task=make_task(goal=200, init="canonical"), method="random-search", rows=3, cols=3, max_evals=600
     ),  # fmt: skip
+    "tanh only": RunConfig(task=make_task(goal=300), rows=5, cols=5, functions=("tanh",), max_evals=1500),
     "canonical task (bias input, continuous force)": RunConfig(
         task=make_task("canonical", goal=300), rows=5, cols=5, max_evals=1000
     ),  # fmt: skip

@@ -48,7 +48,7 @@ class Method:
         return fn(config, seed, progress)
 
 
-CGP_OPTIONS = ("rows", "cols", "arity", "outputs", "levels_back")
+CGP_OPTIONS = ("rows", "cols", "arity", "outputs", "levels_back", "functions")
 METHODS: dict[str, Method] = {
     m.name: m
     for m in (

@@ -1,0 +1,723 @@
+"""CGPANN at its best on correct physics: a settings sweep on tuning seeds, judged on held-out seeds.
+
+    python -m analysis.sweep [--stages screen refine confirm heldout] [--workers 1] [--out DIR]
+                             [--quick] [--report-only] [--no-figures]
+
+Read top to bottom: the settings and contexts, the stages (what is run, and how each
+stage's choice follows from the run files of the stages before it), the runner, the
+report, the command line.
+
+A *context* is a task and a start: the paper task from the zero start (Table II), the
+paper task from a random start drawn once per run (Table III), and the NEAT 1.2
+canonical task from its canonical start (Table IV). A *setting* is everything else
+CGPANN lets a user choose: grid shape (a 1-row grid with levels-back is the common CGP
+choice), node arity, outputs, function set, mutation mode and rate.
+
+Stages (each one's runs are kept; running again resumes, and a stage's choice is made
+again from the files, so an interrupted sweep continues where it stopped):
+
+1. ``screen``: every rate x mode x shape at arity 6, 4 outputs, sigmoid+tanh (the paper's
+   other settings), SCREEN_SEEDS tuning seeds, budget SCREEN_BUDGET. Cheap: a failing
+   run stops at the small budget.
+2. ``refine``: around the screen's best (rate, mode, shape) of each context, every arity
+   x outputs x function set, same seeds and budget.
+3. ``confirm``: the CONFIRM_TOP best settings of screen and refine together, on
+   CONFIRM_SEEDS tuning seeds at the full budget. The best of these is the context's
+   *tuned* setting. Ranking everywhere: mean evaluations with failures counted at the
+   budget (the study's mean), then more successes, then the setting id.
+4. ``heldout``: the tuned and the paper's settings (15x15, arity 6, 4 outputs,
+   sigmoid+tanh, count mode, rate 0.1) on HELDOUT_SEEDS, fresh seeds that took no part
+   in any choice, full budget, champions tested on the 625 starts. The paper task from the
+   canonical start (Table IV's paper column) is held out too, with the paper-zero
+   context's tuned setting (the start is the only difference; it is not tuned separately).
+
+Run files are the study's (``DIR/runs/<storage>/seed-<S>.json`` and champion, written
+atomically by analysis.study's machinery); storage ids are ``<context>--<setting>--b<budget>``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from analysis.study import (
+    ConfigMismatch,
+    CorruptRun,
+    Task,
+    load_run,
+    run_local,
+    run_path,
+    store,
+)
+from cgpann.cli import OutputError, positive_int, prepare_dir
+from cgpann.experiment import RunConfig
+from cgpann.jsonio import write_json
+from cgpann.lock import FolderLock, LockHeld
+from cgpann.provenance import versions
+from cgpann.stats import bootstrap_ci, fisher_exact, permutation_test_means, summarize
+from cgpann.task import Task as PhysicsTask
+from cgpann.task import make_task
+
+SWEEP_FORMAT = "cgpann-sweep/1"
+
+# ---------------------------------------------------------------------------------------
+# Settings and contexts
+# ---------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Setting:
+    """The CGPANN options a user chooses: grid, arity, outputs, function set, mutation."""
+
+    rows: int = 15
+    cols: int = 15
+    levels_back: int | None = None
+    arity: int = 6
+    outputs: int = 4
+    functions: tuple[str, ...] = ("sigmoid", "tanh")
+    mode: str = "count"
+    rate: float = 0.1
+
+    @property
+    def shape(self) -> str:
+        """The grid as a short name: 15x15, or 1x100-lb25."""
+        return f"{self.rows}x{self.cols}" + ("" if self.levels_back is None else f"-lb{self.levels_back}")
+
+    @property
+    def id(self) -> str:
+        """A file-name-safe id naming every option."""
+        fs = "+".join(f[:4] for f in self.functions)
+        return f"{self.shape}-a{self.arity}-o{self.outputs}-{fs}-{self.mode[:4]}-r{self.rate:g}"
+
+    def text(self) -> str:
+        """The setting in words."""
+        lb = "" if self.levels_back is None else f", levels-back {self.levels_back}"
+        return (f"{self.rows}x{self.cols}{lb}, arity {self.arity}, {self.outputs} output(s), "
+                f"{'+'.join(self.functions)}, {self.mode} mode rate {self.rate:g}")  # fmt: skip
+
+    def options(self) -> dict:
+        """The RunConfig fields of this setting (also what ``--preset tuned`` applies)."""
+        return {"rows": self.rows, "cols": self.cols, "levels_back": self.levels_back, "arity": self.arity,
+                "outputs": self.outputs, "functions": list(self.functions), "mutation_mode": self.mode,
+                "mutation_rate": self.rate}  # fmt: skip
+
+    def config(self, task: PhysicsTask, budget: int) -> RunConfig:
+        """The run configuration of this setting on a task and budget."""
+        o = self.options()
+        o["functions"] = tuple(o["functions"])
+        return RunConfig(task=task, max_evals=budget, **o)
+
+    def replace(self, **kw) -> Setting:
+        """A copy with some options changed."""
+        d = {k: getattr(self, k) for k in self.__dataclass_fields__}
+        d.update(kw)
+        return Setting(**d)
+
+
+PAPER_SETTING = Setting()  # the paper's headline cell: 15x15, arity 6, 4 outputs, sigmoid+tanh, count 0.1
+
+
+@dataclass(frozen=True)
+class Grid:
+    """What the stages range over."""
+
+    rates: tuple[float, ...] = (0.001, 0.003, 0.01, 0.03, 0.1, 0.2)  # log-spaced, about half a decade apart
+    modes: tuple[str, ...] = ("count", "probability")
+    shapes: tuple[tuple[int, int, int | None], ...] = ((5, 5, None), (10, 10, None), (15, 15, None), (1, 100, 25))
+    arities: tuple[int, ...] = (2, 3, 4, 5, 6)
+    outputs: tuple[int, ...] = (1, 4)
+    function_sets: tuple[tuple[str, ...], ...] = (("sigmoid", "tanh"), ("tanh",))
+    screen_seeds: tuple[int, ...] = tuple(range(8))
+    screen_budget: int = 10_000
+    confirm_top: int = 3
+    confirm_seeds: tuple[int, ...] = tuple(range(30))
+    heldout_seeds: tuple[int, ...] = tuple(range(1000, 1050))
+    budget: int = 100_000
+    goal: int = 100_000
+
+
+FULL = Grid()
+QUICK = Grid(rates=(0.03, 0.1), modes=("count",), shapes=((3, 3, None), (1, 9, 3)), arities=(3, 6), outputs=(1,),
+             function_sets=(("sigmoid", "tanh"),), screen_seeds=(0, 1), screen_budget=300, confirm_top=2,
+             confirm_seeds=(0, 1, 2), heldout_seeds=(1000, 1001, 1002), budget=600, goal=200)  # fmt: skip
+
+CONTEXT_TEXT = {
+    "paper-zero": "paper task, zero start (Table II)",
+    "paper-random": "paper task, random start drawn once per run (Table III)",
+    "canonical": "canonical task (NEAT 1.2), canonical start (Table IV)",
+    "paper-t4": "paper task, canonical start (Table IV's paper column)",
+}
+TUNED_CONTEXTS = ("paper-zero", "paper-random", "canonical")
+HELDOUT_CONTEXTS = ("paper-zero", "paper-random", "paper-t4", "canonical")
+TUNED_FROM = {"paper-t4": "paper-zero"}  # held out with another context's tuned setting
+
+
+def context_task(name: str, goal: int) -> PhysicsTask:
+    """The task (with its start and goal) of a context."""
+    if name == "paper-zero":
+        return make_task("paper", init="zero", goal=goal)
+    if name == "paper-random":
+        return make_task("paper", init="random", init_draw="run", goal=goal)
+    if name == "paper-t4":
+        return make_task("paper", init="canonical", goal=goal)
+    if name == "canonical":
+        return make_task("canonical", goal=goal)
+    raise ValueError(f"unknown context {name!r}; known {list(CONTEXT_TEXT)}")
+
+
+# ---------------------------------------------------------------------------------------
+# Stages: the (context, setting, budget, seeds) groups each one runs
+# ---------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Group:
+    """One setting run on one context at one budget over some seeds."""
+
+    stage: str
+    context: str
+    setting: Setting
+    budget: int
+    seeds: tuple[int, ...]
+    generalize: bool = False
+
+    @property
+    def storage(self) -> str:
+        """The run-file folder (shared by groups with the same context, setting and budget)."""
+        return f"{self.context}--{self.setting.id}--b{self.budget}"
+
+    def config(self, grid: Grid) -> RunConfig:
+        """The run configuration."""
+        return self.setting.config(context_task(self.context, grid.goal), self.budget)
+
+
+STAGES = ("screen", "refine", "confirm", "heldout")
+
+
+def screen_groups(grid: Grid) -> list[Group]:
+    """Every rate x mode x shape at the paper's other settings, on each tuned context."""
+    out = []
+    for ctx in TUNED_CONTEXTS:
+        for rows, cols, lb in grid.shapes:
+            for mode in grid.modes:
+                for rate in grid.rates:
+                    s = PAPER_SETTING.replace(rows=rows, cols=cols, levels_back=lb, mode=mode, rate=rate)
+                    out.append(Group("screen", ctx, s, grid.screen_budget, grid.screen_seeds))
+    return out
+
+
+def refine_groups(grid: Grid, best_screen: dict[str, Setting]) -> list[Group]:
+    """Arity x outputs x function set around each context's best screened setting."""
+    out = []
+    for ctx, best in best_screen.items():
+        for arity in grid.arities:
+            for n_out in grid.outputs:
+                for fs in grid.function_sets:
+                    s = best.replace(arity=arity, outputs=n_out, functions=fs)
+                    out.append(Group("refine", ctx, s, grid.screen_budget, grid.screen_seeds))
+    return out
+
+
+def confirm_groups(grid: Grid, finalists: dict[str, list[Setting]]) -> list[Group]:
+    """The finalists of each context on more tuning seeds at the full budget."""
+    return [Group("confirm", ctx, s, grid.budget, grid.confirm_seeds) for ctx, ss in finalists.items() for s in ss]
+
+
+def heldout_groups(grid: Grid, tuned: dict[str, Setting]) -> list[Group]:
+    """Tuned and paper settings of every held-out context on the fresh seeds."""
+    out = []
+    for ctx in HELDOUT_CONTEXTS:
+        src = TUNED_FROM.get(ctx, ctx)
+        if src not in tuned:
+            continue
+        for s in dict.fromkeys([tuned[src], PAPER_SETTING]):  # once if the tuned setting is the paper's
+            out.append(Group("heldout", ctx, s, grid.budget, grid.heldout_seeds, generalize=True))
+    return out
+
+
+def rank_key(stats: dict, setting: Setting) -> tuple:
+    """Sort key: lower mean (failures at the budget), then more successes, then the id."""
+    return (stats["mean"], -stats["successes"], setting.id)
+
+
+# ---------------------------------------------------------------------------------------
+# Run files and the runner
+# ---------------------------------------------------------------------------------------
+
+
+class SweepError(Exception):
+    """A problem the user must resolve."""
+
+
+def load_group(out: Path, group: Group, grid: Grid) -> dict[int, dict]:
+    """The finished runs of a group by seed (corrupt or mismatched files are skipped and reported)."""
+    cfg = group.config(grid)
+    docs = {}
+    for s in group.seeds:
+        p = run_path(out, group.storage, s)
+        if p.exists():
+            try:
+                docs[s] = load_run(p, cfg, s)
+            except ConfigMismatch as err:
+                raise SweepError(f"{err}; this folder was made with other sweep settings (use another --out)") from None
+            except CorruptRun as err:
+                stamp = time.strftime("%Y%m%d-%H%M%S")
+                for f in (p, err.aside):
+                    if f is not None and f.exists():
+                        os.replace(f, f.with_name(f"{f.name}.corrupt-{stamp}"))
+                print(f"sweep: {err}; moved aside, will re-run", file=sys.stderr)
+    return docs
+
+
+def group_stats(docs: list[dict]) -> dict:
+    """The study's statistics of a group's runs (failures at the budget)."""
+    ev = [int(d["result"]["evaluations"]) for d in docs]
+    ok = [bool(d["result"]["success"]) for d in docs]
+    st = summarize(ev, ok)
+    st["ci95"] = bootstrap_ci(ev) if ev else None
+    gen = [d["generalization"]["successes"] for d in docs if d.get("generalization")]
+    st["generalization_mean"] = float(np.mean(gen)) if gen else None
+    st["cpu_time_total"] = float(sum(d["result"]["wall_time"] for d in docs))
+    return st
+
+
+def run_groups(out: Path, groups: list[Group], grid: Grid, workers: int) -> list[str]:
+    """Run every missing seed of the groups; returns the files written."""
+    tasks, seen = [], set()
+    for g in groups:
+        have = load_group(out, g, grid)
+        for s in g.seeds:
+            if s not in have and (g.storage, s) not in seen:
+                seen.add((g.storage, s))
+                tasks.append(Task(g.storage, s, g.config(grid), generalize=g.generalize))
+    if not tasks:
+        return []
+    for g in {g.storage for g in groups}:
+        prepare_dir(out / "runs" / g)
+    written: list[str] = []
+    errors: list[str] = []
+    t0 = time.perf_counter()
+
+    def on_done(task: Task, docs: dict) -> None:
+        store(out, task, docs)
+        written.append(str(run_path(out, task.storage, task.seed)))
+        r = docs["run"]["result"]
+        n = len(written)
+        if n % 25 == 0 or n == len(tasks):
+            print(f"  [{n}/{len(tasks)}] {task.storage} seed {task.seed}: "
+                  f"{'success' if r['success'] else 'failure'} after {r['evaluations']} "
+                  f"({time.perf_counter() - t0:.0f} s)", file=sys.stderr, flush=True)  # fmt: skip
+
+    def on_error(task: Task, err: BaseException) -> None:
+        errors.append(f"{task.storage} seed {task.seed}: {type(err).__name__}: {err}")
+        print(f"  error: {errors[-1]}", file=sys.stderr, flush=True)
+
+    print(f"running {len(tasks)} runs on {workers} worker(s)", file=sys.stderr, flush=True)
+    run_local(tasks, workers, on_done, on_error)
+    if errors:
+        raise SweepError(f"{len(errors)} run(s) failed (finished runs are kept; run again to retry): {errors[0]}")
+    return written
+
+
+# ---------------------------------------------------------------------------------------
+# Choices: what each stage selects from the runs before it (deterministic from the files)
+# ---------------------------------------------------------------------------------------
+
+
+@dataclass
+class Sweep:
+    """The groups of every stage run so far, their statistics, and the choices made from them."""
+
+    grid: Grid
+    stats: dict[str, dict]  # storage -> stats over the group's seeds (as far as run)
+    groups: list[Group]
+    best_screen: dict[str, Setting]
+    finalists: dict[str, list[Setting]]
+    tuned: dict[str, Setting]
+
+
+def complete(out: Path, group: Group, grid: Grid) -> dict | None:
+    """The group's statistics when every one of its seeds has a run file, else None."""
+    docs = load_group(out, group, grid)
+    if len(docs) < len(group.seeds):
+        return None
+    return group_stats([docs[s] for s in group.seeds])
+
+
+def resolve(out: Path, grid: Grid, upto: str = "heldout") -> Sweep:
+    """Every stage's groups and choices as far as the run files allow (a stage needs the previous one complete)."""
+    stats: dict[str, dict] = {}
+    groups: list[Group] = []
+
+    def take(gs: list[Group]) -> bool:
+        ok = True
+        for g in gs:
+            st = complete(out, g, grid)
+            groups.append(g)
+            if st is None:
+                ok = False
+            else:
+                stats[f"{g.stage}:{g.storage}"] = st
+        return ok
+
+    best_screen: dict[str, Setting] = {}
+    finalists: dict[str, list[Setting]] = {}
+    tuned: dict[str, Setting] = {}
+    sw = Sweep(grid, stats, groups, best_screen, finalists, tuned)
+    screen = screen_groups(grid)
+    if not take(screen) or upto == "screen":
+        return sw
+    for ctx in TUNED_CONTEXTS:
+        cands = [g for g in screen if g.context == ctx]
+        best_screen[ctx] = min(cands, key=lambda g: rank_key(stats[f"screen:{g.storage}"], g.setting)).setting
+    refine = refine_groups(grid, best_screen)
+    if not take(refine) or upto == "refine":
+        return sw
+    for ctx in TUNED_CONTEXTS:
+        cands = {g.setting: stats[f"{g.stage}:{g.storage}"] for g in screen + refine if g.context == ctx}
+        order = sorted(cands, key=lambda s: rank_key(cands[s], s))
+        finalists[ctx] = order[: grid.confirm_top]
+    confirm = confirm_groups(grid, finalists)
+    if not take(confirm) or upto == "confirm":
+        return sw
+    for ctx in TUNED_CONTEXTS:
+        cands = {g.setting: stats[f"confirm:{g.storage}"] for g in confirm if g.context == ctx}
+        tuned[ctx] = min(cands, key=lambda s: rank_key(cands[s], s))
+    take(heldout_groups(grid, tuned))
+    return sw
+
+
+# ---------------------------------------------------------------------------------------
+# The report
+# ---------------------------------------------------------------------------------------
+
+
+def fmt(v: float | None, digits: int = 0) -> str:
+    """A number with thousands separators, or a dash."""
+    if v is None or (isinstance(v, float) and math.isnan(v)):
+        return "-"
+    return f"{v:,.{digits}f}"
+
+
+def stage_stats(sw: Sweep, stage: str, ctx: str) -> list[tuple[Group, dict]]:
+    """(group, stats) of a stage's complete groups on a context, best first."""
+    rows = [(g, sw.stats[f"{stage}:{g.storage}"]) for g in sw.groups
+            if g.stage == stage and g.context == ctx and f"{stage}:{g.storage}" in sw.stats]  # fmt: skip
+    return sorted(rows, key=lambda r: rank_key(r[1], r[0].setting))
+
+
+def heldout_comparison(out: Path, sw: Sweep) -> list[dict]:
+    """Per held-out context: tuned vs paper settings on the same fresh seeds, with two-sample tests."""
+    rows = []
+    for ctx in HELDOUT_CONTEXTS:
+        src = TUNED_FROM.get(ctx, ctx)
+        if src not in sw.tuned:
+            continue
+        gs = {g.setting: g for g in sw.groups if g.stage == "heldout" and g.context == ctx}
+        t, p = gs.get(sw.tuned[src]), gs.get(PAPER_SETTING)
+        if t is None or p is None:
+            continue
+        docs_t = load_group(out, t, sw.grid)
+        docs_p = load_group(out, p, sw.grid)
+        if len(docs_t) < len(t.seeds) or len(docs_p) < len(p.seeds):
+            continue
+        st_t = group_stats([docs_t[s] for s in t.seeds])
+        st_p = group_stats([docs_p[s] for s in p.seeds])
+        ev_t = [docs_t[s]["result"]["evaluations"] for s in t.seeds]
+        ev_p = [docs_p[s]["result"]["evaluations"] for s in p.seeds]
+        rows.append({"context": ctx, "tuned_from": src, "tuned": sw.tuned[src].options(),
+                     "tuned_text": sw.tuned[src].text(), "tuned_stats": st_t, "paper_stats": st_p,
+                     "fisher_p": fisher_exact(st_t["successes"], st_t["runs"], st_p["successes"], st_p["runs"]),
+                     "permutation_p": permutation_test_means(ev_t, ev_p),
+                     "seeds": [min(t.seeds), max(t.seeds)]})  # fmt: skip
+    return rows
+
+
+def sensitivity(sw: Sweep, ctx: str) -> list[dict]:
+    """Per option value: the best mean any screened/refined setting with that value reaches, vs the best overall."""
+    rows = stage_stats(sw, "screen", ctx) + stage_stats(sw, "refine", ctx)
+    if not rows:
+        return []
+    best = min(st["mean"] for _, st in rows)
+    out = []
+    for opt, get in (("rate", lambda s: f"{s.rate:g}"), ("mode", lambda s: s.mode), ("shape", lambda s: s.shape),
+                     ("arity", lambda s: str(s.arity)), ("outputs", lambda s: str(s.outputs)),
+                     ("functions", lambda s: "+".join(s.functions))):  # fmt: skip
+        values: dict[str, list] = {}
+        for g, st in rows:
+            values.setdefault(get(g.setting), []).append(st)
+        for v, sts in values.items():
+            b = min(sts, key=lambda x: (x["mean"], -x["successes"]))
+            out.append({"option": opt, "value": v, "best_mean": b["mean"], "best_successes": b["successes"],
+                        "runs": b["runs"], "x_best": b["mean"] / best})  # fmt: skip
+    return out
+
+
+def table4_rows(sw: Sweep, heldout: list[dict]) -> list[dict]:
+    """Tuned CGPANN beside the Table IV methods (results/table4-analytic) on the same task and budget."""
+    path = Path(__file__).resolve().parent.parent / "results" / "table4-analytic" / "report.json"
+    if not path.exists():
+        return []
+    cells = json.loads(path.read_text()).get("cells", {})
+    by_ctx = {r["context"]: r for r in heldout}
+    out = []
+    for tname, ctx in (("paper", "paper-t4"), ("canonical", "canonical")):
+        if ctx not in by_ctx:
+            continue
+        r = by_ctx[ctx]
+        out.append({"task": tname, "method": f"CGPANN tuned ({r['tuned_text']})", "stats": r["tuned_stats"],
+                    "seeds": "held-out " + "-".join(map(str, r["seeds"]))})  # fmt: skip
+        out.append({"task": tname, "method": "CGPANN paper settings", "stats": r["paper_stats"],
+                    "seeds": "held-out " + "-".join(map(str, r["seeds"]))})  # fmt: skip
+        for cid, c in cells.items():
+            cfg = c.get("config", {})
+            same_terms = cfg.get("max_evals") == sw.grid.budget and cfg.get("task", {}).get("goal") == sw.grid.goal
+            if cid.startswith(f"T4-{tname}-") and c.get("stats", {}).get("runs") and same_terms:
+                s = c["stats"]
+                gen = (s.get("generalization") or {}).get("all", {}).get("mean")
+                out.append({"task": tname, "method": c["label"], "seeds": "0-49 (results/table4-analytic)",
+                            "stats": {**s, "generalization_mean": gen}})  # fmt: skip
+    return out
+
+
+def stats_cells(st: dict) -> str:
+    """successes | mean [CI] | median | mean of successful | generalization, as table cells."""
+    ci = st.get("ci95")
+    ci_t = f" [{fmt(ci[0])}, {fmt(ci[1])}]" if ci else ""
+    return (f"{st['successes']}/{st['runs']} | {fmt(st['mean'])}{ci_t} | {fmt(st['median'])} | "
+            f"{fmt(st.get('mean_successful'))} | {fmt(st.get('generalization_mean'))}")  # fmt: skip
+
+
+def write_report(out: Path, sw: Sweep, figures: bool = True) -> list[Path]:
+    """report.md, report.json and the figures from the run files; returns the files written."""
+    g = sw.grid
+    heldout = heldout_comparison(out, sw)
+    t4 = table4_rows(sw, heldout)
+    L = ["# CGPANN settings sweep on correct physics (analytic backend, RK4)", "",
+         f"Generated {time.strftime('%Y-%m-%d %H:%M')} by `python -m analysis.sweep` from the run files in this folder. "
+         "Every mean counts a failed run at its budget; CIs are 95% bootstrap intervals of the mean.", "",
+         "## How the settings were chosen", "",
+         f"- screen: every rate in {list(g.rates)} x mode {list(g.modes)} x shape "
+         f"{[Setting(rows=r, cols=c, levels_back=lb).shape for r, c, lb in g.shapes]}, at arity 6, 4 outputs, "
+         f"sigmoid+tanh; tuning seeds {g.screen_seeds[0]}-{g.screen_seeds[-1]}, budget {g.screen_budget:,};",
+         f"- refine: arity {list(g.arities)} x outputs {list(g.outputs)} x function sets "
+         f"{['+'.join(f) for f in g.function_sets]} around each context's best screened setting; same seeds and budget;",
+         f"- confirm: the {g.confirm_top} best of screen and refine on tuning seeds {g.confirm_seeds[0]}-"
+         f"{g.confirm_seeds[-1]} at the full budget {g.budget:,}; the best is the tuned setting;",
+         f"- held out: tuned and paper settings on seeds {g.heldout_seeds[0]}-{g.heldout_seeds[-1]}, which took no "
+         "part in any choice; full budget; champions tested on the 625 starts.",
+         "- ranking: lowest mean evaluations (failures at the budget), then most successes, then the setting id.",
+         "- the paper task from the canonical start (Table IV's paper column) is held out with the paper-zero "
+         "context's tuned setting: only the start differs, it was not tuned separately.", ""]  # fmt: skip
+    L += ["## Held-out comparison: tuned vs the paper's settings on the same fresh seeds", "",
+          "| context | settings | successes | mean [95% CI] | median | mean of successful | generalization (of 625) |",
+          "| --- | --- | --- | --- | --- | --- | --- |"]  # fmt: skip
+    for r in heldout:
+        L.append(f"| {CONTEXT_TEXT[r['context']]} | tuned: {r['tuned_text']} | {stats_cells(r['tuned_stats'])} |")
+        L.append(f"| | paper: {PAPER_SETTING.text()} | {stats_cells(r['paper_stats'])} |")
+        L.append(f"| | tests | successes Fisher p = {r['fisher_p']:.2g} | means permutation p = "
+                 f"{r['permutation_p']:.2g} | | | |")  # fmt: skip
+    if not heldout:
+        L.append("| (held-out stage not complete) | | | | | | |")
+    L.append("")
+    if t4:
+        L += ["## Where a tuned CGPANN stands in Table IV (same task, start, goal and budget)", "",
+              "The other methods are the committed Table IV cells (seeds 0-49); CGPANN's rows are the held-out seeds.",
+              "", "| task | method | seeds | successes | mean [95% CI] | median | mean of successful | "
+              "generalization |", "| --- | --- | --- | --- | --- | --- | --- | --- |"]  # fmt: skip
+        L += [f"| {r['task']} | {r['method']} | {r['seeds']} | {stats_cells(r['stats'])} |" for r in t4]
+        L.append("")
+    for ctx in TUNED_CONTEXTS:
+        L += [f"## {CONTEXT_TEXT[ctx]}", ""]
+        if ctx in sw.tuned:
+            L += [f"Tuned: **{sw.tuned[ctx].text()}**.", ""]
+        conf = stage_stats(sw, "confirm", ctx)
+        if conf:
+            L += [f"Confirm ({len(g.confirm_seeds)} tuning seeds, budget {g.budget:,}):", "",
+                  "| setting | successes | mean [95% CI] | median | mean of successful | generalization |",
+                  "| --- | --- | --- | --- | --- | --- |"]  # fmt: skip
+            L += [f"| {gr.setting.text()} | {stats_cells(st)} |" for gr, st in conf]
+            L.append("")
+        sens = sensitivity(sw, ctx)
+        if sens:
+            L += [f"Sensitivity (screen and refine, {len(g.screen_seeds)} seeds, budget {g.screen_budget:,}): the "
+                  "best mean any setting with that option value reached, as a multiple of the best overall.", "",
+                  "| option | value | best mean | successes | x best |", "| --- | --- | --- | --- | --- |"]  # fmt: skip
+            L += [f"| {r['option']} | {r['value']} | {fmt(r['best_mean'])} | {r['best_successes']}/{r['runs']} | "
+                  f"{r['x_best']:.2f} |" for r in sens]  # fmt: skip
+            L.append("")
+        scr = stage_stats(sw, "screen", ctx)
+        if scr:
+            L += [f"Screen, best 12 of {len(scr)} (mean evaluations; successes of {len(g.screen_seeds)}):", "",
+                  "| setting | successes | mean | median |", "| --- | --- | --- | --- |"]  # fmt: skip
+            L += [f"| {gr.setting.text()} | {st['successes']}/{st['runs']} | {fmt(st['mean'])} | {fmt(st['median'])} |"
+                  for gr, st in scr[:12]]  # fmt: skip
+            L.append("")
+        ref = stage_stats(sw, "refine", ctx)
+        if ref:
+            L += [
+                f"Refine, all {len(ref)}:",
+                "",
+                "| setting | successes | mean | median |",
+                "| --- | --- | --- | --- |",
+            ]
+            L += [f"| {gr.setting.text()} | {st['successes']}/{st['runs']} | {fmt(st['mean'])} | {fmt(st['median'])} |"
+                  for gr, st in ref]  # fmt: skip
+            L.append("")
+    written = []
+    figs = plot_figures(out, sw) if figures else []
+    if figs:
+        L += ["## Figures", ""] + [f"![{f.stem}]({f.name})" for f in figs] + [""]
+    cpu = sum(st["cpu_time_total"] for st in sw.stats.values())
+    L += [f"Run time in the complete groups: {cpu / 60:,.1f} min of run time in all (per-run wall time, summed).", ""]
+    (out / "report.md").write_text("\n".join(L))
+    doc = {"format": SWEEP_FORMAT, "generated_at": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "grid": grid_doc(g),
+           "versions": versions(), "best_screen": {k: v.options() for k, v in sw.best_screen.items()},
+           "finalists": {k: [s.options() for s in v] for k, v in sw.finalists.items()},
+           "tuned": {k: v.options() for k, v in sw.tuned.items()}, "heldout": heldout, "table4": t4,
+           "groups": [{"stage": gr.stage, "context": gr.context, "setting": gr.setting.options(),
+                       "budget": gr.budget, "seeds": list(gr.seeds), "storage": gr.storage,
+                       "stats": sw.stats.get(f"{gr.stage}:{gr.storage}")} for gr in sw.groups],
+           "sensitivity": {ctx: sensitivity(sw, ctx) for ctx in TUNED_CONTEXTS}}  # fmt: skip
+    write_json(out / "report.json", doc)
+    written += [out / "report.md", out / "report.json", *figs]
+    return written
+
+
+def grid_doc(g: Grid) -> dict:
+    """The grid as JSON."""
+    return {k: getattr(g, k) for k in g.__dataclass_fields__}
+
+
+def plot_figures(out: Path, sw: Sweep) -> list[Path]:
+    """fig-sweep-<context>.png: success rate and mean evaluations against the mutation rate, a line per shape."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    files = []
+    for ctx in TUNED_CONTEXTS:
+        rows = stage_stats(sw, "screen", ctx)
+        if not rows:
+            continue
+        fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
+        shapes = list(dict.fromkeys(gr.setting.shape for gr, _ in rows))
+        colors = dict(zip(shapes, plt.rcParams["axes.prop_cycle"].by_key()["color"], strict=False))
+        for shape in shapes:
+            for mode, style in (("count", "-"), ("probability", "--")):
+                pts = sorted((gr.setting.rate, st) for gr, st in rows if gr.setting.shape == shape
+                             and gr.setting.mode == mode)  # fmt: skip
+                if not pts:
+                    continue
+                x = [p[0] for p in pts]
+                axes[0].plot(x, [p[1]["success_rate"] for p in pts], style, marker="o", color=colors[shape],
+                             label=f"{shape}, {mode}")  # fmt: skip
+                axes[1].plot(x, [p[1]["mean"] for p in pts], style, marker="o", color=colors[shape])
+        for ax, yl in ((axes[0], "success rate"), (axes[1], "mean evaluations (failures at the budget)")):
+            ax.set_xscale("log")
+            ax.set_xlabel("mutation rate (count: share of genes changed; probability: per gene)")
+            ax.set_ylabel(yl)
+            ax.grid(alpha=0.3)
+        axes[0].set_ylim(-0.03, 1.03)
+        axes[1].set_yscale("log")
+        axes[0].legend(fontsize=7, ncol=2)
+        g = sw.grid
+        fig.suptitle(f"Screen: {CONTEXT_TEXT[ctx]}; arity 6, 4 outputs, sigmoid+tanh; "
+                     f"{len(g.screen_seeds)} seeds, budget {g.screen_budget:,}", fontsize=10)  # fmt: skip
+        fig.tight_layout()
+        p = out / f"fig-sweep-{ctx}.png"
+        fig.savefig(p, dpi=110)
+        plt.close(fig)
+        files.append(p)
+    return files
+
+
+# ---------------------------------------------------------------------------------------
+# Command line
+# ---------------------------------------------------------------------------------------
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The command-line interface."""
+    ap = argparse.ArgumentParser(prog="python -m analysis.sweep", description=__doc__.splitlines()[0],
+                                 formatter_class=argparse.ArgumentDefaultsHelpFormatter)  # fmt: skip
+    ap.add_argument("--stages", nargs="+", choices=STAGES, default=list(STAGES),
+                    help="stages to run, in order (each needs the ones before it complete)")  # fmt: skip
+    ap.add_argument("--workers", type=positive_int, default=min(2, os.cpu_count() or 1))
+    ap.add_argument("--out", type=Path, default=None, help="default results/sweep; --quick: runs/sweep-quick")
+    ap.add_argument("--quick", action="store_true", help="a tiny grid for a smoke test (never in results/)")
+    ap.add_argument("--report-only", action="store_true", help="write the report from the run files; run nothing")
+    ap.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Command-line entry point."""
+    ap = build_parser()
+    args = ap.parse_args(argv)
+    grid = QUICK if args.quick else FULL
+    out = args.out or (Path("runs/sweep-quick") if args.quick else Path("results/sweep"))
+    try:
+        prepare_dir(out)
+    except OutputError as err:
+        ap.error(str(err))
+    marker = out / "sweep.json"
+    kind = {"format": SWEEP_FORMAT, "grid": json.loads(json.dumps(grid_doc(grid)))}
+    if marker.exists():
+        try:
+            saved = json.loads(marker.read_text())
+        except (OSError, json.JSONDecodeError) as err:
+            ap.error(f"{marker} is unreadable ({err}); it records the sweep's grid: restore it or use another --out")
+        if saved.get("grid") != kind["grid"]:
+            ap.error(f"{out} holds a sweep made with another grid ({'--quick' if not args.quick else 'the full one'}?);"
+                     " use another --out")  # fmt: skip
+    lock = FolderLock(out, "sweep.lock")
+    try:
+        lock.acquire()
+    except LockHeld as err:
+        ap.error(str(err))
+    written: list[str] = []
+    try:
+        if not marker.exists():
+            write_json(marker, {**kind, "versions": versions(), "created_at": time.strftime("%Y-%m-%dT%H:%M:%S%z")})
+            written.append(str(marker))
+        if not args.report_only:
+            for stage in STAGES:
+                if stage not in args.stages:
+                    continue
+                sw = resolve(out, grid, upto=stage)
+                gs = [gr for gr in sw.groups if gr.stage == stage]
+                if not gs:
+                    before = STAGES[STAGES.index(stage) - 1]
+                    raise SweepError(f"stage {stage} needs stage {before} complete first (run --stages {before})")
+                print(f"stage {stage}: {len(gs)} groups", file=sys.stderr, flush=True)
+                written += run_groups(out, gs, grid, args.workers)
+        sw = resolve(out, grid)
+        written += [str(p) for p in write_report(out, sw, figures=not args.no_figures)]
+    except SweepError as err:
+        print(f"{ap.prog}: error: {err}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print(f"interrupted: every finished run is kept in {out}; run the same command to continue", file=sys.stderr)
+        return 130
+    finally:
+        lock.release()
+    n_runs = sum(1 for w in written if w.endswith(".json") and "/runs/" in w)
+    print(f"wrote {n_runs} run file(s) (with champions) under {out / 'runs'}; "
+          f"{', '.join(w for w in written if '/runs/' not in w)}", file=sys.stderr)  # fmt: skip
+    for ctx, s in sw.tuned.items():
+        print(f"tuned for {CONTEXT_TEXT[ctx]}: {s.text()}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,56 @@
+"""CGPANN settings presets: the paper's, and the ones tuned on correct physics by ``analysis.sweep``.
+
+``paper`` is the paper's headline cell and today's defaults (15x15 grid, arity 6, 4
+outputs, sigmoid and tanh, count mode, rate 0.1). ``tuned`` is the setting the sweep
+chose on tuning seeds for a task and start, and reported on held-out seeds in
+``results/sweep/report.md`` (tests/test_sweep.py checks this table against that report).
+A tuned setting exists for the paper task from the zero start, from a random start
+drawn once per run, and from the canonical start (the zero start's setting: only the
+start differs), and for the canonical task; other tasks have none.
+"""
+
+from __future__ import annotations
+
+from cgpann.task import Task, make_task
+
+PRESETS = ("paper", "tuned")
+PAPER_OPTIONS = {"rows": 15, "cols": 15, "levels_back": None, "arity": 6, "outputs": 4,
+                 "functions": ["sigmoid", "tanh"], "mutation_mode": "count", "mutation_rate": 0.1}  # fmt: skip
+
+# The sweep's tuned settings per context (results/sweep/report.json, "tuned").
+TUNED: dict[str, dict] = {}
+
+# Which tuned context serves a task and start: (task preset, init, init_draw) -> context.
+CONTEXT_OF = {
+    ("paper", "zero", "run"): "paper-zero",
+    ("paper", "random", "run"): "paper-random",
+    ("paper", "canonical", "run"): "paper-zero",
+    ("canonical", "canonical", "run"): "canonical",
+}
+
+
+class PresetError(ValueError):
+    """A preset that does not exist, or has no setting for the chosen task."""
+
+
+def task_context(task: Task) -> str | None:
+    """The tuned context that serves this task and start, or None (any goal is accepted)."""
+    for (name, init, draw), ctx in CONTEXT_OF.items():
+        if task.init == init and task.init_draw == draw:
+            if task.replace(goal=make_task(name).goal) == make_task(name, init=init, init_draw=draw):
+                return ctx
+    return None
+
+
+def preset_options(preset: str, task: Task) -> dict:
+    """The CGPANN options (RunConfig field -> value) of a preset for a task; raise PresetError if none."""
+    if preset == "paper":
+        return dict(PAPER_OPTIONS)
+    if preset != "tuned":
+        raise PresetError(f"unknown preset {preset!r}; known {list(PRESETS)}")
+    ctx = task_context(task)
+    if ctx is None or ctx not in TUNED:
+        served = ", ".join(f"--task {n} --init {i}" for n, i, _ in CONTEXT_OF)
+        raise PresetError(f"no tuned CGPANN setting for this task and start ({task.describe()}, {task.init} start); "
+                          f"tuned settings exist for: {served}")  # fmt: skip
+    return dict(TUNED[ctx])
