@@ -27,21 +27,22 @@ from __future__ import annotations
 
 import json
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from cgpann.es import OnePlusLambda
-from cgpann.experiment import RunConfig, RunResult, backend_for, champion_meta, config_fields, search, seeded_start
+from cgpann.experiment import RunResult, backend_for, champion_meta, search, seeded_start
 from cgpann.functions import TANH
 from cgpann.genome import Genome, GenomeSpec, json_int, json_list, json_real
 from cgpann.jsonio import write_json
 from cgpann.loop import Genotypes, run_search
+from cgpann.methods.base import MethodConfig
 from cgpann.mutation import Mutation, _floyd_sample
 from cgpann.network import Network
 from cgpann.params import NETWORK_INPUT_NAMES
-from cgpann.task import PAPER, Task, task_of_champion
+from cgpann.task import task_of_champion
 
 FORMAT = "cgpann-fixed-network/1"
 N_INPUTS = len(NETWORK_INPUT_NAMES)
@@ -49,37 +50,23 @@ INPUT_NAMES = (*NETWORK_INPUT_NAMES, "bias")
 
 
 @dataclass(frozen=True)
-class WeightsESConfig:
+class WeightsESConfig(MethodConfig):
     """Everything that, with a seed, fixes a weight-only ES run (fields shared with RunConfig mean the same)."""
 
-    task: Task = PAPER
-    backend: str = "analytic"
-    integrator: str = "rk4"
     hidden: int = 5
     mutation_rate: float = 0.1
-    max_evals: int = 100_000
     offspring: int = 4
     initial: int = 5
     method: str = "weights-es"
-    model: str | None = None  # MJCF file of the mujoco backend; not in as_dict(), as in RunConfig
 
-    def __post_init__(self) -> None:
-        if not isinstance(self.task, Task):
-            raise ValueError(f"task must be a cgpann.task.Task; got {type(self.task).__name__}")
+    def check(self) -> None:
+        """The method's own fields (MethodConfig checks the shared ones)."""
         if self.method != "weights-es":
             raise ValueError(f"method must be 'weights-es'; got {self.method!r}")
         if self.hidden < 1 or self.offspring < 1 or self.initial < 1:
             raise ValueError("hidden, offspring and initial must be >= 1")
         if not 0.0 < self.mutation_rate <= 1.0:
             raise ValueError(f"mutation rate must be in (0, 1]; got {self.mutation_rate}")
-        if self.max_evals < 1:
-            raise ValueError(f"max_evals must be >= 1; got {self.max_evals}")
-        if self.model is not None and self.backend != "mujoco":
-            raise ValueError(f"a model file (--model) is for the mujoco backend; backend {self.backend!r} takes none")
-
-    goal = RunConfig.goal
-    init = RunConfig.init
-    init_draw = RunConfig.init_draw
 
     @property
     def n_inputs(self) -> int:
@@ -95,21 +82,6 @@ class WeightsESConfig:
     def n_mutated(self) -> int:
         """Weights resampled per offspring (rounded like cgpann.mutation's count mode)."""
         return max(1, int(round(self.mutation_rate * self.n_weights)))
-
-    def physics_config(self) -> RunConfig:
-        """A RunConfig with this run's physics, so backends are shared via backend_for."""
-        return RunConfig(task=self.task, backend=self.backend, integrator=self.integrator, model=self.model)
-
-    def as_dict(self) -> dict:
-        """The configuration as JSON-ready values (without the model path)."""
-        d = asdict(self)
-        d.pop("model")
-        return d
-
-    @classmethod
-    def from_dict(cls, d: dict) -> WeightsESConfig:
-        """A configuration from :meth:`as_dict` output, or from a file written before tasks existed."""
-        return cls(**config_fields(d))
 
 
 @dataclass(eq=False)
