@@ -555,22 +555,15 @@ def write_report(out: Path, sw: Sweep, figures: bool = True) -> list[Path]:
                   f"{r['x_best']:.2f} |" for r in sens]  # fmt: skip
             L.append("")
         scr = stage_stats(sw, "screen", ctx)
-        if scr:
-            L += [f"Screen, best 12 of {len(scr)} (mean evaluations; successes of {len(g.screen_seeds)}):", "",
-                  "| setting | successes | mean | median |", "| --- | --- | --- | --- |"]  # fmt: skip
-            L += [f"| {gr.setting.text()} | {st['successes']}/{st['runs']} | {fmt(st['mean'])} | {fmt(st['median'])} |"
-                  for gr, st in scr[:12]]  # fmt: skip
-            L.append("")
         ref = stage_stats(sw, "refine", ctx)
-        if ref:
-            L += [
-                f"Refine, all {len(ref)}:",
-                "",
-                "| setting | successes | mean | median |",
-                "| --- | --- | --- | --- |",
-            ]
-            L += [f"| {gr.setting.text()} | {st['successes']}/{st['runs']} | {fmt(st['mean'])} | {fmt(st['median'])} |"
-                  for gr, st in ref]  # fmt: skip
+        best = min((st["mean"] for _, st in scr + ref), default=None)
+        for name, rows in (("Screen", scr), ("Refine", ref)):
+            if not rows:
+                continue
+            L += [f"{name}, all {len(rows)} settings, best first (x best: mean / the best mean of screen and refine):",
+                  "", "| setting | successes | mean | median | x best |", "| --- | --- | --- | --- | --- |"]  # fmt: skip
+            L += [f"| {gr.setting.text()} | {st['successes']}/{st['runs']} | {fmt(st['mean'])} | {fmt(st['median'])} | "
+                  f"{st['mean'] / best:.2f} |" for gr, st in rows]  # fmt: skip
             L.append("")
     written = []
     figs = plot_figures(out, sw) if figures else []
