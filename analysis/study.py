@@ -339,35 +339,37 @@ def source_state() -> dict:
 
 
 @dataclass(frozen=True)
-class Task:
+class Job:
+    """One seed of one cell to run: a unit of work for a worker (local process or Ray)."""
+
     storage: str
     seed: int
     config: RunConfig | WeightsESConfig
     generalize: bool = True
 
 
-def execute(task: Task) -> dict:
+def execute(job: Job) -> dict:
     """Run one seed, test its champion on the 625 starts, return the documents to write."""
     from cgpann.generalize import generalization
 
-    if isinstance(task.config, WeightsESConfig):
-        result = run_weights_es(task.config, task.seed)
-        sim = backend_for(task.config.physics_config())
+    if isinstance(job.config, WeightsESConfig):
+        result = run_weights_es(job.config, job.seed)
+        sim = backend_for(job.config.physics_config())
     else:
-        result = run_evolution(task.config, task.seed)
-        sim = backend_for(task.config)
-    gen = generalization(result.champion, sim) if task.generalize else None
+        result = run_evolution(job.config, job.seed)
+        sim = backend_for(job.config)
+    gen = generalization(result.champion, sim) if job.generalize else None
     if gen is not None:
         result.champion.meta["generalization"] = gen
     run = {
         "format": RUN_FORMAT,
-        "cell": task.storage,
-        "seed": task.seed,
-        "method": task.config.method,
-        "config": normalized(task.config),
+        "cell": job.storage,
+        "seed": job.seed,
+        "method": job.config.method,
+        "config": normalized(job.config),
         "result": result.as_dict(),
         "generalization": gen,
-        "champion_file": champion_path(Path("."), task.storage, task.seed).name,
+        "champion_file": champion_path(Path("."), job.storage, job.seed).name,
         "versions": versions(),
         "source": source_state(),
         "host": platform.node(),
@@ -377,21 +379,21 @@ def execute(task: Task) -> dict:
     return {"run": run, "champion": result.champion.to_json()}
 
 
-def store(out: Path, task: Task, docs: dict) -> None:
+def store(out: Path, job: Job, docs: dict) -> None:
     """Write the champion, then the run file (so a run file always has its champion)."""
-    write_json(champion_path(out, task.storage, task.seed), docs["champion"])
-    write_json(run_path(out, task.storage, task.seed), docs["run"])
+    write_json(champion_path(out, job.storage, job.seed), docs["champion"])
+    write_json(run_path(out, job.storage, job.seed), docs["run"])
 
 
 # ---------------------------------------------------------------------------------------
 # Executors: each calls on_done(task, docs) in this process as every task finishes.
 # ---------------------------------------------------------------------------------------
 
-OnDone = Callable[[Task, dict], None]
-OnError = Callable[[Task, BaseException], None]
+OnDone = Callable[[Job, dict], None]
+OnError = Callable[[Job, BaseException], None]
 
 
-def run_local(tasks: list[Task], workers: int, on_done: OnDone, on_error: OnError) -> None:
+def run_local(tasks: list[Job], workers: int, on_done: OnDone, on_error: OnError) -> None:
     """Spread the tasks over ``workers`` spawned processes (in this process when workers is 1)."""
     if workers <= 1:
         for t in tasks:
@@ -454,7 +456,7 @@ def check_ray_address(address: str, timeout: float = 5.0) -> None:
         raise ConnectionError(f"nothing answers at {address} ({err.strerror or err})") from None
 
 
-def run_ray(tasks: list[Task], address: str | None, workers: int, on_done: OnDone, on_error: OnError) -> None:
+def run_ray(tasks: list[Job], address: str | None, workers: int, on_done: OnDone, on_error: OnError) -> None:
     """Run the tasks as Ray tasks (one CPU each); the driver writes the files, as locally.
 
     ``address`` None starts a local Ray instance with ``workers`` CPUs; "auto" or
@@ -781,7 +783,7 @@ def _run_study(out: Path, argv: list[str], args: argparse.Namespace, settings: S
         print(f"corrupt run file: {msg}", file=sys.stderr)
 
     config_of = {owners[c.id]: c.config for c in cells}
-    tasks = [Task(storage, s, config_of[storage], not args.no_generalize) for storage, s in todo]
+    tasks = [Job(storage, s, config_of[storage], not args.no_generalize) for storage, s in todo]
     n_done = sum(len(v) for v in finished.values())
     print(f"study in {out}: {len(set(owners[c.id] for c in cells))} cell folder(s) x {runs} runs; "
           f"{n_done} finished, {len(tasks)} to run on {args.executor} ({args.workers} workers); budget "
@@ -792,24 +794,24 @@ def _run_study(out: Path, argv: list[str], args: argparse.Namespace, settings: S
     t0 = time.perf_counter()
     session = {"done": 0, "errors": 0}
 
-    def on_done(task: Task, docs: dict) -> None:
-        store(out, task, docs)
+    def on_done(job: Job, docs: dict) -> None:
+        store(out, job, docs)
         session["done"] += 1
-        per_cell_done[task.storage] += 1
+        per_cell_done[job.storage] += 1
         r = docs["run"]["result"]
         elapsed = time.perf_counter() - t0
         eta = elapsed / session["done"] * (len(tasks) - session["done"] - session["errors"])
         status = "success" if r["success"] else f"FAILED at budget (best {r['best_fitness']})"
         gen = docs["run"]["generalization"]
         gtxt = f", {gen['successes']}/625 general" if gen else ""
-        print(f"[{session['done']}/{len(tasks)}] {task.storage} seed {task.seed}: {status} after "
-              f"{r['evaluations']} evals, {r['wall_time']:.1f} s{gtxt}; cell {per_cell_done[task.storage]}/"
-              f"{per_cell_total[task.storage]}; elapsed {fmt_time(elapsed)}, ETA {fmt_time(eta)}",
+        print(f"[{session['done']}/{len(tasks)}] {job.storage} seed {job.seed}: {status} after "
+              f"{r['evaluations']} evals, {r['wall_time']:.1f} s{gtxt}; cell {per_cell_done[job.storage]}/"
+              f"{per_cell_total[job.storage]}; elapsed {fmt_time(elapsed)}, ETA {fmt_time(eta)}",
               file=sys.stderr, flush=True)  # fmt: skip
 
-    def on_error(task: Task, err: BaseException) -> None:
+    def on_error(job: Job, err: BaseException) -> None:
         session["errors"] += 1
-        print(f"ERROR {task.storage} seed {task.seed}: {type(err).__name__}: {err} ({retry_advice(err)})",
+        print(f"ERROR {job.storage} seed {job.seed}: {type(err).__name__}: {err} ({retry_advice(err)})",
               file=sys.stderr, flush=True)  # fmt: skip
 
     try:

@@ -51,7 +51,7 @@ import numpy as np
 from analysis.study import (
     ConfigMismatch,
     CorruptRun,
-    Task,
+    Job,
     load_run,
     run_local,
     run_path,
@@ -63,8 +63,7 @@ from cgpann.jsonio import write_json
 from cgpann.lock import FolderLock, LockHeld
 from cgpann.provenance import versions
 from cgpann.stats import bootstrap_ci, fisher_exact, permutation_test_means, summarize
-from cgpann.task import Task as PhysicsTask
-from cgpann.task import make_task
+from cgpann.task import Task, make_task
 
 SWEEP_FORMAT = "cgpann-sweep/1"
 
@@ -109,7 +108,7 @@ class Setting:
                 "outputs": self.outputs, "functions": list(self.functions), "mutation_mode": self.mode,
                 "mutation_rate": self.rate}  # fmt: skip
 
-    def config(self, task: PhysicsTask, budget: int) -> RunConfig:
+    def config(self, task: Task, budget: int) -> RunConfig:
         """The run configuration of this setting on a task and budget."""
         o = self.options()
         o["functions"] = tuple(o["functions"])
@@ -160,7 +159,7 @@ HELDOUT_CONTEXTS = ("paper-zero", "paper-random", "paper-t4", "canonical")
 TUNED_FROM = {"paper-t4": "paper-zero"}  # held out with another context's tuned setting
 
 
-def context_task(name: str, goal: int) -> PhysicsTask:
+def context_task(name: str, goal: int) -> Task:
     """The task (with its start and goal) of a context."""
     if name == "paper-zero":
         return make_task("paper", init="zero", goal=goal)
@@ -297,7 +296,7 @@ def run_groups(out: Path, groups: list[Group], grid: Grid, workers: int) -> list
         for s in g.seeds:
             if s not in have and (g.storage, s) not in seen:
                 seen.add((g.storage, s))
-                tasks.append(Task(g.storage, s, g.config(grid), generalize=g.generalize))
+                tasks.append(Job(g.storage, s, g.config(grid), generalize=g.generalize))
     if not tasks:
         return []
     for g in {g.storage for g in groups}:
@@ -306,18 +305,18 @@ def run_groups(out: Path, groups: list[Group], grid: Grid, workers: int) -> list
     errors: list[str] = []
     t0 = time.perf_counter()
 
-    def on_done(task: Task, docs: dict) -> None:
-        store(out, task, docs)
-        written.append(str(run_path(out, task.storage, task.seed)))
+    def on_done(job: Job, docs: dict) -> None:
+        store(out, job, docs)
+        written.append(str(run_path(out, job.storage, job.seed)))
         r = docs["run"]["result"]
         n = len(written)
         if n % 25 == 0 or n == len(tasks):
-            print(f"  [{n}/{len(tasks)}] {task.storage} seed {task.seed}: "
+            print(f"  [{n}/{len(tasks)}] {job.storage} seed {job.seed}: "
                   f"{'success' if r['success'] else 'failure'} after {r['evaluations']} "
                   f"({time.perf_counter() - t0:.0f} s)", file=sys.stderr, flush=True)  # fmt: skip
 
-    def on_error(task: Task, err: BaseException) -> None:
-        errors.append(f"{task.storage} seed {task.seed}: {type(err).__name__}: {err}")
+    def on_error(job: Job, err: BaseException) -> None:
+        errors.append(f"{job.storage} seed {job.seed}: {type(err).__name__}: {err}")
         print(f"  error: {errors[-1]}", file=sys.stderr, flush=True)
 
     print(f"running {len(tasks)} runs on {workers} worker(s)", file=sys.stderr, flush=True)
