@@ -24,7 +24,8 @@ again from the files, so an interrupted sweep continues where it stopped):
 3. ``confirm``: the CONFIRM_TOP best settings of screen and refine together, on
    CONFIRM_SEEDS tuning seeds at the full budget. The best of these is the context's
    *tuned* setting. Ranking everywhere: mean evaluations with failures counted at the
-   budget (the study's mean), then more successes, then the setting id.
+   budget (the study's mean), then more successes, then further progress (mean log10 of
+   1 + the best fitness reached: the signal left where nothing succeeds), then the setting id.
 4. ``heldout``: the tuned and the paper's settings (15x15, arity 6, 4 outputs,
    sigmoid+tanh, count mode, rate 0.1) on HELDOUT_SEEDS, fresh seeds that took no part
    in any choice, full budget, champions tested on the 625 starts. The paper task from the
@@ -243,8 +244,13 @@ def heldout_groups(grid: Grid, tuned: dict[str, Setting]) -> list[Group]:
 
 
 def rank_key(stats: dict, setting: Setting) -> tuple:
-    """Sort key: lower mean (failures at the budget), then more successes, then the id."""
-    return (stats["mean"], -stats["successes"], setting.id)
+    """Sort key: lower mean (failures at the budget), then more successes, then further progress, then the id.
+
+    Progress is the mean of log10(1 + best fitness) over the runs: where no setting
+    succeeds within a stage's budget (the random start and the canonical task at the
+    screen's budget), how far the runs got is the only signal left.
+    """
+    return (stats["mean"], -stats["successes"], -round(stats["progress"], 9), setting.id)
 
 
 # ---------------------------------------------------------------------------------------
@@ -282,6 +288,8 @@ def group_stats(docs: list[dict]) -> dict:
     ok = [bool(d["result"]["success"]) for d in docs]
     st = summarize(ev, ok)
     st["ci95"] = bootstrap_ci(ev) if ev else None
+    st["progress"] = float(np.mean([math.log10(1 + d["result"]["best_fitness"]) for d in docs])) if docs else 0.0
+    st["best_fitness_median"] = float(np.median([d["result"]["best_fitness"] for d in docs])) if docs else None
     gen = [d["generalization"]["successes"] for d in docs if d.get("generalization")]
     st["generalization_mean"] = float(np.mean(gen)) if gen else None
     st["cpu_time_total"] = float(sum(d["result"]["wall_time"] for d in docs))
@@ -513,7 +521,9 @@ def write_report(out: Path, sw: Sweep, figures: bool = True) -> list[Path]:
          f"{g.confirm_seeds[-1]} at the full budget {g.budget:,}; the best is the tuned setting;",
          f"- held out: tuned and paper settings on seeds {g.heldout_seeds[0]}-{g.heldout_seeds[-1]}, which took no "
          "part in any choice; full budget; champions tested on the 625 starts.",
-         "- ranking: lowest mean evaluations (failures at the budget), then most successes, then the setting id.",
+         "- ranking: lowest mean evaluations (failures at the budget), then most successes, then further progress "
+         "(mean log10(1 + best fitness) of the runs: where no setting succeeds within the budget, how far the runs "
+         "got is the only signal left), then the setting id.",
          "- the paper task from the canonical start (Table IV's paper column) is held out with the paper-zero "
          "context's tuned setting: only the start differs, it was not tuned separately.", ""]  # fmt: skip
     L += ["## Held-out comparison: tuned vs the paper's settings on the same fresh seeds", "",
@@ -559,10 +569,13 @@ def write_report(out: Path, sw: Sweep, figures: bool = True) -> list[Path]:
         for name, rows in (("Screen", scr), ("Refine", ref)):
             if not rows:
                 continue
-            L += [f"{name}, all {len(rows)} settings, best first (x best: mean / the best mean of screen and refine):",
-                  "", "| setting | successes | mean | median | x best |", "| --- | --- | --- | --- | --- |"]  # fmt: skip
+            L += [f"{name}, all {len(rows)} settings, best first (x best: mean / the best mean of screen and refine; "
+                  "progress: mean log10(1 + best fitness)):", "",
+                  "| setting | successes | mean | median | median best fitness | progress | x best |",
+                  "| --- | --- | --- | --- | --- | --- | --- |"]  # fmt: skip
             L += [f"| {gr.setting.text()} | {st['successes']}/{st['runs']} | {fmt(st['mean'])} | {fmt(st['median'])} | "
-                  f"{st['mean'] / best:.2f} |" for gr, st in rows]  # fmt: skip
+                  f"{fmt(st['best_fitness_median'])} | {st['progress']:.2f} | {st['mean'] / best:.2f} |"
+                  for gr, st in rows]  # fmt: skip
             L.append("")
     written = []
     figs = plot_figures(out, sw) if figures else []
