@@ -202,8 +202,8 @@ class ConfigMismatch(Exception):
     """A valid run file made with another configuration than the cell's current one."""
 
 
-def load_run(path: Path, config: RunConfig | WeightsESConfig, seed: int) -> dict:
-    """Read and check one run file; raise CorruptRun or ConfigMismatch."""
+def load_run(path: Path, config: RunConfig | WeightsESConfig, seed: int, champion: bool = True) -> dict:
+    """Read and check one run file (and its champion unless ``champion`` is False); raise CorruptRun or ConfigMismatch."""
     try:
         doc = json.loads(path.read_text())
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
@@ -218,7 +218,7 @@ def load_run(path: Path, config: RunConfig | WeightsESConfig, seed: int) -> dict
         if value != seed:
             raise CorruptRun(f"{path}: its {field} is {value!r}, expected {seed} (the seed in its file name)")
     cp = champion_path(path.parent.parent.parent, path.parent.name, seed)
-    if not cp.exists():
+    if champion and not cp.exists():
         raise CorruptRun(f"{path}: its champion file is missing")
     try:
         stored = normalized(type(config).from_dict(doc.get("config")))
@@ -226,6 +226,8 @@ def load_run(path: Path, config: RunConfig | WeightsESConfig, seed: int) -> dict
         raise CorruptRun(f"{path}: its configuration does not parse") from None
     if stored != normalized(config):
         raise ConfigMismatch(f"{path}: made with another configuration")
+    if not champion:
+        return doc
     problem = champion_problem(cp, seed)
     if problem:
         raise CorruptRun(f"{cp}: {problem}", aside=cp)

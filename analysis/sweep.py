@@ -32,8 +32,10 @@ again from the files, so an interrupted sweep continues where it stopped):
    canonical start (Table IV's paper column) is held out too, with the paper-zero
    context's tuned setting (the start is the only difference; it is not tuned separately).
 
-Run files are the study's (``DIR/runs/<storage>/seed-<S>.json`` and champion, written
-atomically by analysis.study's machinery); storage ids are ``<context>--<setting>--b<budget>``.
+Run files are the study's (``DIR/runs/<storage>/seed-<S>.json``, written atomically by
+analysis.study's machinery); storage ids are ``<context>--<setting>--b<budget>``. The
+confirm and held-out runs keep their champions beside them; the screen and refine runs
+(thousands, at a small budget) keep their figures only (``"champion_file": null``).
 """
 
 from __future__ import annotations
@@ -143,6 +145,12 @@ class Grid:
     budget: int = 100_000
     goal: int = 100_000
 
+    def __post_init__(self) -> None:
+        if not self.screen_budget < self.budget:  # tuning and full-budget runs must not share a folder
+            raise ValueError(
+                f"the screen budget must be below the full budget; got {self.screen_budget}, {self.budget}"
+            )
+
 
 FULL = Grid()
 QUICK = Grid(rates=(0.03, 0.1), modes=("count",), shapes=((3, 3, None), (1, 9, 3)), arities=(3, 6), outputs=(1,),
@@ -188,6 +196,11 @@ class Group:
     budget: int
     seeds: tuple[int, ...]
     generalize: bool = False
+
+    @property
+    def keeps_champions(self) -> bool:
+        """Whether this group's runs keep their champion files (not the cheap tuning stages)."""
+        return self.stage in ("confirm", "heldout")
 
     @property
     def storage(self) -> str:
@@ -270,7 +283,7 @@ def load_group(out: Path, group: Group, grid: Grid) -> dict[int, dict]:
         p = run_path(out, group.storage, s)
         if p.exists():
             try:
-                docs[s] = load_run(p, cfg, s)
+                docs[s] = load_run(p, cfg, s, champion=group.keeps_champions)
             except ConfigMismatch as err:
                 raise SweepError(f"{err}; this folder was made with other sweep settings (use another --out)") from None
             except CorruptRun as err:
@@ -298,7 +311,7 @@ def group_stats(docs: list[dict]) -> dict:
 
 def run_groups(out: Path, groups: list[Group], grid: Grid, workers: int) -> list[str]:
     """Run every missing seed of the groups; returns the files written."""
-    tasks, seen = [], set()
+    tasks, seen, slim = [], set(), {g.storage for g in groups if not g.keeps_champions}
     for g in groups:
         have = load_group(out, g, grid)
         for s in g.seeds:
@@ -314,7 +327,10 @@ def run_groups(out: Path, groups: list[Group], grid: Grid, workers: int) -> list
     t0 = time.perf_counter()
 
     def on_done(job: Job, docs: dict) -> None:
-        store(out, job, docs)
+        if job.storage in slim:  # a tuning run: its figures, not its champion
+            write_json(run_path(out, job.storage, job.seed), {**docs["run"], "champion_file": None})
+        else:
+            store(out, job, docs)
         written.append(str(run_path(out, job.storage, job.seed)))
         r = docs["run"]["result"]
         n = len(written)

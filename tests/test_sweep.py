@@ -43,6 +43,9 @@ def test_a_quick_sweep_runs_every_stage_and_reports_the_held_out_comparison(quic
         assert conf[0][0].setting == sw.tuned[ctx]
         assert conf[0][1]["mean"] == min(st["mean"] for _, st in conf)
         assert sw.tuned[ctx] in sw.finalists[ctx] and len(sw.finalists[ctx]) == g.confirm_top
+    for gr in sw.groups:  # tuning runs keep figures only; confirm and held-out runs keep their champions
+        champions = list((quick_sweep / "runs" / gr.storage).glob("*.champion.json"))
+        assert (len(champions) > 0) == gr.keeps_champions, gr.storage
     text = (quick_sweep / "report.md").read_text()
     for heading in ("Held-out comparison", "Sensitivity", "Confirm", "Screen"):
         assert heading in text
