@@ -383,8 +383,8 @@ def execute(job: Job) -> dict:
 
 def store(out: Path, job: Job, docs: dict) -> None:
     """Write the champion, then the run file (so a run file always has its champion)."""
-    write_json(champion_path(out, job.storage, job.seed), docs["champion"])
-    write_json(run_path(out, job.storage, job.seed), docs["run"])
+    write_json(champion_path(out, job.storage, job.seed), docs["champion"], compact=True)
+    write_json(run_path(out, job.storage, job.seed), docs["run"], compact=True)
 
 
 # ---------------------------------------------------------------------------------------

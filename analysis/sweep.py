@@ -328,7 +328,7 @@ def run_groups(out: Path, groups: list[Group], grid: Grid, workers: int) -> list
 
     def on_done(job: Job, docs: dict) -> None:
         if job.storage in slim:  # a tuning run: its figures, not its champion
-            write_json(run_path(out, job.storage, job.seed), {**docs["run"], "champion_file": None})
+            write_json(run_path(out, job.storage, job.seed), {**docs["run"], "champion_file": None}, compact=True)
         else:
             store(out, job, docs)
         written.append(str(run_path(out, job.storage, job.seed)))

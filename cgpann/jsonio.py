@@ -18,6 +18,7 @@ def write_text_atomic(path: str | Path, text: str) -> None:
     os.replace(tmp, path)
 
 
-def write_json(path: str | Path, doc: dict) -> None:
-    """Write a JSON document atomically (see write_text_atomic)."""
-    write_text_atomic(path, json.dumps(doc, indent=1))
+def write_json(path: str | Path, doc: dict, compact: bool = False) -> None:
+    """Write a JSON document atomically (see write_text_atomic); ``compact``: no whitespace (run and champion files)."""
+    text = json.dumps(doc, separators=(",", ":")) if compact else json.dumps(doc, indent=1)
+    write_text_atomic(path, text)
