@@ -39,6 +39,7 @@ from cgpann.starts import fixed_start, random_start
 from cgpann.task import PAPER, Task, make_task
 
 METHODS = ("cgpann", "random-search")
+DRAWS_OF_LOOPS = ("compiled", "python-loop")  # initial genotypes drawn as the compiled loop or the Python loop did
 
 
 @dataclass(frozen=True)
@@ -256,23 +257,35 @@ def search(optimizer: OnePlusLambda, sim: Backend, goal: int, max_evals: int, st
     return counted, performed, best, best_genotype, history
 
 
-def run_evolution(config: RunConfig, seed: int, progress: ProgressFn | None = None) -> RunResult:
-    """One independent run from a seed, in the compiled loop; see the module docstring for the counting rules."""
+def run_evolution(config: RunConfig, seed: int, progress: ProgressFn | None = None,
+                  draw: str = "compiled") -> RunResult:  # fmt: skip
+    """One independent run from a seed, in the compiled loop; see the module docstring for the counting rules.
+
+    ``draw="python-loop"``: the initial genotypes are drawn as the Python loop drew them
+    (:meth:`Genome.random_python_loop`, as :func:`run_evolution_reference` with that draw),
+    so the compiled loop reproduces that loop's ES runs seed for seed. Random search draws
+    every genotype afresh, so it takes only the compiled draw.
+    """
     if not isinstance(config, RunConfig):  # another method's configuration: the registry runs it
         from cgpann.methods import run
 
         return run(config, seed, progress)
+    if draw not in DRAWS_OF_LOOPS:
+        raise ValueError(f"draw must be one of {DRAWS_OF_LOOPS}; got {draw!r}")
     t0 = time.perf_counter()
     sim = backend_for(config)
     rng, start_rng, start, per_eval = seeded_start(config.init, config.init_draw, seed)
+    random_search = config.method == "random-search"
+    if random_search and draw != "compiled":
+        raise ValueError("random search draws every genotype afresh: only draw='compiled' runs in the compiled loop")
+    population = None
+    if draw == "python-loop":  # drawn first, as OnePlusLambda's first ask draws them
+        population = [Genome.random_python_loop(config.spec(), rng) for _ in range(config.initial)]
     out = run_search(Genotypes(config.spec(), config.mutation()), sim, config.goal, config.max_evals, start, rng,
                      start_rng, config.skip_identical, config.offspring, config.initial,
-                     random_search=config.method == "random-search", seed=seed, progress=progress)  # fmt: skip
+                     random_search=random_search, seed=seed, progress=progress, population=population)  # fmt: skip
     return _result(config, sim, seed, start, out.evaluations, out.performed, out.best_fitness, out.best,
                    out.generations, out.history, t0)  # fmt: skip
-
-
-DRAWS_OF_LOOPS = ("compiled", "python-loop")
 
 
 def run_evolution_reference(config: RunConfig, seed: int, draw: str = "compiled") -> RunResult:

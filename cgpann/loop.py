@@ -20,7 +20,8 @@ the chunk sizes, and the plain-Python ES (``experiment.search`` with OnePlusLamb
 ``Genome.random`` and ``Mutation``) given the same Generators makes an identical run
 (tests/test_loop.py). The uniforms are taken in this order:
 
-- a new genotype: one per varying gene, in gene order (``Genome.from_uniforms``);
+- a new genotype: one per varying gene, in gene order (``Genome.from_uniforms``); none for the
+  genotypes of a given initial population (``run_search(population=...)``);
 - a mutation (``Mutation``): count mode n uniforms choosing n distinct varying genes
   (Floyd's algorithm), probability mode one per varying gene (chosen if < rate); then
   one per chosen gene, ascending, for its new value;
@@ -33,7 +34,7 @@ so one loop serves every backend.
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numba
@@ -190,7 +191,7 @@ def network_of(nets, slot, extras):
 @numba.njit  # not cached: numba cannot cache a function that takes a function (episode) argument
 def generation(episode, phys, ctrl, genotypes, es, run, u, su, start):
     """Ask, evaluate and tell one generation (the rules of experiment.search with OnePlusLambda / RandomSearch)."""
-    pool, nets, extras, template, varying, shape, mutation, chosen, picked, active, where = genotypes
+    pool, nets, extras, template, given, varying, shape, mutation, chosen, picked, active, where = genotypes
     offspring, initial, fresh, skip, per_eval, goal, max_evals = es
     state, order, history = run
     n_in = shape[1]
@@ -199,7 +200,15 @@ def generation(episode, phys, ctrl, genotypes, es, run, u, su, start):
     batch_fitness, batch_index = -1, -1
     for i in range(k):
         child = order[2 + i]
-        if first or fresh:
+        if first and given[0].shape[0] > 0:  # a given initial population
+            g_conn, g_weights, g_switches, g_functions, g_outputs = given
+            conn, weights, switches, functions, outputs = pool
+            conn[child] = g_conn[i]
+            weights[child] = g_weights[i]
+            switches[child] = g_switches[i]
+            functions[child] = g_functions[i]
+            outputs[child] = g_outputs[i]
+        elif first or fresh:
             state[U_POS] = new_genome(pool, child, template, varying, u, state[U_POS], shape)
         else:
             copy_genome(pool, order[PARENT_SLOT], child)
@@ -240,7 +249,7 @@ def generation(episode, phys, ctrl, genotypes, es, run, u, su, start):
 @numba.njit  # not cached, like generation
 def run_chunk(episode, phys, ctrl, genotypes, es, run, u, su, start, stop_counted, stop_decisions):
     """Generations until the run ends, a stop count is reached, or a buffer could run dry in the next one."""
-    varying, mutation = genotypes[4], genotypes[6]
+    varying, mutation = genotypes[5], genotypes[7]
     offspring, initial, fresh, skip, per_eval, goal, max_evals = es
     state, order, history = run
     new_uniforms = varying.shape[0]
@@ -263,6 +272,26 @@ def run_chunk(episode, phys, ctrl, genotypes, es, run, u, su, start, stop_counte
 # ---------------------------------------------------------------------------------------
 
 ProgressFn = Callable[[int, int, float], None]  # (seed, evaluations, best fitness)
+
+
+def _given_population(population: Sequence[Genome] | None, spec: GenomeSpec, initial: int) -> tuple:
+    """A given initial population as stacked pool arrays (empty arrays: none given); checked against spec."""
+    n, a, n_out = spec.n_nodes, spec.arity, spec.outputs
+    if population is None:
+        return (np.zeros((0, n, a), np.int64), np.zeros((0, n, a)), np.zeros((0, n, a), np.bool_),
+                np.zeros((0, n), np.int64), np.zeros((0, n_out), np.int64))  # fmt: skip
+    population = list(population)
+    if len(population) != initial:
+        raise ValueError(f"the initial population needs {initial} genotypes; got {len(population)}")
+    for i, g in enumerate(population):
+        if g.spec != spec:
+            raise ValueError(f"initial genotype {i} has spec {g.spec}, the search {spec}")
+        g.validate()
+    return (np.stack([g.connections for g in population]).astype(np.int64),
+            np.stack([g.weights for g in population]).astype(np.float64),
+            np.stack([g.switches for g in population]).astype(np.bool_),
+            np.stack([g.functions for g in population]).astype(np.int64),
+            np.stack([g.outputs for g in population]).astype(np.int64))  # fmt: skip
 
 
 class _Uniforms:
@@ -288,11 +317,13 @@ class _Uniforms:
 def run_search(genotypes: Genotypes, sim, goal: int, max_evals: int, start: np.ndarray | None,
                rng: np.random.Generator, start_rng: np.random.Generator, skip_identical: bool,
                offspring: int = 4, initial: int = 5, random_search: bool = False, seed: int = 0,
-               progress: ProgressFn | None = None) -> SearchOutcome:  # fmt: skip
+               progress: ProgressFn | None = None, population: Sequence[Genome] | None = None) -> SearchOutcome:  # fmt: skip
     """One whole run in compiled code: (1 + offspring)-ES, or random search; module docstring for the rules.
 
     ``start`` None means each evaluation draws its own start from ``start_rng``.
-    ``skip_identical`` is honoured only with a fixed start and the ES.
+    ``skip_identical`` is honoured only with a fixed start and the ES. ``population``: the
+    first generation's genotypes (``initial`` of them; 1 for random search), e.g. drawn by
+    ``Genome.random_python_loop``, instead of drawn from ``rng``; later draws come from rng.
     """
     spec = genotypes.spec
     if random_search:
@@ -304,6 +335,7 @@ def run_search(genotypes: Genotypes, sim, goal: int, max_evals: int, start: np.n
     varying = genotypes.varying_genes()
     if len(varying) < spec.length and genotypes.template is None:
         raise ValueError("a search that varies only some genes needs a template genome for the others")
+    given = _given_population(population, spec, 1 if random_search else initial)
     per_eval = start is None
     skip = bool(skip_identical and not per_eval and not random_search)
     n, a, n_out = spec.n_nodes, spec.arity, spec.outputs
@@ -323,7 +355,7 @@ def run_search(genotypes: Genotypes, sim, goal: int, max_evals: int, start: np.n
     mutation = (genotypes.mutation.mode == "probability", genotypes.n_changed(), float(genotypes.mutation.rate))
     scratch = (np.zeros(len(varying), np.bool_), np.zeros(len(varying) + 1, np.int64), np.zeros(n, np.bool_),
                np.zeros(spec.n_inputs + n, np.int64))  # fmt: skip
-    machinery = (pool, nets, extras, template, varying, shape, mutation, *scratch)
+    machinery = (pool, nets, extras, template, given, varying, shape, mutation, *scratch)
     es = (int(offspring), int(initial), bool(random_search), skip, per_eval, int(goal), int(max_evals))
     state = np.zeros(N_STATE, np.int64)
     state[BEST] = state[PARENT_FITNESS] = -1

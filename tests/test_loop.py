@@ -150,3 +150,43 @@ def test_bad_search_arguments_are_named():
     with pytest.raises(ValueError, match="template"):
         loop.run_search(loop.Genotypes(cfg.spec(), cfg.mutation(), varying=np.arange(3)), sim, 10, 10, np.zeros(6),
                         rng, rng, True)  # fmt: skip
+
+
+@pytest.mark.parametrize("name", ["count, 1 output", "paper cell, 4 outputs", "probability, levels-back 2",
+                                  "random start per evaluation"])  # fmt: skip
+def test_a_given_initial_population_reproduces_the_python_loops_run(name):
+    """draw='python-loop': the compiled loop starts from Genome.random_python_loop's genotypes, as that loop did."""
+    cfg = CONFIGS[name]
+    for seed in (0, 3):
+        a = run_evolution(cfg, seed, draw="python-loop")
+        same_run(a, run_evolution_reference(cfg, seed, draw="python-loop"))
+        assert a.history != run_evolution(cfg, seed).history or a.champion.to_json() != run_evolution(
+            cfg, seed).champion.to_json()  # fmt: skip
+
+
+def test_a_bad_initial_population_is_named():
+    cfg = RunConfig(rows=2, cols=2)
+    sim = backend_for(cfg)
+    rng = np.random.default_rng(0)
+    g = loop.Genotypes(cfg.spec(), cfg.mutation())
+    pop = [Genome.random(cfg.spec(), rng) for _ in range(5)]
+    with pytest.raises(ValueError, match="needs 5 genotypes; got 4"):
+        loop.run_search(g, sim, 10, 10, np.zeros(6), rng, rng, True, population=pop[:4])
+    other = Genome.random(GenomeSpec(rows=3, cols=2), rng)
+    with pytest.raises(ValueError, match="initial genotype 2 has spec"):
+        loop.run_search(g, sim, 10, 10, np.zeros(6), rng, rng, True, population=[*pop[:2], other, *pop[3:]])
+    with pytest.raises(ValueError, match="only draw='compiled'"):
+        run_evolution(RunConfig(rows=2, cols=2, method="random-search"), 0, draw="python-loop")
+
+
+def test_the_compiled_loop_reproduces_a_committed_run_of_the_python_loop():
+    """results/table4-analytic was made by the Python loop; draw='python-loop' gives its run in the compiled loop."""
+    import json
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "results" / "table4-analytic" / "runs" / "IV-cgpann" / "seed-7.json"
+    doc = json.loads(path.read_text())
+    r = run_evolution(RunConfig.from_dict(doc["config"]), 7, draw="python-loop")
+    rec = doc["result"]
+    assert (r.evaluations, r.best_fitness, r.success, r.history) == (rec["evaluations"], rec["best_fitness"],
+                                                                     rec["success"], rec["history"])  # fmt: skip
