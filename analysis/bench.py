@@ -15,15 +15,16 @@ of several repeats after a warm-up (numba compiled, caches warm): the machine is
 and the minimum is the least disturbed measurement.
 
 Plus the ES rows (:func:`bench_es`): the profiled run of issue 8 (the paper's cell,
-seed 3, 20,000 evaluations) in the compiled search loop on both backends, with the
-loop's own cost measured by replaying the run's fitnesses without physics.
+seed 3, 20,000 evaluations, initial genotypes drawn as the Python loop drew them) and
+the compiled-draw run of the same seed, in the compiled search loop on both backends,
+with the loop's own cost measured by replaying the run's fitnesses without physics.
 
 Targets printed at the end:
 - analytic closed-loop rk4 >= 2e6 decisions/s on one core;
 - mujoco closed-loop cost per decision <= 1.3x the native MuJoCo cost of the same
   integrator (native = the cheaper of ``mujoco.rollout`` and the mj_step loop);
-- analytic ES: CPU microseconds per evaluation <= 16 closed-loop rk4 decisions;
-- mujoco ES: less than 10% of the run's CPU time outside mj_step.
+- analytic ES (issue 8's run): CPU microseconds per evaluation <= 16 closed-loop rk4 decisions;
+- mujoco ES (issue 8's run): less than 10% of the run's CPU time outside mj_step.
 
 Extension point: ``BENCHMARKS`` is a list of functions ``fn(size: dict, model) -> list[dict]``
 (``model``: the MJCF file for MuJoCo rows, None for the packaged one);
@@ -202,13 +203,21 @@ class _Instrumented:
         return _recording_episode, (episode, phys, self.fits, self.n)
 
 
-def _es_run(sim, n_evals: int, model: str | None = None):
+ES_DRAWS = ("python-loop", "compiled")  # issue 8's profiled run (the Python loop's draw), then the compiled draw
+
+
+def _es_run(sim, n_evals: int, draw: str = "python-loop", model: str | None = None):
     from cgpann.experiment import RunConfig, seeded_start
+    from cgpann.genome import Genome
     from cgpann.loop import Genotypes, run_search
 
     cfg = RunConfig(backend=sim.name, max_evals=n_evals, model=model if sim.name == "mujoco" else None)
     rng, start_rng, start, _ = seeded_start(cfg.init, cfg.init_draw, ES_SEED)
-    return run_search(Genotypes(cfg.spec(), cfg.mutation()), sim, cfg.goal, n_evals, start, rng, start_rng, True)
+    population = None
+    if draw == "python-loop":  # as run_evolution(draw="python-loop"): the run issue 8 profiled
+        population = [Genome.random_python_loop(cfg.spec(), rng) for _ in range(cfg.initial)]
+    return run_search(Genotypes(cfg.spec(), cfg.mutation()), sim, cfg.goal, n_evals, start, rng, start_rng, True,
+                      population=population)  # fmt: skip
 
 
 def _timed(fn: Callable[[], object], repeats: int) -> tuple[float, float]:
@@ -225,7 +234,9 @@ def _timed(fn: Callable[[], object], repeats: int) -> tuple[float, float]:
 def bench_es(size: dict, model: str | None = None) -> list[dict]:
     """The profiled run of issue 8 (15x15, rate 0.1, 4 outputs, zero start, rk4, seed 3), in the compiled loop.
 
-    Per backend: microseconds per evaluation counted (best of repeats), decisions
+    Two runs of seed 3 per backend: issue 8's (initial genotypes drawn as the Python loop
+    drew them, ``run_evolution(draw="python-loop")``: the run the issue profiled, and the
+    one its targets are about) and the compiled loop's own draw. Per run: microseconds per evaluation counted (best of repeats), decisions
     simulated per evaluation, and the same run replayed with the recorded fitnesses and
     no simulation (the loop's own cost: new genotypes, mutation, decoding, the skip,
     selection, the uniforms). Analytic: the cost per evaluation as a multiple of one
@@ -247,43 +258,52 @@ def _bench_es(size: dict, model: str | None = None) -> list[dict]:
     net = controller()
     for backend in ("analytic", "mujoco"):
         sim = backend_for(RunConfig(backend=backend, model=model if backend == "mujoco" else None))
-        fits = np.zeros(n, dtype=np.int64)
-        recorder = _Instrumented(sim, fits, replay=False)
-        out = _es_run(recorder, n)
-        performed = int(recorder.n[0])
-        wall, cpu = _timed(lambda sim=sim: _es_run(sim, n), size["repeats"])
-        replayer = _Instrumented(sim, fits, replay=True)
-
-        def replay(replayer=replayer):
-            replayer.n[0] = 0
-            return _es_run(replayer, n)
-
-        r_wall, r_cpu = _timed(replay, size["repeats"])
-        assert replayer.n[0] == performed  # the replay made the same run
-        row = {"name": f"{backend} rk4 ES, paper cell, seed {ES_SEED}", "backend": backend, "integrator": "rk4",
-               "mode": "es", "evaluations": out.evaluations, "performed": out.performed, "decisions": out.decisions,
-               "decisions_per_evaluation": out.decisions / out.evaluations, "wall_s": wall, "cpu_s": cpu,
-               "us_per_evaluation": 1e6 * wall / out.evaluations, "evaluations_per_s": out.evaluations / wall,
-               "cpu_us_per_evaluation": 1e6 * cpu / out.evaluations,
-               "loop_only_us_per_evaluation": 1e6 * r_wall / out.evaluations,
-               "loop_only_cpu_us_per_evaluation": 1e6 * r_cpu / out.evaluations}  # fmt: skip
-        # Ratios from CPU time (numerator and denominator alike): on a shared machine a process's
-        # wall time counts the other processes' slices too; its CPU time does not.
-        if backend == "analytic":
+        if backend == "analytic":  # the unit of the target: one closed-loop rk4 decision of the 3-node controller
             d = size["analytic_decisions"]
             t, t_cpu = _timed(lambda sim=sim, d=d: sim.evaluate(net, np.zeros((1, 6)), d), size["repeats"])
-            row["us_per_decision_3_node"], row["cpu_us_per_decision_3_node"] = 1e6 * t / d, 1e6 * t_cpu / d
-            row["evaluation_in_decisions"] = row["cpu_us_per_evaluation"] / row["cpu_us_per_decision_3_node"]
-            row["loop_only_in_decisions"] = row["loop_only_cpu_us_per_evaluation"] / row["cpu_us_per_decision_3_node"]
-        else:
+        else:  # the unit of the MuJoCo share: one mj_step in the backend's compiled open loop
             d = size["mujoco_decisions"]
             forces = 10.0 * np.random.default_rng(1).choice([-1.0, 1.0], d)
             t_open, t_open_cpu = _timed(lambda sim=sim, f=forces: sim.rollout(np.zeros(6), f), size["repeats"])
-            row["us_per_mj_step"] = 1e6 * t_open / (d * sim.substeps)  # the compiled open loop: mj_step and a copy
-            row["cpu_us_per_mj_step"] = 1e6 * t_open_cpu / (d * sim.substeps)
-            row["mj_steps"] = out.decisions * sim.substeps
-            row["share_outside_mj_step"] = 1.0 - row["mj_steps"] * t_open_cpu / (d * sim.substeps) / cpu
-        rows.append(row)
+        for draw in ES_DRAWS:
+            fits = np.zeros(n, dtype=np.int64)
+            recorder = _Instrumented(sim, fits, replay=False)
+            out = _es_run(recorder, n, draw)
+            performed = int(recorder.n[0])
+            wall, cpu = _timed(lambda sim=sim, draw=draw: _es_run(sim, n, draw), size["repeats"])
+            replayer = _Instrumented(sim, fits, replay=True)
+
+            def replay(replayer=replayer, draw=draw):
+                replayer.n[0] = 0
+                return _es_run(replayer, n, draw)
+
+            r_wall, r_cpu = _timed(replay, size["repeats"])
+            assert replayer.n[0] == performed  # the replay made the same run
+            issue = draw == "python-loop"
+            what = "issue 8's run (Python-loop draw)" if issue else "compiled draw"
+            row = {"name": f"{backend} rk4 ES, paper cell, seed {ES_SEED}, {what}", "backend": backend,
+                   "integrator": "rk4", "mode": "es", "draw": draw, "issue_run": issue, "evaluations": out.evaluations,
+                   "performed": out.performed, "decisions": out.decisions,
+                   "decisions_per_evaluation": out.decisions / out.evaluations, "wall_s": wall, "cpu_s": cpu,
+                   "us_per_evaluation": 1e6 * wall / out.evaluations, "evaluations_per_s": out.evaluations / wall,
+                   "cpu_us_per_evaluation": 1e6 * cpu / out.evaluations,
+                   "loop_only_us_per_evaluation": 1e6 * r_wall / out.evaluations,
+                   "loop_only_cpu_us_per_evaluation": 1e6 * r_cpu / out.evaluations}  # fmt: skip
+            # Ratios from CPU time (numerator and denominator alike): on a shared machine a process's
+            # wall time counts the other processes' slices too; its CPU time does not.
+            if backend == "analytic":
+                row["us_per_decision_3_node"], row["cpu_us_per_decision_3_node"] = 1e6 * t / d, 1e6 * t_cpu / d
+                row["evaluation_in_decisions"] = row["cpu_us_per_evaluation"] / row["cpu_us_per_decision_3_node"]
+                row["loop_only_in_decisions"] = (row["loop_only_cpu_us_per_evaluation"]
+                                                 / row["cpu_us_per_decision_3_node"])  # fmt: skip
+                physics = cpu - r_cpu  # the run's CPU time minus the loop's: the closed loop with evolved networks
+                row["cpu_us_per_decision_evolved"] = 1e6 * physics / max(out.decisions, 1)
+            else:
+                row["us_per_mj_step"] = 1e6 * t_open / (d * sim.substeps)  # the compiled open loop: mj_step, a copy
+                row["cpu_us_per_mj_step"] = 1e6 * t_open_cpu / (d * sim.substeps)
+                row["mj_steps"] = out.decisions * sim.substeps
+                row["share_outside_mj_step"] = 1.0 - row["mj_steps"] * t_open_cpu / (d * sim.substeps) / cpu
+            rows.append(row)
     return rows
 
 
@@ -374,12 +394,14 @@ def targets(rows: list[dict]) -> list[dict]:
                 "met": bool(ratio <= TARGET_MUJOCO_OVERHEAD),
             })  # fmt: skip
     for r in rows:
-        if r["mode"] == "es" and "evaluation_in_decisions" in r:
-            out.append({"target": f"analytic ES: us per evaluation <= {TARGET_ES_DECISIONS}x one closed-loop rk4 "
+        if r["mode"] != "es" or not r.get("issue_run", True):  # the targets are about issue 8's run
+            continue
+        if "evaluation_in_decisions" in r:
+            out.append({"target": f"analytic ES, issue 8's run: us per evaluation <= {TARGET_ES_DECISIONS}x one closed-loop rk4 "
                                   "decision", "value": r["evaluation_in_decisions"],
                         "met": bool(r["evaluation_in_decisions"] <= TARGET_ES_DECISIONS)})  # fmt: skip
-        if r["mode"] == "es" and "share_outside_mj_step" in r:
-            out.append({"target": f"mujoco ES: share of time outside mj_step < {TARGET_MUJOCO_OUTSIDE:.0%}",
+        if "share_outside_mj_step" in r:
+            out.append({"target": f"mujoco ES, issue 8's run: share of time outside mj_step < {TARGET_MUJOCO_OUTSIDE:.0%}",
                         "value": r["share_outside_mj_step"],
                         "met": bool(r["share_outside_mj_step"] < TARGET_MUJOCO_OUTSIDE)})  # fmt: skip
     return out
@@ -406,8 +428,9 @@ def format_table(results: dict) -> str:
                          f"(x{r['vs_closed_loop']:.1f} the compiled closed loop's time per decision)")  # fmt: skip
             continue
         if r["mode"] == "es":
-            extra = (f", {r['evaluation_in_decisions']:.1f} decisions' worth (loop alone "
-                     f"{r['loop_only_in_decisions']:.1f})" if "evaluation_in_decisions" in r else
+            extra = (f", {r['evaluation_in_decisions']:.1f} 3-node decisions' worth (loop alone "
+                     f"{r['loop_only_in_decisions']:.1f}; an evolved network's decision "
+                     f"{r['cpu_us_per_decision_evolved']:.2f} us)" if "evaluation_in_decisions" in r else
                      f", {r['share_outside_mj_step']:.1%} outside mj_step")  # fmt: skip
             lines.append(f"{r['name']:44s} {r['evaluations_per_s']:13.4g} evaluations/s: {r['us_per_evaluation']:.2f} "
                          f"us each, CPU {r['cpu_us_per_evaluation']:.2f} (loop alone "

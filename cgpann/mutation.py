@@ -34,6 +34,7 @@ from cgpann.genome import (
     GENE_INPUT,
     GENE_KIND,
     GENE_NODE,
+    OUTPUT,
     SWITCH,
     WEIGHT,
     Genome,
@@ -84,26 +85,51 @@ def mutate_genes(genome: Genome, genes: np.ndarray, rng: np.random.Generator) ->
                  gene_table(s), genes, len(genes), rng.random(len(genes)), s.n_inputs)  # fmt: skip
 
 
+def _de_bruijn_table() -> np.ndarray:
+    """Bit position of each isolated bit 1 << b, indexed by ((1 << b) * DE_BRUIJN mod 2**64) >> 58."""
+    t = np.zeros(64, dtype=np.int64)
+    for b in range(64):
+        t[(((1 << b) * _DE_BRUIJN) & (2**64 - 1)) >> 58] = b
+    return t
+
+
+_DE_BRUIJN = 0x03F79D71B4CB0A89
+_BIT_POSITION = _de_bruijn_table()
+
+
+def chooser_scratch(length: int) -> np.ndarray:
+    """The all-clear bit set :func:`choose_genes` needs for ``length`` indices."""
+    return np.zeros((length + 63) // 64, dtype=np.uint64)
+
+
 @numba.njit(cache=True)
 def choose_genes(length, u, chosen, out):
     """Floyd's algorithm: len(u) distinct indices of range(length), uniformly, written sorted into out.
 
-    ``chosen`` is all-False scratch of size length and is left all-False; ``out`` needs
-    room for len(u) + 1 (the scan writes one slot past the last index); returns len(u).
+    ``chosen`` is an all-clear bit set (:func:`chooser_scratch`) and is left all-clear;
+    ``out`` needs room for len(u) + 1; returns len(u). Index i = length - n + step draws
+    t = floor(u * (i + 1)) and takes t, or i if t is taken already.
     """
     n = u.shape[0]
+    one = np.uint64(1)
     for i in range(n):
         j = length - n + i
         t = int(u[i] * (j + 1))
-        if chosen[t]:
-            chosen[j] = True
+        bit = one << np.uint64(t & 63)
+        if chosen[t >> 6] & bit:
+            chosen[j >> 6] |= one << np.uint64(j & 63)
         else:
-            chosen[t] = True
+            chosen[t >> 6] |= bit
     m = 0
-    for i in range(length):  # branch-free: about 10% of the genes are chosen, in no pattern
-        out[m] = i
-        m += chosen[i]
-        chosen[i] = False
+    for w in range(chosen.shape[0]):  # the set bits, ascending: about 10% of the genes, in no pattern
+        x = chosen[w]
+        base = w << 6
+        while x:
+            low = x & (~x + one)  # the lowest set bit
+            out[m] = base + _BIT_POSITION[(low * np.uint64(_DE_BRUIJN)) >> np.uint64(58)]
+            m += 1
+            x ^= low
+        chosen[w] = 0
     return m
 
 
@@ -122,7 +148,7 @@ def choose_by_probability(rate, u, out):
 def _floyd_sample(length, u):
     """Floyd's algorithm: len(u) distinct indices of range(length), uniformly, sorted."""
     out = np.empty(u.shape[0] + 1, dtype=np.int64)
-    n = choose_genes(length, u, np.zeros(length, dtype=np.bool_), out)
+    n = choose_genes(length, u, np.zeros((length + 63) // 64, dtype=np.uint64), out)
     return out[:n]
 
 
@@ -130,29 +156,49 @@ def _floyd_sample(length, u):
 def change_genes(conn, weights, switches, functions, outputs, table, genes, count, u, n_in):
     """Give genes[i] (i < count) another legal value, picked by u[i] in [0, 1) (module docstring; table: gene_table).
 
-    One call for all the genes of a mutation: the loop body is scalar code.
+    One call for all the genes of a mutation. The genes are sorted by kind first, then each
+    kind is changed in its own loop: the kind of the next chosen gene is unpredictable, and
+    a mispredicted branch per gene cost more than the sort (every gene is distinct, so the
+    order in which they change does not matter).
     """
+    by_kind = np.empty((5, count), dtype=np.int64)
+    n_kind = np.zeros(5, dtype=np.int64)
     for i in range(count):
+        kind = table[genes[i], GENE_KIND]
+        by_kind[kind, n_kind[kind]] = i
+        n_kind[kind] += 1
+    a = conn.shape[1]
+    conn_flat, weights_flat, switches_flat = conn.reshape(-1), weights.reshape(-1), switches.reshape(-1)
+    for q in range(n_kind[CONNECTION]):  # program inputs, then nodes of the levels-back columns
+        i = by_kind[CONNECTION, q]
         g = genes[i]
-        kind, k, c = table[g, GENE_KIND], table[g, GENE_NODE], table[g, GENE_INPUT]
-        if kind == CONNECTION:  # program inputs, then nodes of the levels-back columns
-            n_src = table[g, GENE_CHOICES]
-            if n_src > 1:
-                first = table[g, GENE_FIRST]
-                cur = conn[k, c]
-                cur_idx = cur if cur < n_in else cur - first
-                pick = int(u[i] * (n_src - 1))
-                if pick >= cur_idx:
-                    pick += 1
-                conn[k, c] = pick if pick < n_in else first + pick
-        elif kind == WEIGHT:
-            weights[k, c] = 2.0 * u[i] - 1.0
-        elif kind == SWITCH:
-            switches[k, c] = not switches[k, c]
-        elif kind == FUNCTION:
-            if table[g, GENE_CHOICES] > 1:
-                pick = int(u[i] * (table[g, GENE_CHOICES] - 1))
-                functions[k] = pick + 1 if pick >= functions[k] else pick
-        else:  # an output gene: any node or program input but the current one
+        n_src = table[g, GENE_CHOICES]
+        if n_src > 1:
+            first = table[g, GENE_FIRST]
+            at = table[g, GENE_NODE] * a + table[g, GENE_INPUT]
+            cur = conn_flat[at]
+            cur_idx = cur if cur < n_in else cur - first
+            pick = int(u[i] * (n_src - 1))
+            pick += pick >= cur_idx
+            conn_flat[at] = pick if pick < n_in else first + pick
+    for q in range(n_kind[WEIGHT]):
+        i = by_kind[WEIGHT, q]
+        g = genes[i]
+        weights_flat[table[g, GENE_NODE] * a + table[g, GENE_INPUT]] = 2.0 * u[i] - 1.0
+    for q in range(n_kind[SWITCH]):
+        g = genes[by_kind[SWITCH, q]]
+        at = table[g, GENE_NODE] * a + table[g, GENE_INPUT]
+        switches_flat[at] = not switches_flat[at]
+    for q in range(n_kind[FUNCTION]):
+        i = by_kind[FUNCTION, q]
+        g = genes[i]
+        if table[g, GENE_CHOICES] > 1:
+            k = table[g, GENE_NODE]
             pick = int(u[i] * (table[g, GENE_CHOICES] - 1))
-            outputs[k] = pick + 1 if pick >= outputs[k] else pick
+            functions[k] = pick + 1 if pick >= functions[k] else pick
+    for q in range(n_kind[OUTPUT]):  # any node or program input but the current one
+        i = by_kind[OUTPUT, q]
+        g = genes[i]
+        k = table[g, GENE_NODE]
+        pick = int(u[i] * (table[g, GENE_CHOICES] - 1))
+        outputs[k] = pick + 1 if pick >= outputs[k] else pick
