@@ -27,11 +27,9 @@ NEAT_SIGMOID, NEAT_TANH, NEAT_IDENTITY, NEAT_RELU, NEAT_CLAMPED, NEAT_SIN, NEAT_
 @numba.njit(cache=True, inline="always")
 def apply_function(fn: int, z: float) -> float:
     """Apply node function ``fn`` (see ALL_FUNCTION_NAMES) to the node's input z."""
-    if fn == SIGMOID:
-        if z >= 0.0:
-            return 1.0 / (1.0 + math.exp(-z))
-        e = math.exp(z)
-        return e / (1.0 + e)
+    if fn == SIGMOID:  # 1 / (1 + exp(-z)) for z >= 0, exp(z) / (1 + exp(z)) below: one exp, no branch on z
+        e = math.exp(-abs(z))
+        return (1.0 if z >= 0.0 else e) / (1.0 + e)
     if fn == TANH:
         return math.tanh(z)
     if fn == NEAT_SIGMOID:

@@ -401,10 +401,10 @@ def mark_active(connections, switches, outputs, n_in, active):
             active[o - n_in] = True
     for k in range(n - 1, -1, -1):
         if active[k]:
-            for c in range(a):
+            for c in range(a):  # no branch on the switch (unpredictable): a program input marks node 0 with False
                 src = connections[k, c]
-                if switches[k, c] and src >= n_in:
-                    active[src - n_in] = True
+                at = src - n_in if src >= n_in else 0
+                active[at] = active[at] or (switches[k, c] and src >= n_in)
 
 
 @numba.njit(cache=True)
@@ -429,20 +429,17 @@ def decode(connections, switches, weights, functions, outputs, n_in, fids, activ
     for i in range(n_in):
         slot[i] = i
     for k in range(n):
-        slot[n_in + k] = -1
-        if active[k]:
-            slot[n_in + k] = n_in + m
-            m += 1
+        slot[n_in + k] = n_in + m if active[k] else -1
+        m += active[k]
     j = 0
     for k in range(n):
         if active[k]:
             fns[j] = fids[functions[k]]
             f = 0
-            for c in range(a):
-                if switches[k, c]:
-                    src[j, f] = slot[connections[k, c]]
-                    wts[j, f] = weights[k, c]
-                    f += 1
+            for c in range(a):  # written always, kept if switched on (the tail is cleared below)
+                src[j, f] = slot[connections[k, c]]
+                wts[j, f] = weights[k, c]
+                f += switches[k, c]
             for c in range(f, a):
                 src[j, c] = 0
                 wts[j, c] = 0.0

@@ -456,3 +456,30 @@ def test_decision_fails_where_mujoco_warns(mujoco_backend, analytic, in_tmp):
     assert not mujoco_backend.decision(s, 10.0, s, restart=True)  # the next episode starts clean
     np.testing.assert_array_equal(s, mujoco_backend.rollout(np.zeros(6), np.array([10.0]))[1])
     assert mujoco_backend.decision(s, 9e9, s) and np.isnan(s).all()  # a warning mid-episode
+
+
+def test_compiled_sigmoid_is_the_two_branch_form_bit_for_bit():
+    """apply_function's one-exp sigmoid equals 1/(1+exp(-z)) for z >= 0 and exp(z)/(1+exp(z)) below, bit for bit.
+
+    (A NaN input gives NaN in both; only the NaN's sign bit may differ, which no comparison sees.)
+    """
+    import math
+
+    import numba
+
+    from cgpann.functions import SIGMOID, apply_function
+
+    @numba.njit
+    def both(z):
+        a, b = np.empty(z.shape[0]), np.empty(z.shape[0])
+        for i in range(z.shape[0]):
+            a[i] = apply_function(SIGMOID, z[i])
+            b[i] = 1.0 / (1.0 + math.exp(-z[i])) if z[i] >= 0.0 else math.exp(z[i]) / (1.0 + math.exp(z[i]))
+        return a, b
+
+    rng = np.random.default_rng(0)
+    z = np.concatenate([rng.normal(0.0, 5.0, 100_000), np.linspace(-800.0, 800.0, 10_001),
+                        [0.0, -0.0, 5e-324, -5e-324, np.inf, -np.inf]])  # fmt: skip
+    a, b = both(z)
+    assert np.array_equal(a.view(np.int64), b.view(np.int64))
+    assert np.isnan(both(np.array([np.nan]))[0][0])
