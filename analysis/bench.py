@@ -325,7 +325,7 @@ def bench_cell(backend: str, runs: int = 50, workers: int = 2, max_evals: int = 
 BENCHMARKS: list[Callable[[dict, str | None], list[dict]]] = [bench_backends, bench_native, bench_es]
 
 
-def bench_gym_env(size: dict) -> list[dict]:
+def bench_gym_env(size: dict, model: str | None = None) -> list[dict]:
     """Decisions per second through the Gymnasium env (cgpann.envs, gym.make with its wrappers), beside the
     compiled closed loop running the same controller from the same start in the same run.
 
@@ -343,7 +343,7 @@ def bench_gym_env(size: dict) -> list[dict]:
     net, start, rows = controller(), np.zeros(6), []
     for backend in ("analytic", "mujoco"):
         n = _n_decisions(backend, size)
-        env = gym.make(ENV_IDS["bang-bang"], backend=backend, goal=n)
+        env = gym.make(ENV_IDS["bang-bang"], backend=backend, goal=n, model=model if backend == "mujoco" else None)
         sim, policy = env.unwrapped.backend, env.unwrapped.policy(net)
         actions = [int(f > 0) for f in sim.trajectory(net, start, n)[1]]
 

@@ -152,3 +152,20 @@ def test_read_only_study_out(tmp_path, capsys):
         assert "Permission denied" in capsys.readouterr().err
     finally:
         ro.chmod(0o700)
+
+
+def test_bench_es_reports_both_runs_and_targets_issue_8s():
+    """bench_es: issue 8's run (Python-loop draw) and the compiled draw, each measured; only the first has targets."""
+    size = {"es_evals": 150, "repeats": 1, "analytic_decisions": 2000, "mujoco_decisions": 200}
+    rows = bench.bench_es(size)
+    assert [(r["backend"], r["draw"]) for r in rows] == [("analytic", "python-loop"), ("analytic", "compiled"),
+                                                         ("mujoco", "python-loop"), ("mujoco", "compiled")]  # fmt: skip
+    from cgpann.experiment import RunConfig, run_evolution
+
+    for r in rows:
+        assert r["evaluations"] == 150 and r["cpu_us_per_evaluation"] > 0 and r["loop_only_cpu_us_per_evaluation"] > 0
+        if r["backend"] == "analytic":  # the run measured is the run of run_evolution with that draw
+            ref = run_evolution(RunConfig(max_evals=150), bench.ES_SEED, draw=r["draw"])
+            assert r["performed"] == ref.evaluations_performed and r["evaluation_in_decisions"] > 0
+    targets = [t["target"] for t in bench.targets(rows)]
+    assert len(targets) == 2 and all("issue 8's run" in t for t in targets)
