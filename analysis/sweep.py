@@ -597,7 +597,7 @@ def write_report(out: Path, sw: Sweep, figures: bool = True) -> list[Path]:
     figs = plot_figures(out, sw) if figures else []
     if figs:
         L += ["## Figures", ""] + [f"![{f.stem}]({f.name})" for f in figs] + [""]
-    cpu = sum(st["cpu_time_total"] for st in sw.stats.values())
+    cpu = sum({k.split(":", 1)[1]: st["cpu_time_total"] for k, st in sw.stats.items()}.values())  # each folder once
     L += [f"Run time in the complete groups: {cpu / 60:,.1f} min of run time in all (per-run wall time, summed).", ""]
     (out / "report.md").write_text("\n".join(L))
     doc = {"format": SWEEP_FORMAT, "generated_at": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "grid": grid_doc(g),
@@ -630,7 +630,7 @@ def plot_figures(out: Path, sw: Sweep) -> list[Path]:
         rows = stage_stats(sw, "screen", ctx)
         if not rows:
             continue
-        fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
+        fig, axes = plt.subplots(1, 3, figsize=(15, 4.2))
         shapes = list(dict.fromkeys(gr.setting.shape for gr, _ in rows))
         colors = dict(zip(shapes, plt.rcParams["axes.prop_cycle"].by_key()["color"], strict=False))
         for shape in shapes:
@@ -643,13 +643,19 @@ def plot_figures(out: Path, sw: Sweep) -> list[Path]:
                 axes[0].plot(x, [p[1]["success_rate"] for p in pts], style, marker="o", color=colors[shape],
                              label=f"{shape}, {mode}")  # fmt: skip
                 axes[1].plot(x, [p[1]["mean"] for p in pts], style, marker="o", color=colors[shape])
-        for ax, yl in ((axes[0], "success rate"), (axes[1], "mean evaluations (failures at the budget)")):
+                axes[2].plot(x, [p[1]["best_fitness_median"] for p in pts], style, marker="o", color=colors[shape])
+        for ax, yl in (
+            (axes[0], "success rate"),
+            (axes[1], "mean evaluations (failures at the budget)"),
+            (axes[2], "median best fitness (decisions balanced)"),
+        ):
             ax.set_xscale("log")
-            ax.set_xlabel("mutation rate (count: share of genes changed; probability: per gene)")
+            ax.set_xlabel("mutation rate (count: share of genes; probability: per gene)")
             ax.set_ylabel(yl)
             ax.grid(alpha=0.3)
         axes[0].set_ylim(-0.03, 1.03)
         axes[1].set_yscale("log")
+        axes[2].set_yscale("log")
         axes[0].legend(fontsize=7, ncol=2)
         g = sw.grid
         fig.suptitle(f"Screen: {CONTEXT_TEXT[ctx]}; arity 6, 4 outputs, sigmoid+tanh; "
