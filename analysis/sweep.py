@@ -17,20 +17,23 @@ Stages (each one's runs are kept; running again resumes, and a stage's choice is
 again from the files, so an interrupted sweep continues where it stopped):
 
 1. ``screen``: every rate x mode x shape at arity 6, 4 outputs, sigmoid+tanh (the paper's
-   other settings), SCREEN_SEEDS tuning seeds, budget SCREEN_BUDGET. Cheap: a failing
+   other settings), ``Grid.screen_seeds`` tuning seeds, budget ``Grid.screen_budget``. Cheap: a failing
    run stops at the small budget.
 2. ``refine``: around the screen's best (rate, mode, shape) of each context, every arity
    x outputs x function set, same seeds and budget.
-3. ``confirm``: the CONFIRM_TOP best settings of screen and refine together, on
-   CONFIRM_SEEDS tuning seeds at the full budget. The best of these is the context's
+3. ``confirm``: the ``Grid.confirm_top`` best settings of screen and refine together, on
+   ``Grid.confirm_seeds`` tuning seeds at the full budget. The best of these is the context's
    *tuned* setting. Ranking everywhere: mean evaluations with failures counted at the
    budget (the study's mean), then more successes, then further progress (mean log10 of
    1 + the best fitness reached: the signal left where nothing succeeds), then the setting id.
 4. ``heldout``: the tuned and the paper's settings (15x15, arity 6, 4 outputs,
-   sigmoid+tanh, count mode, rate 0.1) on HELDOUT_SEEDS, fresh seeds that took no part
+   sigmoid+tanh, count mode, rate 0.1) on ``Grid.heldout_seeds``, fresh seeds that took no part
    in any choice, full budget, champions tested on the 625 starts. The paper task from the
    canonical start (Table IV's paper column) is held out too, with the paper-zero
    context's tuned setting (the start is the only difference; it is not tuned separately).
+5. ``rates`` (after the choice, for the report only): every rate x mode at each tuned
+   setting, at the screen's seeds and budget (the screen varied the rate only at the
+   paper's arity, outputs and function set).
 
 Run files are the study's (``DIR/runs/<storage>/seed-<S>.json``, written atomically by
 analysis.study's machinery); storage ids are ``<context>--<setting>--b<budget>``. The
@@ -212,7 +215,7 @@ class Group:
         return self.setting.config(context_task(self.context, grid.goal), self.budget)
 
 
-STAGES = ("screen", "refine", "confirm", "heldout")
+STAGES = ("screen", "refine", "confirm", "heldout", "rates")
 
 
 def screen_groups(grid: Grid) -> list[Group]:
@@ -254,6 +257,13 @@ def heldout_groups(grid: Grid, tuned: dict[str, Setting]) -> list[Group]:
         for s in dict.fromkeys([tuned[src], PAPER_SETTING]):  # once if the tuned setting is the paper's
             out.append(Group("heldout", ctx, s, grid.budget, grid.heldout_seeds, generalize=True))
     return out
+
+
+def rates_groups(grid: Grid, tuned: dict[str, Setting]) -> list[Group]:
+    """Every rate x mode at each context's tuned setting (the screen's seeds and budget): the rate's effect
+    with the tuned grid, arity, outputs and function set, which the screen did not vary together."""
+    return [Group("rates", ctx, s.replace(mode=mode, rate=rate), grid.screen_budget, grid.screen_seeds)
+            for ctx, s in tuned.items() for mode in grid.modes for rate in grid.rates]  # fmt: skip
 
 
 def rank_key(stats: dict, setting: Setting) -> tuple:
@@ -375,7 +385,7 @@ def complete(out: Path, group: Group, grid: Grid) -> dict | None:
     return group_stats([docs[s] for s in group.seeds])
 
 
-def resolve(out: Path, grid: Grid, upto: str = "heldout") -> Sweep:
+def resolve(out: Path, grid: Grid, upto: str = "rates") -> Sweep:
     """Every stage's groups and choices as far as the run files allow (a stage needs the previous one complete)."""
     stats: dict[str, dict] = {}
     groups: list[Group] = []
@@ -415,6 +425,8 @@ def resolve(out: Path, grid: Grid, upto: str = "heldout") -> Sweep:
         cands = {g.setting: stats[f"confirm:{g.storage}"] for g in confirm if g.context == ctx}
         tuned[ctx] = min(cands, key=lambda s: rank_key(cands[s], s))
     take(heldout_groups(grid, tuned))
+    if upto != "heldout":
+        take(rates_groups(grid, tuned))
     return sw
 
 
@@ -571,6 +583,17 @@ def write_report(out: Path, sw: Sweep, figures: bool = True) -> list[Path]:
                   "| --- | --- | --- | --- | --- | --- |"]  # fmt: skip
             L += [f"| {gr.setting.text()} | {stats_cells(st)} |" for gr, st in conf]
             L.append("")
+        rates = stage_stats(sw, "rates", ctx)
+        if rates:
+            by = {(gr.setting.mode, gr.setting.rate): st for gr, st in rates}
+            L += [f"Mutation rate at the tuned setting ({len(g.screen_seeds)} seeds, budget {g.screen_budget:,}; "
+                  "successes, mean evaluations):", "", "| rate | " + " | ".join(f"{m} mode" for m in g.modes) + " |",
+                  "| --- |" + " --- |" * len(g.modes)]  # fmt: skip
+            for r in g.rates:
+                cells = [f"{by[(m, r)]['successes']}/{by[(m, r)]['runs']}, {fmt(by[(m, r)]['mean'])}"
+                         if (m, r) in by else "-" for m in g.modes]  # fmt: skip
+                L.append(f"| {r:g} | " + " | ".join(cells) + " |")
+            L.append("")
         sens = sensitivity(sw, ctx)
         if sens:
             L += [f"Sensitivity (screen and refine, {len(g.screen_seeds)} seeds, budget {g.screen_budget:,}): the "
@@ -662,6 +685,29 @@ def plot_figures(out: Path, sw: Sweep) -> list[Path]:
                      f"{len(g.screen_seeds)} seeds, budget {g.screen_budget:,}", fontsize=10)  # fmt: skip
         fig.tight_layout()
         p = out / f"fig-sweep-{ctx}.png"
+        fig.savefig(p, dpi=110)
+        plt.close(fig)
+        files.append(p)
+    rates = {ctx: stage_stats(sw, "rates", ctx) for ctx in TUNED_CONTEXTS}
+    if any(rates.values()):
+        fig, axes = plt.subplots(1, len(TUNED_CONTEXTS), figsize=(15, 4.2))
+        for ax, ctx in zip(axes, TUNED_CONTEXTS, strict=True):
+            for mode, style in (("count", "-"), ("probability", "--")):
+                pts = sorted((gr.setting.rate, st["success_rate"]) for gr, st in rates[ctx] if gr.setting.mode == mode)
+                if pts:
+                    ax.plot([p[0] for p in pts], [p[1] for p in pts], style, marker="o", label=f"{mode} mode")
+            ax.set_xscale("log")
+            ax.set_ylim(-0.03, 1.03)
+            ax.set_xlabel("mutation rate")
+            ax.set_ylabel("success rate")
+            ax.grid(alpha=0.3)
+            tuned = sw.tuned.get(ctx)
+            ax.set_title(f"{CONTEXT_TEXT[ctx]}\nat {tuned.text() if tuned else '-'}", fontsize=8)
+            ax.legend(fontsize=7)
+        fig.suptitle(f"Mutation rate at each tuned setting ({len(sw.grid.screen_seeds)} seeds, budget "
+                     f"{sw.grid.screen_budget:,})", fontsize=10)  # fmt: skip
+        fig.tight_layout()
+        p = out / "fig-sweep-rates.png"
         fig.savefig(p, dpi=110)
         plt.close(fig)
         files.append(p)

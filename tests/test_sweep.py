@@ -34,6 +34,9 @@ def test_a_quick_sweep_runs_every_stage_and_reports_the_held_out_comparison(quic
     g = sweep.QUICK
     n_screen = len(sweep.TUNED_CONTEXTS) * len(g.shapes) * len(g.modes) * len(g.rates)
     assert sum(1 for x in doc["groups"] if x["stage"] == "screen") == n_screen
+    rates = [x for x in doc["groups"] if x["stage"] == "rates"]  # every rate and mode at each tuned setting
+    assert len(rates) == len(sweep.TUNED_CONTEXTS) * len(g.modes) * len(g.rates)
+    assert {(x["context"], x["setting"]["arity"]) for x in rates} == {(c, t["arity"]) for c, t in doc["tuned"].items()}
     for r in doc["heldout"]:
         assert r["tuned_stats"]["runs"] == r["paper_stats"]["runs"] == len(g.heldout_seeds)
     # the tuned setting is the best of its context's confirm stage, by the documented ranking
