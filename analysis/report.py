@@ -273,7 +273,8 @@ def previous_loop_comparison(out: Path, cells: list, runs: dict, owners: dict, b
                              seeds: list[int]) -> dict | None:  # fmt: skip
     """Per run folder: this study's runs against ``previous-loop.json`` (the same cells made by the Python loop).
 
-    Only the previous runs of this study's seeds count.
+    Only the previous runs of this study's seeds count. A folder whose runs serve another cell
+    (Table IV's T4-paper-* cells keep theirs as IV-*) is compared under the folder's name.
 
     Success counts: two-sided Fisher exact test; mean evaluations (failures at the budget):
     two-sided permutation test (20,000 permutations, seed 0). None when there is no file.
@@ -285,8 +286,8 @@ def previous_loop_comparison(out: Path, cells: list, runs: dict, owners: dict, b
     prev = doc["cells"]
     rows = []
     for c in cells:
-        storage = owners[c.id]
-        if storage != c.id or storage not in prev or not runs.get(c.id):
+        storage = owners[c.id]  # a run folder is compared once, under its own name, whichever cell it serves
+        if any(r["cell"] == storage for r in rows) or storage not in prev or not runs.get(c.id):
             continue
         kept = [r for seed, r in prev[storage]["per_run"].items() if int(seed) in set(seeds)]
         if not kept:
