@@ -178,20 +178,23 @@ def test_report_only_reuses_the_random_genomes(tiny, capsys):
 def test_committed_reading_runs_are_reproduced(cell, seed):
     """results/study-readings is what the code produces, seed for seed, generalization included.
 
-    Its runs were made by the Python loop before the compiled loop: the reference loop with
-    that loop's genome draws reproduces them (tests/test_reproduce.py checks the other
-    folders made by it).
+    The folder keeps every run's figures in report.json but only these run files (its 6,000
+    run files would exceed the submission's size limit): they were made by the compiled loop,
+    like the rest of the folder's runs.
     """
     from pathlib import Path
 
-    from cgpann.experiment import RunConfig, backend_for, run_evolution_reference
+    from cgpann.experiment import RunConfig, backend_for, run_evolution
     from cgpann.generalize import generalization
 
-    path = Path(__file__).resolve().parents[1] / "results" / "study-readings" / "runs" / cell / f"seed-{seed}.json"
-    doc = json.loads(path.read_text())
+    folder = Path(__file__).resolve().parents[1] / "results" / "study-readings"
+    doc = json.loads((folder / "runs" / cell / f"seed-{seed}.json").read_text())
     cfg = RunConfig.from_dict(doc["config"])
-    r = run_evolution_reference(cfg, seed, draw="python-loop")
+    r = run_evolution(cfg, seed)
     rec = doc["result"]
     assert (r.evaluations, r.best_fitness, r.success, r.history) == (rec["evaluations"], rec["best_fitness"],
                                                                      rec["success"], rec["history"])  # fmt: skip
     assert generalization(r.champion, backend_for(cfg))["successes"] == doc["generalization"]["successes"]
+    # the report's figures are this run's
+    listed = {d["seed"]: d for d in json.loads((folder / "report.json").read_text())["cells"][cell]["runs"]}
+    assert (listed[seed]["evaluations"], listed[seed]["success"]) == (rec["evaluations"], rec["success"])
