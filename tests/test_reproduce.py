@@ -2,7 +2,8 @@
 
 If this fails, the code no longer produces the committed runs: either the change is a
 bug, or the study must be re-run and the results committed again. The committed runs
-were made by the compiled loop (cgpann/loop.py).
+were made by the compiled loop (cgpann/loop.py), except study-mujoco's, made by the
+Python loop before it (reproduced by the reference loop with that loop's genome draws).
 """
 
 import json
@@ -13,13 +14,19 @@ import pytest
 from cgpann.baselines import WeightsESConfig, run_weights_es
 from cgpann.experiment import RunConfig, run_evolution
 
-RUNS = Path(__file__).resolve().parents[1] / "results" / "study-analytic" / "runs"
+ROOT = Path(__file__).resolve().parents[1] / "results"
 
 
-@pytest.mark.parametrize(("cell", "seed"), [("II-5x5-r0.1-o1", 7), ("II-10x10-r0.1-o1", 3), ("IV-weights-es", 5)])
-def test_committed_run_is_reproduced(cell, seed):
-    doc = json.loads((RUNS / cell / f"seed-{seed}.json").read_text())
-    if cell == "IV-weights-es":
+@pytest.mark.parametrize(
+    ("folder", "cell", "seed"),
+    [("study-analytic", "II-5x5-r0.1-o1", 7), ("study-analytic", "II-10x10-r0.1-o1", 3),
+     ("study-analytic", "IV-weights-es", 5), ("table4-analytic", "T4-canonical-cgpann", 49),
+     ("table4-analytic", "IV-cgpann", 7), ("table4-analytic", "T4-canonical-weights-es", 2),
+     ("table4-analytic", "IV-random-search", 0)],
+)  # fmt: skip
+def test_committed_run_is_reproduced(folder, cell, seed):
+    doc = json.loads((ROOT / folder / "runs" / cell / f"seed-{seed}.json").read_text())
+    if doc["config"]["method"] == "weights-es":
         r = run_weights_es(WeightsESConfig.from_dict(doc["config"]), seed)
     else:
         r = run_evolution(RunConfig.from_dict(doc["config"]), seed)
@@ -28,14 +35,7 @@ def test_committed_run_is_reproduced(cell, seed):
     assert r.history == rec["history"]
 
 
-ROOT = Path(__file__).resolve().parents[1] / "results"
-
-
-@pytest.mark.parametrize(
-    ("folder", "cell", "seed"),
-    [("table4-analytic", "T4-canonical-cgpann", 49), ("table4-analytic", "IV-cgpann", 7),
-     ("study-mujoco", "II-5x5-r0.1-o1", 18)],
-)  # fmt: skip
+@pytest.mark.parametrize(("folder", "cell", "seed"), [("study-mujoco", "II-5x5-r0.1-o1", 18)])
 def test_runs_of_the_python_loop_are_reproduced(folder, cell, seed):
     """Folders made before the compiled loop: the reference loop with that loop's genome draws gives their runs."""
     from cgpann.experiment import run_evolution_reference
