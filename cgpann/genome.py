@@ -180,9 +180,9 @@ class Genome:
     def random_python_loop(cls, spec: GenomeSpec, rng: np.random.Generator) -> Genome:
         """The random genome of the Python loop (cgpann before the compiled loop): its draws, in its order.
 
-        Kept so runs committed before the compiled loop (results/study-readings, results/table4-analytic,
-        results/study-mujoco) are reproduced seed for seed by ``experiment.run_evolution_reference``
-        with ``draw="python-loop"``; the mutation stream of both loops is the same.
+        Kept so runs made before the compiled loop (results/study-mujoco, and any older run file) are
+        reproduced seed for seed by ``experiment.run_evolution_reference`` (or ``run_evolution``) with
+        ``draw="python-loop"``; the mutation stream of both loops is the same.
         """
         n, a = spec.n_nodes, spec.arity
         cols = np.repeat(spec.node_column(np.arange(n)), a).reshape(n, a)
