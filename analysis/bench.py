@@ -24,7 +24,8 @@ Targets printed at the end:
 - mujoco closed-loop cost per decision <= 1.3x the native MuJoCo cost of the same
   integrator (native = the cheaper of ``mujoco.rollout`` and the mj_step loop);
 - analytic ES (issue 8's run): CPU microseconds per evaluation <= 16 closed-loop rk4 decisions;
-- mujoco ES (issue 8's run): less than 10% of the run's CPU time outside mj_step.
+- mujoco ES (issue 8's run): less than 10% of the run's CPU time outside mj_step; and, the
+  issue's other wording, the loop's per-evaluation work under 10% of the mj_step time.
 
 Extension point: ``BENCHMARKS`` is a list of functions ``fn(size: dict, model) -> list[dict]``
 (``model``: the MJCF file for MuJoCo rows, None for the packaged one);
@@ -298,11 +299,19 @@ def _bench_es(size: dict, model: str | None = None) -> list[dict]:
                                                  / row["cpu_us_per_decision_3_node"])  # fmt: skip
                 physics = cpu - r_cpu  # the run's CPU time minus the loop's: the closed loop with evolved networks
                 row["cpu_us_per_decision_evolved"] = 1e6 * physics / max(out.decisions, 1)
+                # The floor of this run with no loop at all: its decisions with its evolved networks.
+                row["closed_loop_in_decisions"] = row["evaluation_in_decisions"] - row["loop_only_in_decisions"]
             else:
                 row["us_per_mj_step"] = 1e6 * t_open / (d * sim.substeps)  # the compiled open loop: mj_step, a copy
                 row["cpu_us_per_mj_step"] = 1e6 * t_open_cpu / (d * sim.substeps)
                 row["mj_steps"] = out.decisions * sim.substeps
-                row["share_outside_mj_step"] = 1.0 - row["mj_steps"] * t_open_cpu / (d * sim.substeps) / cpu
+                mj_cpu = row["mj_steps"] * t_open_cpu / (d * sim.substeps)
+                row["share_outside_mj_step"] = 1.0 - mj_cpu / cpu
+                # Where the time outside mj_step goes: the loop's per-evaluation work (the replay), and
+                # per decision the evolved network and the glue around mj_step (the rest).
+                row["share_loop"] = r_cpu / cpu
+                row["share_network_and_glue"] = row["share_outside_mj_step"] - row["share_loop"]
+                row["loop_per_mj_step_time"] = r_cpu / mj_cpu
             rows.append(row)
     return rows
 
@@ -399,11 +408,18 @@ def targets(rows: list[dict]) -> list[dict]:
         if "evaluation_in_decisions" in r:
             out.append({"target": f"analytic ES, issue 8's run: us per evaluation <= {TARGET_ES_DECISIONS}x one closed-loop rk4 "
                                   "decision", "value": r["evaluation_in_decisions"],
-                        "met": bool(r["evaluation_in_decisions"] <= TARGET_ES_DECISIONS)})  # fmt: skip
+                        "met": bool(r["evaluation_in_decisions"] <= TARGET_ES_DECISIONS),
+                        "note": "the closed loop with the run's evolved networks alone, no loop: "
+                                f"{r['closed_loop_in_decisions']:.1f}"})  # fmt: skip
         if "share_outside_mj_step" in r:
             out.append({"target": f"mujoco ES, issue 8's run: share of time outside mj_step < {TARGET_MUJOCO_OUTSIDE:.0%}",
                         "value": r["share_outside_mj_step"],
                         "met": bool(r["share_outside_mj_step"] < TARGET_MUJOCO_OUTSIDE)})  # fmt: skip
+            # The issue's other wording: the per-evaluation overhead (the loop's work per evaluation;
+            # the networks' per-decision cost not counted) under 10% of the physics (the mj_step time).
+            out.append({"target": f"mujoco ES, issue 8's run: the loop's per-evaluation work < "
+                                  f"{TARGET_MUJOCO_OUTSIDE:.0%} of the mj_step time", "value": r["loop_per_mj_step_time"],
+                        "met": bool(r["loop_per_mj_step_time"] < TARGET_MUJOCO_OUTSIDE)})  # fmt: skip
     return out
 
 
@@ -429,9 +445,12 @@ def format_table(results: dict) -> str:
             continue
         if r["mode"] == "es":
             extra = (f", {r['evaluation_in_decisions']:.1f} 3-node decisions' worth (loop alone "
-                     f"{r['loop_only_in_decisions']:.1f}; an evolved network's decision "
+                     f"{r['loop_only_in_decisions']:.1f}, the closed loop with its evolved networks alone "
+                     f"{r['closed_loop_in_decisions']:.1f}; an evolved network's decision "
                      f"{r['cpu_us_per_decision_evolved']:.2f} us)" if "evaluation_in_decisions" in r else
-                     f", {r['share_outside_mj_step']:.1%} outside mj_step")  # fmt: skip
+                     f", {r['share_outside_mj_step']:.1%} outside mj_step (the loop {r['share_loop']:.1%}, "
+                     f"{r['loop_per_mj_step_time']:.1%} of the mj_step time; networks and glue "
+                     f"{r['share_network_and_glue']:.1%})")  # fmt: skip
             lines.append(f"{r['name']:44s} {r['evaluations_per_s']:13.4g} evaluations/s: {r['us_per_evaluation']:.2f} "
                          f"us each, CPU {r['cpu_us_per_evaluation']:.2f} (loop alone "
                          f"{r['loop_only_cpu_us_per_evaluation']:.2f}), {r['decisions_per_evaluation']:.1f} "
@@ -444,6 +463,7 @@ def format_table(results: dict) -> str:
     lines.append("")
     for t in results["targets"]:
         extra = f" (open loop {t['open_loop_ratio']:.2f}x)" if "open_loop_ratio" in t else ""
+        extra += f" ({t['note']})" if "note" in t else ""
         lines.append(f"target: {t['target']}: {t['value']:.4g}{extra} -> {'MET' if t['met'] else 'NOT MET'}")
     v = results["versions"]
     lines.append(f"python {v['python']}, numpy {v['numpy']}, mujoco {v['mujoco']}, numba {v['numba']}, "

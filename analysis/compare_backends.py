@@ -8,7 +8,12 @@ counted at the budget) over seeds 0 .. --seeds - 1, using only seeds finished in
 so the comparison is paired by seed. Per folder: a two-sided Fisher exact test on the
 success counts and a two-sided permutation test on the means (cgpann.stats), and
 whether both folders hold the same configuration (then the runs must be identical,
-seed for seed: the folder is the same cell, run twice).
+seed for seed: the folder is the same cell, run twice). For such folders the table also
+says how many seeds' runs are identical: the same result (success, evaluations counted
+and performed, generations, best fitness, start, history of parent changes), the same
+625-state test and the same champion genome; wall times and provenance may differ. So
+``python -m analysis.compare_backends results/study-analytic MY-RERUN`` checks a rerun of
+the committed study run for run (the exit status is 1 when a same-configuration run differs).
 """
 
 from __future__ import annotations
@@ -35,6 +40,35 @@ def _doc(folder: Path, seed: int) -> dict | None:
         return None
 
 
+RESULT_FIELDS = ("success", "evaluations", "evaluations_performed", "generations", "best_fitness", "start_state",
+                 "history")  # fmt: skip
+GENERALIZATION_FIELDS = ("successes", "total", "steps")
+CHAMPION_FIELDS = ("n_inputs", "rows", "cols", "arity", "levels_back", "functions", "nodes", "outputs", "start_state",
+                   "fitness", "evaluations", "evaluations_performed")  # fmt: skip
+
+
+def _champion(folder: Path, doc: dict) -> dict | None:
+    name = doc.get("champion_file")
+    if not name:
+        return None
+    try:
+        champ = json.loads((folder / name).read_text())
+    except (OSError, ValueError):
+        return None
+    return {k: champ.get(k) for k in CHAMPION_FIELDS}
+
+
+def same_run(folder_a: Path, da: dict, folder_b: Path, db: dict) -> bool:
+    """True when two run documents (and their champion files) record the same run, timings and provenance aside."""
+    ra, rb = da.get("result") or {}, db.get("result") or {}
+    if any(ra.get(k) != rb.get(k) for k in RESULT_FIELDS):
+        return False
+    ga, gb = da.get("generalization") or {}, db.get("generalization") or {}
+    if any(ga.get(k) != gb.get(k) for k in GENERALIZATION_FIELDS):
+        return False
+    return _champion(folder_a, da) == _champion(folder_b, db)
+
+
 def compare(a: Path, b: Path, n_seeds: int, cells: list[str] | None = None) -> list[dict]:
     """One row per run folder in both studies: paired successes, mean evaluations and the two tests."""
     rows = []
@@ -44,8 +78,9 @@ def compare(a: Path, b: Path, n_seeds: int, cells: list[str] | None = None) -> l
             continue
         if cells and not any(fnmatch.fnmatchcase(folder.name, p) for p in cells):
             continue
-        pairs = [(da, db) for s in range(n_seeds)
-                 if (da := _doc(folder, s)) is not None and (db := _doc(other, s)) is not None]  # fmt: skip
+        both = {s: (_doc(folder, s), _doc(other, s)) for s in range(n_seeds)}
+        seeds = [s for s, (da, db) in both.items() if da is not None and db is not None]
+        pairs = [both[s] for s in seeds]
         if not pairs:
             continue
         row = {"cell": folder.name, "seeds": len(pairs)}
@@ -60,6 +95,11 @@ def compare(a: Path, b: Path, n_seeds: int, cells: list[str] | None = None) -> l
         row["same_config"] = all(c is not None for c in configs) and all(
             pa.get("config") == pb.get("config") for pa, pb in pairs
         )
+        if row["same_config"]:
+            row["different_seeds"] = [
+                s for s, (pa, pb) in zip(seeds, pairs, strict=True) if not same_run(folder, pa, other, pb)
+            ]
+            row["identical"] = len(pairs) - len(row["different_seeds"])
         rows.append(row)
     return rows
 
@@ -77,15 +117,22 @@ def main(argv: list[str] | None = None) -> int:
             ap.error(f"{d} is not a study folder (no runs/ inside)")
     rows = compare(args.study_a, args.study_b, args.seeds, args.cells)
     a, b = args.study_a.name, args.study_b.name
-    print(f"| cell | seeds | {a} successes | {a} mean | {b} successes | {b} mean | p (Fisher) | p (permutation) |")
-    print("| --- | --- | --- | --- | --- | --- | --- | --- |")
+    print(f"| cell | seeds | {a} successes | {a} mean | {b} successes | {b} mean | p (Fisher) | p (permutation) "
+          "| identical runs |")  # fmt: skip
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     for r in rows:
         same = " (same configuration)" if r["same_config"] else ""
+        ident = f"{r['identical']}/{r['seeds']}" if r["same_config"] else "(other configuration)"
         print(f"| {r['cell']}{same} | {r['seeds']} | {r['a_successes']} | {r['a_mean']:,.0f} | {r['b_successes']} | "
-              f"{r['b_mean']:,.0f} | {r['p_successes']:.3f} | {r['p_mean']:.3f} |")  # fmt: skip
+              f"{r['b_mean']:,.0f} | {r['p_successes']:.3f} | {r['p_mean']:.3f} | {ident} |")  # fmt: skip
+    same = [r for r in rows if r["same_config"]]
     print(f"| total | {sum(r['seeds'] for r in rows)} | {sum(r['a_successes'] for r in rows)} | | "
-          f"{sum(r['b_successes'] for r in rows)} | | | |")  # fmt: skip
-    return 0
+          f"{sum(r['b_successes'] for r in rows)} | | | | {sum(r['identical'] for r in same)}/"
+          f"{sum(r['seeds'] for r in same)} |")  # fmt: skip
+    differ = [(r["cell"], r["different_seeds"]) for r in same if r["different_seeds"]]
+    for cell, seeds in differ:
+        print(f"runs differ in {cell} (same configuration): seeds {', '.join(map(str, seeds))}", file=sys.stderr)
+    return 1 if differ else 0
 
 
 if __name__ == "__main__":

@@ -558,12 +558,12 @@ def log_network(rec: rr.RecordingStream, prefix: str, genome: Genome, task: Task
     n_neurons = sum(n["kind"] == "neuron" for n in nodes)
     n_out = sum(n["kind"] == "output" for n in nodes)
     if isinstance(genome, Genome):
-        head = [f"### Active network: {n_neurons} of {genome.spec.n_nodes} neurons, {genome.spec.outputs} outputs",
+        head = [f"### Active network: {n_neurons} of {genome.spec.n_nodes} neurons, {plural(genome.spec.outputs, 'output')}",
                 "", f"{genome.spec.rows}x{genome.spec.cols} grid, "]  # fmt: skip
         u = "u = mean(outputs)"
     else:
         method = getattr(genome, "method", None) or meta.get("config", {}).get("method", "?")
-        head = [f"### Network: {n_neurons} neurons, {n_out} output(s)", "", f"method {method}, "]
+        head = [f"### Network: {n_neurons} neurons, {plural(n_out, 'output')}", "", f"method {method}, "]
         a, b = genome.network().output_map
         u = (
             "u = mean(outputs)"
@@ -774,15 +774,20 @@ def _network_view(prefix: str, name: str, bounds) -> rrb.Spatial2DView:
                              visual_bounds=rrb.VisualBounds2D(x_range=(x0, x1), y_range=(y0, y1)))  # fmt: skip
 
 
+def plural(n: int, noun: str) -> str:
+    """'1 output', '4 outputs': a count and its noun, in the number the count needs."""
+    return f"{n} {noun}" if n == 1 else f"{n} {noun}s"
+
+
 def network_title(genome: Genome, who: str = "") -> str:
     """The name of a network view: whose network and how much of the grid it uses."""
     who = f" {who}" if who else ""
     if not isinstance(genome, Genome):
         net = genome.network()
-        return f"network{who}: {net.n_nodes} neurons, {len(net.outputs)} output(s)"
+        return f"network{who}: {plural(net.n_nodes, 'neuron')}, {plural(len(net.outputs), 'output')}"
     n = len(genome.active_nodes())
     s = genome.spec
-    return f"network{who}: {n} of {s.n_nodes} neurons active ({s.rows}x{s.cols}), {s.outputs} outputs"
+    return f"network{who}: {n} of {s.n_nodes} neurons active ({s.rows}x{s.cols}), {plural(s.outputs, 'output')}"
 
 
 def _network_pair(prefix: str, genome: Genome, name: str, horizontal: bool) -> rrb.Container:

@@ -167,5 +167,11 @@ def test_bench_es_reports_both_runs_and_targets_issue_8s():
         if r["backend"] == "analytic":  # the run measured is the run of run_evolution with that draw
             ref = run_evolution(RunConfig(max_evals=150), bench.ES_SEED, draw=r["draw"])
             assert r["performed"] == ref.evaluations_performed and r["evaluation_in_decisions"] > 0
+        if r["backend"] == "mujoco":  # the time outside mj_step, split into the loop's and the rest
+            assert r["share_outside_mj_step"] == pytest.approx(r["share_loop"] + r["share_network_and_glue"])
+            assert 0 < r["share_loop"] < 1 and r["loop_per_mj_step_time"] > 0  # the split of a noisy 150-evaluation run
+        else:
+            assert r["closed_loop_in_decisions"] == pytest.approx(r["evaluation_in_decisions"]
+                                                                  - r["loop_only_in_decisions"])  # fmt: skip
     targets = [t["target"] for t in bench.targets(rows)]
-    assert len(targets) == 2 and all("issue 8's run" in t for t in targets)
+    assert len(targets) == 3 and all("issue 8's run" in t for t in targets)

@@ -435,3 +435,12 @@ def test_nice_ranges_keep_a_tick_inside():
     assert recording.nice_half_range(np.array([0.0, 0.3, -0.29])) == pytest.approx(1.08)  # not 0.54: no ticks
     assert recording.nice_half_range(np.array([0.0, 0.15])) == pytest.approx(0.216)
     assert recording.nice_half_range(np.zeros(5)) > 0.0
+
+
+def test_network_titles_count_outputs_in_the_right_number():
+    rng = np.random.default_rng(0)
+    one = Genome.random(GenomeSpec(rows=5, cols=5, arity=5, outputs=1), rng)
+    four = Genome.random(GenomeSpec(rows=5, cols=5, arity=5, outputs=4), rng)
+    assert recording.network_title(one).endswith("(5x5), 1 output")
+    assert recording.network_title(four).endswith("(5x5), 4 outputs")
+    assert recording.plural(1, "neuron") == "1 neuron" and recording.plural(0, "neuron") == "0 neurons"
