@@ -7,7 +7,8 @@ For every run folder present in both studies (Tables II-IV and the backend cells
 counted at the budget) over seeds 0 .. --seeds - 1, using only seeds finished in both,
 so the comparison is paired by seed. Per folder: a two-sided Fisher exact test on the
 success counts and a two-sided permutation test on the means (cgpann.stats), and
-whether both folders hold the same configuration (then the runs must be identical,
+whether both folders hold the same configuration (read as the study reads it: fields
+added since a run file was written take their defaults; then the runs must be identical,
 seed for seed: the folder is the same cell, run twice). For such folders the table also
 says how many seeds' runs are identical: the same result (success, evaluations counted
 and performed, generations, best fitness, start, history of parent changes), the same
@@ -27,6 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from cgpann.cli import positive_int
+from cgpann.methods import config_from_dict
 from cgpann.stats import fisher_exact, permutation_test_means
 
 
@@ -56,6 +58,16 @@ def _champion(folder: Path, doc: dict) -> dict | None:
     except (OSError, ValueError):
         return None
     return {k: champ.get(k) for k in CHAMPION_FIELDS}
+
+
+def _normalized_config(config: object) -> object:
+    """A run file's configuration with the defaults of fields added since it was written filled in (as the study reads it)."""
+    if not isinstance(config, dict):
+        return config
+    try:
+        return json.loads(json.dumps(config_from_dict(config).as_dict()))
+    except (TypeError, ValueError, KeyError):
+        return config
 
 
 def same_run(folder_a: Path, da: dict, folder_b: Path, db: dict) -> bool:
@@ -93,7 +105,7 @@ def compare(a: Path, b: Path, n_seeds: int, cells: list[str] | None = None) -> l
         row["p_mean"] = permutation_test_means(evals["a"], evals["b"])
         configs = [p[k].get("config") for p in pairs for k in (0, 1)]
         row["same_config"] = all(c is not None for c in configs) and all(
-            pa.get("config") == pb.get("config") for pa, pb in pairs
+            _normalized_config(pa.get("config")) == _normalized_config(pb.get("config")) for pa, pb in pairs
         )
         if row["same_config"]:
             row["different_seeds"] = [

@@ -72,3 +72,19 @@ def test_same_configuration_runs_are_checked_run_for_run(tmp_path, capsys):
         for s in (1, 2):
             (root / "runs" / "II-5x5-r0.1-o1" / f"seed-{s}.json").unlink()
     assert main([str(a), str(b)]) == 0
+
+
+def test_a_field_added_since_counts_at_its_default(tmp_path):
+    """A run file written before RunConfig.functions existed is the same configuration as one with the default set."""
+    from cgpann.experiment import RunConfig
+
+    new = json.loads(json.dumps(RunConfig().as_dict()))
+    old = {k: v for k, v in new.items() if k != "functions"}
+    other = {**new, "functions": ["tanh"]}
+    for root, config in ((tmp_path / "a", old), (tmp_path / "b", new), (tmp_path / "c", other)):
+        _full_run(root, "II-15x15-r0.1-o4", 0, [[5, 10]], [[1, 2]], 1.0)
+        f = root / "runs" / "II-15x15-r0.1-o4" / "seed-0.json"
+        doc = json.loads(f.read_text())
+        f.write_text(json.dumps({**doc, "config": config}))
+    assert compare(tmp_path / "a", tmp_path / "b", 1)[0]["same_config"]
+    assert not compare(tmp_path / "a", tmp_path / "c", 1)[0]["same_config"]
