@@ -221,15 +221,24 @@ def _es_run(sim, n_evals: int, draw: str = "python-loop", model: str | None = No
                       population=population)  # fmt: skip
 
 
-def _timed(fn: Callable[[], object], repeats: int) -> tuple[float, float]:
-    """(min wall, min CPU) seconds of fn over repeats, after one untimed warm-up call."""
-    fn()
-    wall = cpu = float("inf")
-    for _ in range(repeats):
-        t, c = time.perf_counter(), time.process_time()
+def _interleaved(fns: list[Callable[[], object]], repeats: int) -> list[list[tuple[float, float]]]:
+    """Per repeat, (wall, CPU) seconds of each fn, run one after the other; one untimed warm-up call of each first.
+
+    Ratios between the fns are taken within a repeat: measured back to back, both see
+    the same machine (on 2 vCPUs that may share a core, CPU time too depends on what
+    the other one runs).
+    """
+    for fn in fns:
         fn()
-        wall, cpu = min(wall, time.perf_counter() - t), min(cpu, time.process_time() - c)
-    return wall, cpu
+    out = []
+    for _ in range(repeats):
+        row = []
+        for fn in fns:
+            t, c = time.perf_counter(), time.process_time()
+            fn()
+            row.append((time.perf_counter() - t, time.process_time() - c))
+        out.append(row)
+    return out
 
 
 def bench_es(size: dict, model: str | None = None) -> list[dict]:
@@ -244,7 +253,9 @@ def bench_es(size: dict, model: str | None = None) -> list[dict]:
     closed-loop rk4 decision of the 3-node benchmark controller, measured here.
     MuJoCo: the share of the run's time outside mj_step (mj_step calls made x the
     cost of one mj_step in the backend's compiled open loop, measured here). Ratios and
-    shares use CPU time: on a shared machine wall time also counts other processes.
+    shares use CPU time (on a shared machine wall time also counts other processes), of
+    the unit, the run and its replay measured back to back in each repeat (median over
+    repeats): a unit timed apart from the run once gave a negative share outside mj_step.
     """
     with warnings.catch_warnings():  # the recorder holds the episode in a tuple: numba calls that experimental
         warnings.simplefilter("ignore", numba.NumbaExperimentalFeatureWarning)
@@ -261,25 +272,36 @@ def _bench_es(size: dict, model: str | None = None) -> list[dict]:
         sim = backend_for(RunConfig(backend=backend, model=model if backend == "mujoco" else None))
         if backend == "analytic":  # the unit of the target: one closed-loop rk4 decision of the 3-node controller
             d = size["analytic_decisions"]
-            t, t_cpu = _timed(lambda sim=sim, d=d: sim.evaluate(net, np.zeros((1, 6)), d), size["repeats"])
+
+            def unit(sim=sim, d=d):
+                return sim.evaluate(net, np.zeros((1, 6)), d)
         else:  # the unit of the MuJoCo share: one mj_step in the backend's compiled open loop
-            d = size["mujoco_decisions"]
-            forces = 10.0 * np.random.default_rng(1).choice([-1.0, 1.0], d)
-            t_open, t_open_cpu = _timed(lambda sim=sim, f=forces: sim.rollout(np.zeros(6), f), size["repeats"])
+            d = size["mujoco_decisions"] * sim.substeps  # mj_step calls
+            forces = 10.0 * np.random.default_rng(1).choice([-1.0, 1.0], size["mujoco_decisions"])
+
+            def unit(sim=sim, f=forces):
+                return sim.rollout(np.zeros(6), f)
+
         for draw in ES_DRAWS:
             fits = np.zeros(n, dtype=np.int64)
             recorder = _Instrumented(sim, fits, replay=False)
             out = _es_run(recorder, n, draw)
             performed = int(recorder.n[0])
-            wall, cpu = _timed(lambda sim=sim, draw=draw: _es_run(sim, n, draw), size["repeats"])
             replayer = _Instrumented(sim, fits, replay=True)
 
             def replay(replayer=replayer, draw=draw):
                 replayer.n[0] = 0
                 return _es_run(replayer, n, draw)
 
-            r_wall, r_cpu = _timed(replay, size["repeats"])
+            def run(sim=sim, draw=draw):
+                return _es_run(sim, n, draw)
+
+            reps = _interleaved([unit, run, replay], size["repeats"])
             assert replayer.n[0] == performed  # the replay made the same run
+            (t, t_cpu), (wall, cpu), (r_wall, r_cpu) = (tuple(min(r[i][k] for r in reps) for k in (0, 1))
+                                                       for i in range(3))  # fmt: skip
+            # Ratios from CPU time, numerator and denominator of the same repeat, median over repeats.
+            per_rep = [(r[0][1] / d, r[1][1], r[2][1]) for r in reps]  # (unit s, run s, replay s)
             issue = draw == "python-loop"
             what = "issue 8's run (Python-loop draw)" if issue else "compiled draw"
             row = {"name": f"{backend} rk4 ES, paper cell, seed {ES_SEED}, {what}", "backend": backend,
@@ -289,29 +311,25 @@ def _bench_es(size: dict, model: str | None = None) -> list[dict]:
                    "us_per_evaluation": 1e6 * wall / out.evaluations, "evaluations_per_s": out.evaluations / wall,
                    "cpu_us_per_evaluation": 1e6 * cpu / out.evaluations,
                    "loop_only_us_per_evaluation": 1e6 * r_wall / out.evaluations,
-                   "loop_only_cpu_us_per_evaluation": 1e6 * r_cpu / out.evaluations}  # fmt: skip
-            # Ratios from CPU time (numerator and denominator alike): on a shared machine a process's
-            # wall time counts the other processes' slices too; its CPU time does not.
+                   "loop_only_cpu_us_per_evaluation": 1e6 * r_cpu / out.evaluations,
+                   "ratios": "median over repeats of CPU-time ratios within a repeat"}  # fmt: skip
+            e = out.evaluations
             if backend == "analytic":
                 row["us_per_decision_3_node"], row["cpu_us_per_decision_3_node"] = 1e6 * t / d, 1e6 * t_cpu / d
-                row["evaluation_in_decisions"] = row["cpu_us_per_evaluation"] / row["cpu_us_per_decision_3_node"]
-                row["loop_only_in_decisions"] = (row["loop_only_cpu_us_per_evaluation"]
-                                                 / row["cpu_us_per_decision_3_node"])  # fmt: skip
-                physics = cpu - r_cpu  # the run's CPU time minus the loop's: the closed loop with evolved networks
-                row["cpu_us_per_decision_evolved"] = 1e6 * physics / max(out.decisions, 1)
+                row["evaluation_in_decisions"] = float(np.median([c / e / u for u, c, _ in per_rep]))
+                row["loop_only_in_decisions"] = float(np.median([rc / e / u for u, _, rc in per_rep]))
                 # The floor of this run with no loop at all: its decisions with its evolved networks.
-                row["closed_loop_in_decisions"] = row["evaluation_in_decisions"] - row["loop_only_in_decisions"]
+                row["closed_loop_in_decisions"] = float(np.median([(c - rc) / e / u for u, c, rc in per_rep]))
+                row["cpu_us_per_decision_evolved"] = 1e6 * (cpu - r_cpu) / max(out.decisions, 1)
             else:
-                row["us_per_mj_step"] = 1e6 * t_open / (d * sim.substeps)  # the compiled open loop: mj_step, a copy
-                row["cpu_us_per_mj_step"] = 1e6 * t_open_cpu / (d * sim.substeps)
-                row["mj_steps"] = out.decisions * sim.substeps
-                mj_cpu = row["mj_steps"] * t_open_cpu / (d * sim.substeps)
-                row["share_outside_mj_step"] = 1.0 - mj_cpu / cpu
+                row["us_per_mj_step"], row["cpu_us_per_mj_step"] = 1e6 * t / d, 1e6 * t_cpu / d
+                row["mj_steps"] = steps = out.decisions * sim.substeps
+                row["share_outside_mj_step"] = float(np.median([1.0 - steps * u / c for u, c, _ in per_rep]))
                 # Where the time outside mj_step goes: the loop's per-evaluation work (the replay), and
                 # per decision the evolved network and the glue around mj_step (the rest).
-                row["share_loop"] = r_cpu / cpu
-                row["share_network_and_glue"] = row["share_outside_mj_step"] - row["share_loop"]
-                row["loop_per_mj_step_time"] = r_cpu / mj_cpu
+                row["share_loop"] = float(np.median([rc / c for _, c, rc in per_rep]))
+                row["share_network_and_glue"] = float(np.median([1.0 - steps * u / c - rc / c for u, c, rc in per_rep]))
+                row["loop_per_mj_step_time"] = float(np.median([rc / (steps * u) for u, _, rc in per_rep]))
             rows.append(row)
     return rows
 
