@@ -319,7 +319,7 @@ def _bench_es(size: dict, model: str | None = None) -> list[dict]:
                 row["evaluation_in_decisions"] = float(np.median([c / e / u for u, c, _ in per_rep]))
                 row["loop_only_in_decisions"] = float(np.median([rc / e / u for u, _, rc in per_rep]))
                 # The floor of this run with no loop at all: its decisions with its evolved networks.
-                row["closed_loop_in_decisions"] = float(np.median([(c - rc) / e / u for u, c, rc in per_rep]))
+                row["closed_loop_in_decisions"] = row["evaluation_in_decisions"] - row["loop_only_in_decisions"]
                 row["cpu_us_per_decision_evolved"] = 1e6 * (cpu - r_cpu) / max(out.decisions, 1)
             else:
                 row["us_per_mj_step"], row["cpu_us_per_mj_step"] = 1e6 * t / d, 1e6 * t_cpu / d
@@ -328,7 +328,7 @@ def _bench_es(size: dict, model: str | None = None) -> list[dict]:
                 # Where the time outside mj_step goes: the loop's per-evaluation work (the replay), and
                 # per decision the evolved network and the glue around mj_step (the rest).
                 row["share_loop"] = float(np.median([rc / c for _, c, rc in per_rep]))
-                row["share_network_and_glue"] = float(np.median([1.0 - steps * u / c - rc / c for u, c, rc in per_rep]))
+                row["share_network_and_glue"] = row["share_outside_mj_step"] - row["share_loop"]
                 row["loop_per_mj_step_time"] = float(np.median([rc / (steps * u) for u, _, rc in per_rep]))
             rows.append(row)
     return rows

@@ -27,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
+from analysis.study import normalized
 from cgpann.cli import positive_int
 from cgpann.methods import config_from_dict
 from cgpann.stats import fisher_exact, permutation_test_means
@@ -65,7 +66,7 @@ def _normalized_config(config: object) -> object:
     if not isinstance(config, dict):
         return config
     try:
-        return json.loads(json.dumps(config_from_dict(config).as_dict()))
+        return normalized(config_from_dict(config))
     except (TypeError, ValueError, KeyError):
         return config
 

@@ -167,11 +167,16 @@ def test_bench_es_reports_both_runs_and_targets_issue_8s():
         if r["backend"] == "analytic":  # the run measured is the run of run_evolution with that draw
             ref = run_evolution(RunConfig(max_evals=150), bench.ES_SEED, draw=r["draw"])
             assert r["performed"] == ref.evaluations_performed and r["evaluation_in_decisions"] > 0
-        if r["backend"] == "mujoco":  # the time outside mj_step, split into the loop's and the rest
-            assert r["share_outside_mj_step"] == pytest.approx(r["share_loop"] + r["share_network_and_glue"])
-            assert 0 < r["share_loop"] < 1 and r["loop_per_mj_step_time"] > 0  # the split of a noisy 150-evaluation run
+        if r["backend"] == "mujoco":  # the loop's share of the time outside mj_step (a noisy 150-evaluation run)
+            assert 0 < r["share_loop"] < 1 and r["loop_per_mj_step_time"] > 0
         else:
-            assert r["closed_loop_in_decisions"] == pytest.approx(r["evaluation_in_decisions"]
-                                                                  - r["loop_only_in_decisions"])  # fmt: skip
+            assert 0 < r["loop_only_in_decisions"] < r["evaluation_in_decisions"]
     targets = [t["target"] for t in bench.targets(rows)]
     assert len(targets) == 3 and all("issue 8's run" in t for t in targets)
+
+
+def test_interleaved_times_every_function_in_each_repeat_after_a_warm_up():
+    calls = []
+    reps = bench._interleaved([lambda: calls.append("a"), lambda: calls.append("b")], 3)
+    assert calls == ["a", "b"] * 4  # one warm-up round, then 3 timed ones in order
+    assert len(reps) == 3 and all(len(r) == 2 and all(w >= 0 and c >= 0 for w, c in r) for r in reps)
