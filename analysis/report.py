@@ -9,6 +9,7 @@ Every statistic counts a failed run at its budget (what the run spent); the
 from __future__ import annotations
 
 import json
+import re
 import time
 from pathlib import Path
 
@@ -555,5 +556,10 @@ def build_report(out: Path, cells: list, runs: dict, owners: dict, settings, see
 
     write_json(out / "report.json", doc)
     path = out / "report.md"
-    write_text_atomic(path, "\n".join(md) + "\n")
+    write_text_atomic(path, blank_after_tables("\n".join(md)) + "\n")
     return path
+
+
+def blank_after_tables(text: str) -> str:
+    """The Markdown with a blank line wherever a table's last row runs straight into other text."""
+    return re.sub(r"^(\|.*\|)\n(?=[^|\n])", r"\1\n\n", text, flags=re.M)

@@ -53,6 +53,8 @@ def test_report_compares_every_run_folder_once(t4, tmp_path):
     assert rows["T4-canonical-cgpann"]["previous_mean"] != rows["T4-canonical-cgpann"]["mean"]
     md = (out / "report.md").read_text()
     assert "## Against the previous (Python) loop" in md and "| IV-cgpann |" in md
+    lines = md.splitlines()  # without figures too, every table ends in a blank line before the next text
+    assert all(b == "" or b.startswith("|") for a, b in zip(lines, lines[1:]) if a.startswith("|"))
 
 
 def test_bad_source_commit_and_missing_report_are_errors(tmp_path, t4, capsys):

@@ -447,3 +447,10 @@ def test_errors_a_retry_cannot_fix_do_not_say_run_again(tmp_path, monkeypatch, c
     err = capsys.readouterr().err
     assert "ModelError: the model has a problem" in err and "running again repeats this error" in err
     assert "run again to retry" not in err
+
+
+def test_blank_after_tables_separates_a_table_from_the_text_after_it():
+    from analysis.report import blank_after_tables
+
+    text = "intro\n| a | b |\n| --- | --- |\n| 1 | 2 |\n## next\n\n| c |\n|---|\n| 3 |\n\nend"
+    assert blank_after_tables(text) == "intro\n| a | b |\n| --- | --- |\n| 1 | 2 |\n\n## next\n\n| c |\n|---|\n| 3 |\n\nend"
