@@ -180,13 +180,13 @@ def test_a_bad_initial_population_is_named():
 
 
 def test_the_compiled_loop_reproduces_a_committed_run_of_the_python_loop():
-    """results/study-mujoco was made by the Python loop; draw='python-loop' gives its run in the compiled loop."""
+    """A MuJoCo run of the Python loop (tests/data); draw='python-loop' gives it in the compiled loop."""
     import json
     from pathlib import Path
 
-    path = Path(__file__).resolve().parents[1] / "results" / "study-mujoco" / "runs" / "II-5x5-r0.1-o1" / "seed-18.json"
+    path = Path(__file__).resolve().parent / "data" / "python-loop-mujoco-II-5x5-r0.1-o1-seed-18.json"
     doc = json.loads(path.read_text())
-    r = run_evolution(RunConfig.from_dict(doc["config"]), 18, draw="python-loop")
+    r = run_evolution(RunConfig.from_dict(doc["config"]), doc["seed"], draw="python-loop")
     rec = doc["result"]
     assert (r.evaluations, r.best_fitness, r.success, r.history) == (rec["evaluations"], rec["best_fitness"],
                                                                      rec["success"], rec["history"])  # fmt: skip

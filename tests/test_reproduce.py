@@ -2,8 +2,8 @@
 
 If this fails, the code no longer produces the committed runs: either the change is a
 bug, or the study must be re-run and the results committed again. The committed runs
-were made by the compiled loop (cgpann/loop.py), except study-mujoco's, made by the
-Python loop before it (reproduced by the reference loop with that loop's genome draws).
+were made by the compiled loop (cgpann/loop.py); one run of the Python loop before it is
+kept as test data (reproduced by the reference loop with that loop's genome draws).
 """
 
 import json
@@ -15,6 +15,8 @@ from cgpann.baselines import WeightsESConfig, run_weights_es
 from cgpann.experiment import RunConfig, run_evolution
 
 ROOT = Path(__file__).resolve().parents[1] / "results"
+# a MuJoCo run of the previous (Python) loop (made at 313f6bb4; committed in results/study-mujoco by 278c3e88)
+PYTHON_LOOP_RUN = Path(__file__).resolve().parent / "data" / "python-loop-mujoco-II-5x5-r0.1-o1-seed-18.json"
 
 
 @pytest.mark.parametrize(
@@ -35,13 +37,12 @@ def test_committed_run_is_reproduced(folder, cell, seed):
     assert r.history == rec["history"]
 
 
-@pytest.mark.parametrize(("folder", "cell", "seed"), [("study-mujoco", "II-5x5-r0.1-o1", 18)])
-def test_runs_of_the_python_loop_are_reproduced(folder, cell, seed):
-    """Folders made before the compiled loop: the reference loop with that loop's genome draws gives their runs."""
+def test_runs_of_the_python_loop_are_reproduced():
+    """A run of the Python loop before the compiled one: the reference loop with that loop's genome draws gives it."""
     from cgpann.experiment import run_evolution_reference
 
-    doc = json.loads((ROOT / folder / "runs" / cell / f"seed-{seed}.json").read_text())
-    r = run_evolution_reference(RunConfig.from_dict(doc["config"]), seed, draw="python-loop")
+    doc = json.loads(PYTHON_LOOP_RUN.read_text())
+    r = run_evolution_reference(RunConfig.from_dict(doc["config"]), doc["seed"], draw="python-loop")
     rec = doc["result"]
     assert (r.evaluations, r.best_fitness, r.success, r.history) == (rec["evaluations"], rec["best_fitness"],
                                                                      rec["success"], rec["history"])  # fmt: skip

@@ -453,4 +453,4 @@ def test_blank_after_tables_separates_a_table_from_the_text_after_it():
     from analysis.report import blank_after_tables
 
     text = "intro\n| a | b |\n| --- | --- |\n| 1 | 2 |\n## next\n\n| c |\n|---|\n| 3 |\n\nend"
-    assert blank_after_tables(text) == "intro\n| a | b |\n| --- | --- |\n| 1 | 2 |\n\n## next\n\n| c |\n|---|\n| 3 |\n\nend"
+    assert blank_after_tables(text) == text.replace("| 2 |\n## next", "| 2 |\n\n## next")  # the one table without
