@@ -54,7 +54,7 @@ def test_report_compares_every_run_folder_once(t4, tmp_path):
     md = (out / "report.md").read_text()
     assert "## Against the previous (Python) loop" in md and "| IV-cgpann |" in md
     lines = md.splitlines()  # without figures too, every table ends in a blank line before the next text
-    assert all(b == "" or b.startswith("|") for a, b in zip(lines, lines[1:]) if a.startswith("|"))
+    assert all(b == "" or b.startswith("|") for a, b in zip(lines[:-1], lines[1:], strict=True) if a.startswith("|"))
 
 
 def test_bad_source_commit_and_missing_report_are_errors(tmp_path, t4, capsys):
