@@ -180,7 +180,7 @@ class Genome:
     def random_python_loop(cls, spec: GenomeSpec, rng: np.random.Generator) -> Genome:
         """The random genome of the Python loop (cgpann before the compiled loop): its draws, in its order.
 
-        Kept so runs made before the compiled loop (results/study-mujoco, and any older run file) are
+        Kept so runs made before the compiled loop (the one in tests/data, and any older run file) are
         reproduced seed for seed by ``experiment.run_evolution_reference`` (or ``run_evolution``) with
         ``draw="python-loop"``; the mutation stream of both loops is the same.
         """

@@ -24,7 +24,8 @@ PYTHON_LOOP_RUN = Path(__file__).resolve().parent / "data" / "python-loop-mujoco
     [("study-analytic", "II-5x5-r0.1-o1", 7), ("study-analytic", "II-10x10-r0.1-o1", 3),
      ("study-analytic", "IV-weights-es", 5), ("table4-analytic", "T4-canonical-cgpann", 49),
      ("table4-analytic", "IV-cgpann", 7), ("table4-analytic", "T4-canonical-weights-es", 2),
-     ("table4-analytic", "IV-random-search", 0)],
+     ("table4-analytic", "IV-random-search", 0), ("study-mujoco", "II-10x10-r0.2-o1", 44),
+     ("study-mujoco", "IV-weights-es", 2)],
 )  # fmt: skip
 def test_committed_run_is_reproduced(folder, cell, seed):
     doc = json.loads((ROOT / folder / "runs" / cell / f"seed-{seed}.json").read_text())
