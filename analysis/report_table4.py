@@ -37,6 +37,12 @@ def _gen(st: dict) -> tuple[str, str]:
             num(s.get("mean")) + (f" ({s['n']})" if s.get("n") else ""))  # fmt: skip
 
 
+def _physics(cells: list) -> str:
+    """The backend and integrator the cells run on, e.g. 'MuJoCo RK4' (each one, marked, when they differ)."""
+    names = {f"{'MuJoCo' if c.config.backend == 'mujoco' else 'analytic'} {c.config.integrator.upper()}" for c in cells}
+    return " / ".join(sorted(names)) + (" (the cells differ)" if len(names) > 1 else "")
+
+
 def table4_section(cells: list, stats: dict, runs: dict, planned: int, budget: int, out=None,
                    figures: bool = False, fig_files: dict | None = None, owners: dict | None = None) -> list[str]:  # fmt: skip
     """Markdown lines of the section (empty when the study has no T4-* cells); figures into ``out``."""
@@ -45,7 +51,7 @@ def table4_section(cells: list, stats: dict, runs: dict, planned: int, budget: i
         return []
     md = ["## Table IV on equal terms: every method on our physics, on both tasks\n"]
     md.append(
-        "Every row is measured here: the same physics (analytic RK4, two 0.01 s steps per 0.02 s decision), the "
+        f"Every row is measured here: the same physics ({_physics(t4)}, two 0.01 s steps per 0.02 s decision), the "
         f"same start (long pole at 0.07 rad, where the published figures were measured, on both tasks), goal "
         f"({t4[0].config.goal:,} decisions), budget ({budget:,} evaluations, a failed run counted at it) and seeds. "
         "Evaluations are counted in the order asked up to the first controller that reaches the goal, even in the "

@@ -454,3 +454,14 @@ def test_blank_after_tables_separates_a_table_from_the_text_after_it():
 
     text = "intro\n| a | b |\n| --- | --- |\n| 1 | 2 |\n## next\n\n| c |\n|---|\n| 3 |\n\nend"
     assert blank_after_tables(text) == text.replace("| 2 |\n## next", "| 2 |\n\n## next")  # the one table without
+
+
+def test_table4_text_names_the_backend_its_cells_run_on():
+    from types import SimpleNamespace as NS
+
+    from analysis.report_table4 import _physics
+
+    cell = lambda backend, integrator: NS(config=NS(backend=backend, integrator=integrator))  # noqa: E731
+    assert _physics([cell("mujoco", "rk4"), cell("mujoco", "rk4")]) == "MuJoCo RK4"
+    assert _physics([cell("analytic", "rk4")]) == "analytic RK4"
+    assert _physics([cell("analytic", "rk4"), cell("mujoco", "rk4")]) == "MuJoCo RK4 / analytic RK4 (the cells differ)"
