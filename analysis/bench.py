@@ -36,15 +36,16 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
+import subprocess
 import sys
+import tempfile
 import time
-import warnings
 from collections.abc import Callable
 from pathlib import Path
 
 import mujoco
 import mujoco.rollout
-import numba
 import numpy as np
 
 from analysis.crossval import REFERENCE_LQR, lqr_weights, three_node_network, versions
@@ -171,37 +172,19 @@ TARGET_ES_DECISIONS = 16  # analytic: us per evaluation <= 16 x one closed-loop 
 TARGET_MUJOCO_OUTSIDE = 0.10  # mujoco: share of the run's time outside mj_step
 
 
-@numba.njit
-def _recording_episode(phys, ctrl, net, start, max_steps):
-    """The wrapped backend's episode, with each fitness appended to a record."""
-    episode, inner, fits, n = phys
-    f = episode(inner, ctrl, net, start, max_steps)
-    fits[n[0]] = f
-    n[0] += 1
-    return f
-
-
-@numba.njit
-def _replay_episode(phys, ctrl, net, start, max_steps):
-    """The recorded fitnesses in order, without simulating: the same run with the physics taken out."""
-    fits, n = phys
-    f = fits[n[0]]
-    n[0] += 1
-    return f
-
-
 class _Instrumented:
-    """A backend stand-in for run_search whose kernel records or replays the fitness sequence."""
+    """A backend stand-in for run_search whose episodes record (RecordingPhys) or replay (ScriptedPhys) fitnesses."""
 
     def __init__(self, sim, fits: np.ndarray, replay: bool) -> None:
         self.sim, self.name, self.task, self.fits, self.replay = sim, sim.name, sim.task, fits, replay
         self.n = np.zeros(1, dtype=np.int64)
 
-    def kernel(self) -> tuple:
+    def physics(self) -> tuple:
+        from cgpann.physics.kernels import RecordingPhys, ScriptedPhys
+
         if self.replay:
-            return _replay_episode, (self.fits, self.n)
-        episode, phys = self.sim.kernel()
-        return _recording_episode, (episode, phys, self.fits, self.n)
+            return ScriptedPhys(self.fits, self.n)
+        return RecordingPhys(self.sim.physics(), self.fits, self.n)
 
 
 ES_DRAWS = ("python-loop", "compiled")  # issue 8's profiled run (the Python loop's draw), then the compiled draw
@@ -257,12 +240,6 @@ def bench_es(size: dict, model: str | None = None) -> list[dict]:
     the unit, the run and its replay measured back to back in each repeat (median over
     repeats): a unit timed apart from the run once gave a negative share outside mj_step.
     """
-    with warnings.catch_warnings():  # the recorder holds the episode in a tuple: numba calls that experimental
-        warnings.simplefilter("ignore", numba.NumbaExperimentalFeatureWarning)
-        return _bench_es(size, model)
-
-
-def _bench_es(size: dict, model: str | None = None) -> list[dict]:
     from cgpann.experiment import RunConfig, backend_for
 
     rows = []
@@ -349,7 +326,137 @@ def bench_cell(backend: str, runs: int = 50, workers: int = 2, max_evals: int = 
             "stats": summarize([r.evaluations for r in res], [r.success for r in res])}  # fmt: skip
 
 
-BENCHMARKS: list[Callable[[dict, str | None], list[dict]]] = [bench_backends, bench_native, bench_es]
+# What a process imports to run an evolution (the bare import the start-up is compared with).
+STARTUP_IMPORTS = {
+    "analytic": "import cgpann.evolve, cgpann.loop, cgpann.physics, cgpann.physics.analytic",
+    "mujoco": "import cgpann.evolve, cgpann.loop, cgpann.physics, cgpann.physics.mujoco_backend",
+}
+TARGET_WARM_START = 4.0  # a 10-evaluation evolve from a warm cache <= 4x the bare import
+
+
+def _timed_process(argv: list[str], env: dict) -> tuple[float, float]:
+    """(wall, CPU) seconds of a child process (CPU: user + system of the child alone)."""
+    before = os.times()
+    t0 = time.perf_counter()
+    subprocess.run(argv, env=env, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, timeout=1800)
+    wall = time.perf_counter() - t0
+    after = os.times()
+    return wall, (after.children_user - before.children_user) + (after.children_system - before.children_system)
+
+
+def bench_startup(size: dict, model: str | None = None) -> list[dict]:
+    """Start-up per backend: a cold start (empty numba cache), a warm start and a bare import, in child processes.
+
+    The warm and cold starts are ``python -m cgpann.evolve --max-evals 10 --runs 1`` (to a
+    scratch folder); the bare import is :data:`STARTUP_IMPORTS`. The warm start and the
+    import are timed alternately ``repeats`` times (median); the cold start once, with
+    numba's cache in a new empty folder (what a new source version costs once).
+    """
+    rows = []
+    with tempfile.TemporaryDirectory(prefix="cgpann-bench-startup-") as tmp:
+        for backend in ("analytic", "mujoco"):
+            env = {**os.environ, "NUMBA_CACHE_DIR": str(Path(tmp) / f"cache-{backend}")}
+            evolve = [
+                sys.executable,
+                "-m",
+                "cgpann.evolve",
+                "--backend",
+                backend,
+                "--max-evals",
+                "10",
+                "--runs",
+                "1",
+                "--workers",
+                "1",
+                "--out",
+                str(Path(tmp) / f"run-{backend}"),
+                "--overwrite",
+            ]
+            if model is not None and backend == "mujoco":
+                evolve += ["--model", str(model)]
+            cold = _timed_process(evolve, env)
+            warm, bare = [], []
+            for _ in range(max(size["repeats"], 3)):
+                warm.append(_timed_process(evolve, env))
+                bare.append(_timed_process([sys.executable, "-c", STARTUP_IMPORTS[backend]], env))
+            warm_wall, warm_cpu = (float(np.median([w[i] for w in warm])) for i in (0, 1))
+            bare_wall, bare_cpu = (float(np.median([b[i] for b in bare])) for i in (0, 1))
+            rows.append(
+                {
+                    "name": f"start-up {backend}",
+                    "mode": "startup",
+                    "backend": backend,
+                    "cold_wall_s": cold[0],
+                    "cold_cpu_s": cold[1],
+                    "warm_wall_s": warm_wall,
+                    "warm_cpu_s": warm_cpu,
+                    "import_wall_s": bare_wall,
+                    "import_cpu_s": bare_cpu,
+                    "warm_vs_import_wall": warm_wall / bare_wall,
+                    "warm_vs_import_cpu": warm_cpu / bare_cpu,
+                    "import": STARTUP_IMPORTS[backend],
+                    "command": " ".join(evolve[1:9]),
+                }
+            )
+    return rows
+
+
+BENCHMARKS: list[Callable[[dict, str | None], list[dict]]] = [bench_backends, bench_native, bench_es, bench_startup]
+
+# One ES run (issue 8's: the paper cell, seed 3, the Python loop's draw) timed inside a process after a warm-up.
+_AGAINST_SNIPPET = """
+import sys, time
+from cgpann.experiment import RunConfig, run_evolution
+backend, n, repeats = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
+cfg = RunConfig(backend=backend, max_evals=n)
+run_evolution(cfg, 3, draw="python-loop")
+times = []
+for _ in range(repeats):
+    t0 = time.process_time()
+    r = run_evolution(cfg, 3, draw="python-loop")
+    times.append(time.process_time() - t0)
+print(min(times), r.evaluations, r.evaluations_performed)
+"""
+
+
+def bench_against(other_python: str, size: dict) -> list[dict]:
+    """The same ES run in this checkout and in another interpreter's (e.g. the previous commit's), alternately.
+
+    Per backend: CPU seconds of issue 8's run (``size["es_evals"]`` evaluations, seed 3),
+    best of 3 inside each process, over ``repeats`` alternating processes (median), and the
+    ratio this / other: a same-run check that a change did not slow the loop down.
+    """
+    rows = []
+    for backend in ("analytic", "mujoco"):
+        n = size["es_evals"] if backend == "analytic" else max(size["es_evals"] // 4, 100)
+        times: dict[str, list[float]] = {"this": [], "other": []}
+        counts = {}
+        for _ in range(max(size["repeats"], 3)):
+            for who, python in (("this", sys.executable), ("other", other_python)):
+                out = subprocess.run(
+                    [python, "-c", _AGAINST_SNIPPET, backend, str(n), "3"],
+                    check=True,
+                    capture_output=True,
+                    text=True,
+                    timeout=1800,
+                ).stdout.split()
+                times[who].append(float(out[0]))
+                counts[who] = (int(out[1]), int(out[2]))
+        this, other = float(np.median(times["this"])), float(np.median(times["other"]))
+        rows.append(
+            {
+                "name": f"against {backend}",
+                "mode": "against",
+                "backend": backend,
+                "evaluations": n,
+                "other_python": other_python,
+                "this_cpu_s": this,
+                "other_cpu_s": other,
+                "ratio": this / other,
+                "same_run": counts["this"] == counts["other"],
+            }
+        )
+    return rows
 
 
 def bench_gym_env(size: dict, model: str | None = None) -> list[dict]:
@@ -421,6 +528,18 @@ def targets(rows: list[dict]) -> list[dict]:
                 "met": bool(ratio <= TARGET_MUJOCO_OVERHEAD),
             })  # fmt: skip
     for r in rows:
+        if r["mode"] == "startup":
+            out.append(
+                {
+                    "target": f"{r['backend']} warm start: a 10-evaluation evolve <= {TARGET_WARM_START:g}x a bare "
+                    "import (wall)",
+                    "value": r["warm_vs_import_wall"],
+                    "met": bool(r["warm_vs_import_wall"] <= TARGET_WARM_START),
+                    "note": f"CPU {r['warm_vs_import_cpu']:.2f}x; cold start {r['cold_wall_s']:.1f} s wall, "
+                    f"{r['cold_cpu_s']:.1f} s CPU",
+                }
+            )
+    for r in rows:
         if r["mode"] != "es" or not r.get("issue_run", True):  # the targets are about issue 8's run
             continue
         if "evaluation_in_decisions" in r:
@@ -457,6 +576,13 @@ def format_table(results: dict) -> str:
         t["target"].split()[1]: t["native_us_per_decision"] for t in results["targets"] if "native_us_per_decision" in t
     }
     for r in results["rows"]:
+        if r["mode"] == "startup":
+            lines.append(
+                f"{r['name']:44s} cold {r['cold_wall_s']:.1f} s ({r['cold_cpu_s']:.1f} s CPU), warm "
+                f"{r['warm_wall_s']:.2f} s ({r['warm_cpu_s']:.2f} s CPU), bare import {r['import_wall_s']:.2f} s "
+                f"({r['import_cpu_s']:.2f} s CPU): warm x{r['warm_vs_import_wall']:.2f} the import"
+            )
+            continue
         if r["mode"].startswith("gym env"):
             lines.append(f"{r['name']:44s} {r['decisions_per_s']:13.4g} {r['us_per_decision']:12.3f} "
                          f"(x{r['vs_closed_loop']:.1f} the compiled closed loop's time per decision)")  # fmt: skip
@@ -503,6 +629,13 @@ def main(argv: list[str] | None = None) -> int:
         help="also time a full 50-run cell of the paper on this backend (minutes)",
     )
     ap.add_argument("--cell-runs", type=positive_int, default=50)
+    ap.add_argument(
+        "--against",
+        metavar="PYTHON",
+        default=None,
+        help="also time issue 8's ES run with another checkout's interpreter (e.g. the previous commit's "
+        ".venv/bin/python), alternately with this one, and print the ratio",
+    )
     ap.add_argument("--workers", type=positive_int, default=2)
     add_model_option(ap)
     args = ap.parse_args(argv)
@@ -514,6 +647,8 @@ def main(argv: list[str] | None = None) -> int:
         ap.error(str(err))
     results = run(quick=args.quick, model=args.model)
     results["cells"] = [bench_cell(b, args.cell_runs, args.workers, model=args.model) for b in args.cell]
+    if args.against:
+        results["against"] = bench_against(args.against, results["size"])
     write_text_atomic(out, json.dumps(results, indent=1))
     sys.stdout.write(format_table(results) + "\n")
     for c in results["cells"]:
@@ -521,6 +656,12 @@ def main(argv: list[str] | None = None) -> int:
         sys.stdout.write(f"cell {c['backend']} 15x15/0.1/4/zero, {c['runs']} runs on {c['workers']} workers: "
                          f"{c['wall_time_s']:.0f} s wall, {c['evaluations_total']} evaluations, "
                          f"{st['successes']}/{st['runs']} successes, mean {st['mean']:.0f}\n")  # fmt: skip
+    for a in results.get("against", []):
+        sys.stdout.write(
+            f"{a['name']}: issue 8's run ({a['evaluations']} evaluations) {a['this_cpu_s']:.3f} s CPU "
+            f"here, {a['other_cpu_s']:.3f} s with {a['other_python']}: x{a['ratio']:.3f}"
+            f"{'' if a['same_run'] else ' (NOT the same run)'}\n"
+        )
     sys.stderr.write(f"wrote {out}\n")
     return 0
 

@@ -27,8 +27,16 @@ the chunk sizes, and the plain-Python ES (``experiment.search`` with OnePlusLamb
   one per chosen gene, ascending, for its new value;
 - a start drawn per evaluation (start stream): x, theta1, theta2, as ``starts.random_start``.
 
-The episode is the backend's compiled closed loop, passed in as a first-class function,
-so one loop serves every backend.
+The episode is the backend's compiled closed loop, :func:`cgpann.physics.kernels.closed_loop`,
+which numba picks from the type of the backend's physics arguments when it compiles the loop:
+the loop is compiled once per backend and cached on disk, so a process that has run a
+search once before starts without compiling.
+
+The compiled data are named tuples: the genomes of a search (:class:`GenomeArrays`, one per
+slot), their decoded networks (:class:`Nets`), everything a search reads
+(:class:`SearchArrays`), the ES parameters (:class:`ESParams`), and the run's state
+(:class:`RunArrays`: a one-record array of :data:`RUN_STATE` fields, the slot order and the
+history rows of a chunk).
 """
 
 from __future__ import annotations
@@ -36,24 +44,121 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numba
 import numpy as np
 
 from cgpann.genome import Genome, GenomeSpec, decode, draw_genes, gene_table
 from cgpann.mutation import Mutation, change_genes, choose_by_probability, choose_genes, chooser_scratch
+from cgpann.network import NetArrays
+from cgpann.physics.kernels import closed_loop
 from cgpann.starts import RANDOM_THETA, RANDOM_X
 
 CHUNK_SECONDS = 0.25  # work between returns to Python
 BUFFER = 1 << 20  # uniforms per buffer refill (8 MiB)
 PROGRESS_SECONDS = 0.5
 
-# Fields of the run's int64 state vector.
-COUNTED, PERFORMED, GENERATIONS, BEST, PARENT_FITNESS, DECISIONS, N_HISTORY, U_POS, S_POS = range(9)
-N_STATE = 9
+# The run's state, one record the compiled loop updates in place.
+RUN_STATE = np.dtype(
+    [
+        ("counted", np.int64),  # evaluations counted
+        ("performed", np.int64),  # evaluations simulated
+        ("generations", np.int64),
+        ("best", np.int64),  # best fitness so far (-1: none yet)
+        ("parent_fitness", np.int64),  # -1 before the first generation
+        ("decisions", np.int64),  # decisions simulated, each failing one included
+        ("n_history", np.int64),  # history rows written in this chunk
+        ("u_pos", np.int64),  # next uniform of the evolution buffer
+        ("s_pos", np.int64),  # next uniform of the start buffer
+    ],
+    align=True,
+)
 # order[PARENT_SLOT] is the parent's slot in the genome pool, order[BEST_SLOT] the best genotype's;
 # order[2 + i] is the slot of the i-th genotype of the current generation.
 PARENT_SLOT, BEST_SLOT = 0, 1
+
+
+class GenomeArrays(NamedTuple):
+    """CGPANN genes as arrays: one genome, or a pool of them with a leading slot axis."""
+
+    connections: np.ndarray  # int64 (n_nodes, arity)
+    weights: np.ndarray  # float64 (n_nodes, arity)
+    switches: np.ndarray  # bool (n_nodes, arity)
+    functions: np.ndarray  # int64 (n_nodes,)
+    outputs: np.ndarray  # int64 (n_outputs,)
+
+
+class Nets(NamedTuple):
+    """The decoded active network of each slot (the first sizes[slot] nodes hold it)."""
+
+    functions: np.ndarray
+    fan_in: np.ndarray
+    sources: np.ndarray
+    weights: np.ndarray
+    outputs: np.ndarray
+    sizes: np.ndarray
+
+
+class NodeConstants(NamedTuple):
+    """What every CGPANN node shares: bias 0, response 1, and the identity output map."""
+
+    biases: np.ndarray
+    responses: np.ndarray
+    output_map: np.ndarray
+
+
+class MutationParams(NamedTuple):
+    """Point mutation as the loop runs it (:class:`cgpann.mutation.Mutation`)."""
+
+    by_probability: bool  # probability mode, else count mode
+    n_changed: int  # genes chosen in count mode
+    rate: float  # per-gene probability in probability mode
+
+
+class Scratch(NamedTuple):
+    """Work arrays of the gene chooser and the decoder."""
+
+    chosen: np.ndarray  # chooser_scratch bit set
+    picked: np.ndarray  # chosen gene indices
+    active: np.ndarray  # decoder: active nodes
+    where: np.ndarray  # decoder: buffer slot of each input and node
+
+
+class SearchArrays(NamedTuple):
+    """Everything a search reads and writes besides its state: genomes, networks, what varies, how."""
+
+    pool: GenomeArrays  # the genomes, one per slot
+    nets: Nets  # their decoded networks
+    constants: NodeConstants
+    template: GenomeArrays  # one genome: the fixed genes' values
+    given: GenomeArrays  # a given first generation (zero genomes: none)
+    varying: np.ndarray  # ascending gene indices that are drawn and mutated
+    table: np.ndarray  # gene_table(spec)
+    n_inputs: int
+    function_ids: np.ndarray  # GenomeSpec.function_ids
+    mutation: MutationParams
+    scratch: Scratch
+
+
+class ESParams(NamedTuple):
+    """The search's rules (:func:`run_search`)."""
+
+    offspring: int
+    initial: int
+    fresh: bool  # random search: every genotype drawn afresh
+    skip: bool  # the identical-network skip
+    per_eval: bool  # a start drawn per evaluation
+    goal: int
+    max_evals: int
+
+
+class RunArrays(NamedTuple):
+    """The run's state: one RUN_STATE record, the slot order, and this chunk's history rows."""
+
+    state: np.ndarray
+    order: np.ndarray
+    history: np.ndarray  # (rows, 2) int64: [evaluations, parent fitness]
 
 
 @dataclass(frozen=True)
@@ -107,68 +212,103 @@ def _copy_row(arr, src, dst):
 @numba.njit(cache=True)
 def copy_genome(pool, src, dst):
     """Copy the genome in slot src to slot dst."""
-    conn, weights, switches, functions, outputs = pool
-    _copy_row(conn, src, dst)  # element loops over flat rows: 4x faster than numba's slice assignment here
-    _copy_row(weights, src, dst)
-    _copy_row(switches, src, dst)
-    _copy_row(functions, src, dst)
-    _copy_row(outputs, src, dst)
+    _copy_row(pool.connections, src, dst)  # element loops over flat rows: 4x faster than numba's slice assignment
+    _copy_row(pool.weights, src, dst)
+    _copy_row(pool.switches, src, dst)
+    _copy_row(pool.functions, src, dst)
+    _copy_row(pool.outputs, src, dst)
 
 
 @numba.njit(cache=True)
-def new_genome(pool, slot, template, varying, u, pos, shape):
+def set_genome(pool, slot, genes):
+    """Write one genome (a GenomeArrays without the slot axis) into slot."""
+    pool.connections[slot] = genes.connections
+    pool.weights[slot] = genes.weights
+    pool.switches[slot] = genes.switches
+    pool.functions[slot] = genes.functions
+    pool.outputs[slot] = genes.outputs
+
+
+@numba.njit(cache=True)
+def new_genome(search, slot, u, pos):
     """A random genome in slot: the template with every varying gene drawn; returns the next uniform's index."""
-    conn, weights, switches, functions, outputs = pool
-    table, n_in = shape[0], shape[1]
-    if varying.shape[0] < conn.shape[1] * (3 * conn.shape[2] + 1) + outputs.shape[1]:  # fixed genes exist
-        t_conn, t_weights, t_switches, t_functions, t_outputs = template
-        conn[slot] = t_conn
-        weights[slot] = t_weights
-        switches[slot] = t_switches
-        functions[slot] = t_functions
-        outputs[slot] = t_outputs
+    pool, varying = search.pool, search.varying
+    n_genes = pool.connections.shape[1] * (3 * pool.connections.shape[2] + 1) + pool.outputs.shape[1]
+    if varying.shape[0] < n_genes:  # fixed genes exist
+        set_genome(pool, slot, search.template)
     m = varying.shape[0]
-    draw_genes(conn[slot], weights[slot], switches[slot], functions[slot], outputs[slot], table, varying,
-               u[pos : pos + m], n_in)  # fmt: skip
+    draw_genes(
+        pool.connections[slot],
+        pool.weights[slot],
+        pool.switches[slot],
+        pool.functions[slot],
+        pool.outputs[slot],
+        search.table,
+        varying,
+        u[pos : pos + m],
+        search.n_inputs,
+    )
     return pos + m
 
 
 @numba.njit(cache=True)
-def mutate_genome(pool, slot, varying, u, pos, shape, mutation, chosen, picked):
+def mutate_genome(search, slot, u, pos):
     """Point-mutate the genome in slot (module docstring); returns the next uniform's index."""
-    conn, weights, switches, functions, outputs = pool
-    table, n_in = shape[0], shape[1]
-    by_probability, n_changed, rate = mutation
+    pool, varying, mutation = search.pool, search.varying, search.mutation
+    picked = search.scratch.picked
     m = varying.shape[0]
-    if by_probability:
-        k = choose_by_probability(rate, u[pos : pos + m], picked)
+    if mutation.by_probability:
+        k = choose_by_probability(mutation.rate, u[pos : pos + m], picked)
         pos += m
     else:
-        k = choose_genes(m, u[pos : pos + n_changed], chosen, picked)
-        pos += n_changed
+        k = choose_genes(m, u[pos : pos + mutation.n_changed], search.scratch.chosen, picked)
+        pos += mutation.n_changed
     for i in range(k):
         picked[i] = varying[picked[i]]
-    change_genes(conn[slot], weights[slot], switches[slot], functions[slot], outputs[slot], table, picked, k,
-                 u[pos : pos + k], n_in)  # fmt: skip
+    change_genes(
+        pool.connections[slot],
+        pool.weights[slot],
+        pool.switches[slot],
+        pool.functions[slot],
+        pool.outputs[slot],
+        search.table,
+        picked,
+        k,
+        u[pos : pos + k],
+        search.n_inputs,
+    )
     return pos + k
 
 
 @numba.njit(cache=True)
-def decode_slot(pool, nets, slot, n_in, fids, active, where):
+def decode_slot(search, slot):
     """Decode the genome in slot into the network arrays of the same slot."""
-    conn, weights, switches, functions, outputs = pool
-    fns, fan, src, wts, outs, sizes = nets
-    sizes[slot] = decode(conn[slot], switches[slot], weights[slot], functions[slot], outputs[slot], n_in, fids, active,
-                         where, fns[slot], fan[slot], src[slot], wts[slot], outs[slot])  # fmt: skip
+    pool, nets = search.pool, search.nets
+    nets.sizes[slot] = decode(
+        pool.connections[slot],
+        pool.switches[slot],
+        pool.weights[slot],
+        pool.functions[slot],
+        pool.outputs[slot],
+        search.n_inputs,
+        search.function_ids,
+        search.scratch.active,
+        search.scratch.where,
+        nets.functions[slot],
+        nets.fan_in[slot],
+        nets.sources[slot],
+        nets.weights[slot],
+        nets.outputs[slot],
+    )
 
 
 @numba.njit(cache=True)
 def same_network(nets, a, b):
     """True when the decoded networks of slots a and b compute the same thing (as Network.key)."""
-    fns, fan, src, wts, outs, sizes = nets
-    m = sizes[a]
-    if m != sizes[b]:
+    m = nets.sizes[a]
+    if m != nets.sizes[b]:
         return False
+    outs, fns, fan, src, wts = nets.outputs, nets.functions, nets.fan_in, nets.sources, nets.weights
     for o in range(outs.shape[1]):
         if outs[a, o] != outs[b, o]:
             return False
@@ -182,13 +322,20 @@ def same_network(nets, a, b):
 
 
 @numba.njit(cache=True)
-def network_of(nets, slot, extras):
-    """The decoded network of slot as the episode's ``net`` tuple."""
-    fns, fan, src, wts, outs, sizes = nets
-    biases, responses, output_map = extras
-    m = sizes[slot]
-    return (fns[slot, :m], fan[slot, :m], src[slot, :m], wts[slot, :m], biases[:m], responses[:m], outs[slot],
-            output_map)  # fmt: skip
+def network_of(search, slot):
+    """The decoded network of slot as the episode's ``net`` (NetArrays)."""
+    nets, constants = search.nets, search.constants
+    m = nets.sizes[slot]
+    return NetArrays(
+        nets.functions[slot, :m],
+        nets.fan_in[slot, :m],
+        nets.sources[slot, :m],
+        nets.weights[slot, :m],
+        constants.biases[:m],
+        constants.responses[:m],
+        nets.outputs[slot],
+        constants.output_map,
+    )
 
 
 # ---------------------------------------------------------------------------------------
@@ -196,83 +343,83 @@ def network_of(nets, slot, extras):
 # ---------------------------------------------------------------------------------------
 
 
-@numba.njit  # not cached: numba cannot cache a function that takes a function (episode) argument
-def generation(episode, phys, ctrl, genotypes, es, run, u, su, start):
+@numba.njit(cache=True)
+def generation(phys, ctrl, search, es, run, u, su, start):
     """Ask, evaluate and tell one generation (the rules of experiment.search with OnePlusLambda / RandomSearch)."""
-    pool, nets, extras, template, given, varying, shape, mutation, chosen, picked, active, where = genotypes
-    offspring, initial, fresh, skip, per_eval, goal, max_evals = es
-    state, order, history = run
-    n_in = shape[1]
-    first = state[PARENT_FITNESS] < 0
-    k = initial if first else offspring
+    st, order, history = run.state[0], run.order, run.history
+    first = st.parent_fitness < 0
+    k = es.initial if first else es.offspring
+    given = search.given.connections.shape[0] > 0
     batch_fitness, batch_index = -1, -1
     for i in range(k):
         child = order[2 + i]
-        if first and given[0].shape[0] > 0:  # a given initial population
-            g_conn, g_weights, g_switches, g_functions, g_outputs = given
-            conn, weights, switches, functions, outputs = pool
-            conn[child] = g_conn[i]
-            weights[child] = g_weights[i]
-            switches[child] = g_switches[i]
-            functions[child] = g_functions[i]
-            outputs[child] = g_outputs[i]
-        elif first or fresh:
-            state[U_POS] = new_genome(pool, child, template, varying, u, state[U_POS], shape)
+        if first and given:  # a given initial population
+            set_genome(
+                search.pool,
+                child,
+                GenomeArrays(
+                    search.given.connections[i],
+                    search.given.weights[i],
+                    search.given.switches[i],
+                    search.given.functions[i],
+                    search.given.outputs[i],
+                ),
+            )
+        elif first or es.fresh:
+            st.u_pos = new_genome(search, child, u, st.u_pos)
         else:
-            copy_genome(pool, order[PARENT_SLOT], child)
-            state[U_POS] = mutate_genome(pool, child, varying, u, state[U_POS], shape, mutation, chosen, picked)
-        decode_slot(pool, nets, child, n_in, shape[2], active, where)
-        if skip and not first and same_network(nets, child, order[PARENT_SLOT]):
-            fit = state[PARENT_FITNESS]
+            copy_genome(search.pool, order[PARENT_SLOT], child)
+            st.u_pos = mutate_genome(search, child, u, st.u_pos)
+        decode_slot(search, child)
+        if es.skip and not first and same_network(search.nets, child, order[PARENT_SLOT]):
+            fit = st.parent_fitness
         else:
-            if per_eval:
-                p = state[S_POS]
+            if es.per_eval:
+                p = st.s_pos
                 start[0] = -RANDOM_X + (RANDOM_X - -RANDOM_X) * su[p]
                 start[2] = -RANDOM_THETA + (RANDOM_THETA - -RANDOM_THETA) * su[p + 1]
                 start[4] = -RANDOM_THETA + (RANDOM_THETA - -RANDOM_THETA) * su[p + 2]
-                state[S_POS] = p + 3
-            fit = episode(phys, ctrl, network_of(nets, child, extras), start, goal)
-            state[PERFORMED] += 1
-            state[DECISIONS] += fit + 1 if fit < goal else fit
-        state[COUNTED] += 1
-        if fit > state[BEST]:
-            state[BEST] = fit
-            copy_genome(pool, child, order[BEST_SLOT])
+                st.s_pos = p + 3
+            fit = closed_loop(phys, ctrl, network_of(search, child), start, es.goal)
+            st.performed += 1
+            st.decisions += fit + 1 if fit < es.goal else fit
+        st.counted += 1
+        if fit > st.best:
+            st.best = fit
+            copy_genome(search.pool, child, order[BEST_SLOT])
         if fit >= batch_fitness:  # ties: the later genotype
             batch_fitness, batch_index = fit, i
-        if fit >= goal or state[COUNTED] >= max_evals:
+        if fit >= es.goal or st.counted >= es.max_evals:
             break
-    state[GENERATIONS] += 1
-    if batch_fitness >= state[PARENT_FITNESS]:  # ties go to the offspring
-        if batch_fitness != state[PARENT_FITNESS]:
-            history[state[N_HISTORY], 0] = state[COUNTED]
-            history[state[N_HISTORY], 1] = batch_fitness
-            state[N_HISTORY] += 1
+    st.generations += 1
+    if batch_fitness >= st.parent_fitness:  # ties go to the offspring
+        if batch_fitness != st.parent_fitness:
+            history[st.n_history, 0] = st.counted
+            history[st.n_history, 1] = batch_fitness
+            st.n_history += 1
         winner = order[2 + batch_index]
         order[2 + batch_index] = order[PARENT_SLOT]
         order[PARENT_SLOT] = winner
-        state[PARENT_FITNESS] = batch_fitness
+        st.parent_fitness = batch_fitness
 
 
-@numba.njit  # not cached, like generation
-def run_chunk(episode, phys, ctrl, genotypes, es, run, u, su, start, stop_counted, stop_decisions):
+@numba.njit(cache=True)
+def run_chunk(phys, ctrl, search, es, run, u, su, start, stop_counted, stop_decisions):
     """Generations until the run ends, a stop count is reached, or a buffer could run dry in the next one."""
-    varying, mutation = genotypes[5], genotypes[7]
-    offspring, initial, fresh, skip, per_eval, goal, max_evals = es
-    state, order, history = run
-    new_uniforms = varying.shape[0]
-    mutation_uniforms = 2 * varying.shape[0] if mutation[0] else 2 * mutation[1]
-    while state[COUNTED] < max_evals and state[BEST] < goal:
-        if state[COUNTED] >= stop_counted or state[DECISIONS] >= stop_decisions:
+    st = run.state[0]
+    new_uniforms = search.varying.shape[0]
+    mutation_uniforms = 2 * search.varying.shape[0] if search.mutation.by_probability else 2 * search.mutation.n_changed
+    while st.counted < es.max_evals and st.best < es.goal:
+        if st.counted >= stop_counted or st.decisions >= stop_decisions:
             break
-        first = state[PARENT_FITNESS] < 0
-        k = initial if first else offspring
-        need = k * (new_uniforms if first or fresh else mutation_uniforms)
-        if state[U_POS] + need > u.shape[0] or (per_eval and state[S_POS] + 3 * k > su.shape[0]):
+        first = st.parent_fitness < 0
+        k = es.initial if first else es.offspring
+        need = k * (new_uniforms if first or es.fresh else mutation_uniforms)
+        if st.u_pos + need > u.shape[0] or (es.per_eval and st.s_pos + 3 * k > su.shape[0]):
             break
-        if state[N_HISTORY] >= history.shape[0]:
+        if st.n_history >= run.history.shape[0]:
             break
-        generation(episode, phys, ctrl, genotypes, es, run, u, su, start)
+        generation(phys, ctrl, search, es, run, u, su, start)
 
 
 # ---------------------------------------------------------------------------------------
@@ -282,12 +429,30 @@ def run_chunk(episode, phys, ctrl, genotypes, es, run, u, su, start, stop_counte
 ProgressFn = Callable[[int, int, float], None]  # (seed, evaluations, best fitness)
 
 
-def _given_population(population: Sequence[Genome] | None, spec: GenomeSpec, initial: int) -> tuple:
-    """A given initial population as stacked pool arrays (empty arrays: none given); checked against spec."""
+def _genome_arrays(genomes: Sequence[Genome], spec: GenomeSpec) -> GenomeArrays:
+    """Genomes stacked into a pool (zero genomes: an empty pool of spec's shape)."""
     n, a, n_out = spec.n_nodes, spec.arity, spec.outputs
+    if not genomes:
+        return GenomeArrays(
+            np.zeros((0, n, a), np.int64),
+            np.zeros((0, n, a)),
+            np.zeros((0, n, a), np.bool_),
+            np.zeros((0, n), np.int64),
+            np.zeros((0, n_out), np.int64),
+        )
+    return GenomeArrays(
+        np.stack([g.connections for g in genomes]).astype(np.int64),
+        np.stack([g.weights for g in genomes]).astype(np.float64),
+        np.stack([g.switches for g in genomes]).astype(np.bool_),
+        np.stack([g.functions for g in genomes]).astype(np.int64),
+        np.stack([g.outputs for g in genomes]).astype(np.int64),
+    )
+
+
+def _given_population(population: Sequence[Genome] | None, spec: GenomeSpec, initial: int) -> GenomeArrays:
+    """A given initial population as a pool (empty: none given); checked against spec."""
     if population is None:
-        return (np.zeros((0, n, a), np.int64), np.zeros((0, n, a)), np.zeros((0, n, a), np.bool_),
-                np.zeros((0, n), np.int64), np.zeros((0, n_out), np.int64))  # fmt: skip
+        return _genome_arrays([], spec)
     population = list(population)
     if len(population) != initial:
         raise ValueError(f"the initial population needs {initial} genotypes; got {len(population)}")
@@ -295,11 +460,7 @@ def _given_population(population: Sequence[Genome] | None, spec: GenomeSpec, ini
         if g.spec != spec:
             raise ValueError(f"initial genotype {i} has spec {g.spec}, the search {spec}")
         g.validate()
-    return (np.stack([g.connections for g in population]).astype(np.int64),
-            np.stack([g.weights for g in population]).astype(np.float64),
-            np.stack([g.switches for g in population]).astype(np.bool_),
-            np.stack([g.functions for g in population]).astype(np.int64),
-            np.stack([g.outputs for g in population]).astype(np.int64))  # fmt: skip
+    return _genome_arrays(population, spec)
 
 
 class _Uniforms:
@@ -322,16 +483,29 @@ class _Uniforms:
         self.rng.random(out=self.u[n_rest:])
 
 
-def run_search(genotypes: Genotypes, sim, goal: int, max_evals: int, start: np.ndarray | None,
-               rng: np.random.Generator, start_rng: np.random.Generator, skip_identical: bool,
-               offspring: int = 4, initial: int = 5, random_search: bool = False, seed: int = 0,
-               progress: ProgressFn | None = None, population: Sequence[Genome] | None = None) -> SearchOutcome:  # fmt: skip
+def run_search(
+    genotypes: Genotypes,
+    sim,
+    goal: int,
+    max_evals: int,
+    start: np.ndarray | None,
+    rng: np.random.Generator,
+    start_rng: np.random.Generator,
+    skip_identical: bool,
+    offspring: int = 4,
+    initial: int = 5,
+    random_search: bool = False,
+    seed: int = 0,
+    progress: ProgressFn | None = None,
+    population: Sequence[Genome] | None = None,
+) -> SearchOutcome:
     """One whole run in compiled code: (1 + offspring)-ES, or random search; module docstring for the rules.
 
-    ``start`` None means each evaluation draws its own start from ``start_rng``.
-    ``skip_identical`` is honoured only with a fixed start and the ES. ``population``: the
-    first generation's genotypes (``initial`` of them; 1 for random search), e.g. drawn by
-    ``Genome.random_python_loop``, instead of drawn from ``rng``; later draws come from rng.
+    ``sim`` is a backend (its ``physics()`` and ``task``). ``start`` None means each
+    evaluation draws its own start from ``start_rng``. ``skip_identical`` is honoured only
+    with a fixed start and the ES. ``population``: the first generation's genotypes
+    (``initial`` of them; 1 for random search), e.g. drawn by ``Genome.random_python_loop``,
+    instead of drawn from ``rng``; later draws come from rng.
     """
     spec = genotypes.spec
     if random_search:
@@ -348,25 +522,59 @@ def run_search(genotypes: Genotypes, sim, goal: int, max_evals: int, start: np.n
     skip = bool(skip_identical and not per_eval and not random_search)
     n, a, n_out = spec.n_nodes, spec.arity, spec.outputs
     slots = 2 + max(offspring, initial)
-    pool = (np.zeros((slots, n, a), np.int64), np.zeros((slots, n, a)), np.zeros((slots, n, a), np.bool_),
-            np.zeros((slots, n), np.int64), np.zeros((slots, n_out), np.int64))  # fmt: skip
-    nets = (np.zeros((slots, n), np.int64), np.zeros((slots, n), np.int64), np.zeros((slots, n, a), np.int64),
-            np.zeros((slots, n, a)), np.zeros((slots, n_out), np.int64), np.zeros(slots, np.int64))  # fmt: skip
-    extras = (np.zeros(n), np.ones(n), np.array([1.0, 0.0]))  # biases, responses, output map of CGPANN nodes
+    pool = GenomeArrays(
+        np.zeros((slots, n, a), np.int64),
+        np.zeros((slots, n, a)),
+        np.zeros((slots, n, a), np.bool_),
+        np.zeros((slots, n), np.int64),
+        np.zeros((slots, n_out), np.int64),
+    )
+    nets = Nets(
+        np.zeros((slots, n), np.int64),
+        np.zeros((slots, n), np.int64),
+        np.zeros((slots, n, a), np.int64),
+        np.zeros((slots, n, a)),
+        np.zeros((slots, n_out), np.int64),
+        np.zeros(slots, np.int64),
+    )
     t = genotypes.template
     if t is None:  # every gene varies: the template is never read
-        template = tuple(x[0].copy() for x in pool)
+        template = GenomeArrays(*(x[0].copy() for x in pool))
     else:
-        template = (t.connections.astype(np.int64), t.weights.astype(np.float64), t.switches.astype(np.bool_),
-                    t.functions.astype(np.int64), t.outputs.astype(np.int64))  # fmt: skip
-    shape = (gene_table(spec), spec.n_inputs, spec.function_ids)
-    mutation = (genotypes.mutation.mode == "probability", genotypes.n_changed(), float(genotypes.mutation.rate))
-    scratch = (chooser_scratch(len(varying)), np.zeros(len(varying) + 1, np.int64), np.zeros(n, np.bool_),
-               np.zeros(spec.n_inputs + n, np.int64))  # fmt: skip
-    machinery = (pool, nets, extras, template, given, varying, shape, mutation, *scratch)
-    es = (int(offspring), int(initial), bool(random_search), skip, per_eval, int(goal), int(max_evals))
-    state = np.zeros(N_STATE, np.int64)
-    state[BEST] = state[PARENT_FITNESS] = -1
+        template = GenomeArrays(
+            t.connections.astype(np.int64),
+            t.weights.astype(np.float64),
+            t.switches.astype(np.bool_),
+            t.functions.astype(np.int64),
+            t.outputs.astype(np.int64),
+        )
+    mutation = MutationParams(
+        genotypes.mutation.mode == "probability", genotypes.n_changed(), float(genotypes.mutation.rate)
+    )
+    scratch = Scratch(
+        chooser_scratch(len(varying)),
+        np.zeros(len(varying) + 1, np.int64),
+        np.zeros(n, np.bool_),
+        np.zeros(spec.n_inputs + n, np.int64),
+    )
+    constants = NodeConstants(np.zeros(n), np.ones(n), np.array([1.0, 0.0]))
+    search = SearchArrays(
+        pool,
+        nets,
+        constants,
+        template,
+        given,
+        varying,
+        gene_table(spec),
+        spec.n_inputs,
+        spec.function_ids,
+        mutation,
+        scratch,
+    )
+    es = ESParams(int(offspring), int(initial), bool(random_search), skip, per_eval, int(goal), int(max_evals))
+    state = np.zeros(1, RUN_STATE)
+    st = state[0]
+    st["best"] = st["parent_fitness"] = -1
     order = np.arange(slots, dtype=np.int64)
     history_rows: list[list[int]] = []
     s0 = np.zeros(6) if per_eval else np.array(start, dtype=np.float64)
@@ -377,32 +585,48 @@ def run_search(genotypes: Genotypes, sim, goal: int, max_evals: int, start: np.n
     starts = _Uniforms(start_rng, 12 * max(initial, offspring) if per_eval else 0)
     chunk_evals, chunk_decisions, last_report = 256, 20_000, time.perf_counter()
     ctrl = sim.task.control()
-    while state[COUNTED] < max_evals and state[BEST] < goal:
+    while st["counted"] < max_evals and st["best"] < goal:
         history = np.zeros((chunk_evals + 1, 2), np.int64)
-        state[N_HISTORY] = 0
-        episode, phys = sim.kernel()  # again before each chunk (the MuJoCo backend re-checks its callback)
-        t0, evals0, decisions0 = time.perf_counter(), int(state[COUNTED]), int(state[DECISIONS])
-        run_chunk(episode, phys, ctrl, machinery, es, (state, order, history), uniforms.u, starts.u, s0,
-                  evals0 + chunk_evals, decisions0 + chunk_decisions)  # fmt: skip
+        st["n_history"] = 0
+        phys = sim.physics()  # again before each chunk (the MuJoCo backend re-checks its callback)
+        t0, evals0, decisions0 = time.perf_counter(), int(st["counted"]), int(st["decisions"])
+        run_chunk(
+            phys,
+            ctrl,
+            search,
+            es,
+            RunArrays(state, order, history),
+            uniforms.u,
+            starts.u,
+            s0,
+            evals0 + chunk_evals,
+            decisions0 + chunk_decisions,
+        )
         dt = time.perf_counter() - t0
-        history_rows += [[int(c), int(f)] for c, f in history[: state[N_HISTORY]]]
+        history_rows += [[int(c), int(f)] for c, f in history[: st["n_history"]]]
         if dt > 0:  # aim the next chunk at CHUNK_SECONDS of work
             scale = CHUNK_SECONDS / dt
-            chunk_evals = int(min(max((int(state[COUNTED]) - evals0) * scale, 16), 1_000_000))
-            chunk_decisions = int(min(max((int(state[DECISIONS]) - decisions0) * scale, 1000), 10**9))
-        if uniforms.u.shape[0] - state[U_POS] < need:
-            uniforms.refill(int(state[U_POS]), need)
-            state[U_POS] = 0
-        if per_eval and starts.u.shape[0] - state[S_POS] < 3 * max(initial, offspring):
-            starts.refill(int(state[S_POS]), 3 * max(initial, offspring))
-            state[S_POS] = 0
+            chunk_evals = int(min(max((int(st["counted"]) - evals0) * scale, 16), 1_000_000))
+            chunk_decisions = int(min(max((int(st["decisions"]) - decisions0) * scale, 1000), 10**9))
+        if uniforms.u.shape[0] - st["u_pos"] < need:
+            uniforms.refill(int(st["u_pos"]), need)
+            st["u_pos"] = 0
+        if per_eval and starts.u.shape[0] - st["s_pos"] < 3 * max(initial, offspring):
+            starts.refill(int(st["s_pos"]), 3 * max(initial, offspring))
+            st["s_pos"] = 0
         if progress is not None and time.perf_counter() - last_report > PROGRESS_SECONDS:
-            progress(seed, int(state[COUNTED]), int(state[BEST]))
+            progress(seed, int(st["counted"]), int(st["best"]))
             last_report = time.perf_counter()
     if progress is not None:
-        progress(seed, int(state[COUNTED]), int(state[BEST]))
+        progress(seed, int(st["counted"]), int(st["best"]))
     b = order[BEST_SLOT]
-    best = Genome(spec, pool[0][b].copy(), pool[1][b].copy(), pool[2][b].copy(), pool[3][b].copy(),
-                  pool[4][b].copy())  # fmt: skip
-    return SearchOutcome(int(state[COUNTED]), int(state[PERFORMED]), int(state[BEST]), best, history_rows,
-                         int(state[GENERATIONS]), int(state[DECISIONS]))  # fmt: skip
+    best = Genome(spec, *(x[b].copy() for x in pool))
+    return SearchOutcome(
+        int(st["counted"]),
+        int(st["performed"]),
+        int(st["best"]),
+        best,
+        history_rows,
+        int(st["generations"]),
+        int(st["decisions"]),
+    )

@@ -13,12 +13,26 @@ else ``-F`` (paper Section VI), or continuous ``F * clip(u, -1, 1)``.
 from __future__ import annotations
 
 from dataclasses import InitVar, dataclass, field
+from typing import NamedTuple
 
 import numba
 import numpy as np
 
 from cgpann.functions import ALL_FUNCTION_NAMES, apply_function, apply_numpy
 from cgpann.task import PAPER, Task
+
+
+class NetArrays(NamedTuple):
+    """A network as the compiled loops read it (:meth:`Network.arrays`)."""
+
+    functions: np.ndarray  # (K,) int64 function ids
+    fan_in: np.ndarray  # (K,) int64
+    sources: np.ndarray  # (K, A) int64 buffer slots
+    weights: np.ndarray  # (K, A) float64
+    biases: np.ndarray  # (K,) float64
+    responses: np.ndarray  # (K,) float64
+    outputs: np.ndarray  # (O,) int64 buffer slots averaged into u
+    output_map: np.ndarray  # (2,) float64: u = output_map[0] * mean + output_map[1]
 
 
 @dataclass(frozen=True, eq=False)
@@ -75,11 +89,18 @@ class Network:
                  self.sources[used], self.weights[used], self.biases, self.responses, self._omap)  # fmt: skip
         return b"|".join(np.ascontiguousarray(p).tobytes() for p in parts)
 
-    def arrays(self) -> tuple:
-        """The "net" tuple the compiled loops take: (functions, fan_in, sources, weights, biases, responses,
-        outputs, output_map)."""
-        return (self.functions, self.fan_in, self.sources, self.weights, self.biases, self.responses,
-                self.outputs, self._omap)  # fmt: skip
+    def arrays(self) -> NetArrays:
+        """The network as the compiled loops take it."""
+        return NetArrays(
+            self.functions,
+            self.fan_in,
+            self.sources,
+            self.weights,
+            self.biases,
+            self.responses,
+            self.outputs,
+            self._omap,
+        )
 
     def output(self, state: np.ndarray, task: Task = PAPER) -> float:
         """The controller output u for one physics state (plain numpy reference path)."""
@@ -113,7 +134,7 @@ def network_force(state, buf, net, ctrl):
     buf is scratch of size n_inputs + n_nodes.
     """
     functions, fan_in, sources, weights, biases, responses, outputs, omap = net
-    in_index, in_scale, force_mode, magnitude = ctrl[0], ctrl[1], ctrl[2], ctrl[3]
+    in_index, in_scale, force_mode, magnitude = ctrl.in_index, ctrl.in_scale, ctrl.force_mode, ctrl.force
     n_in = buf.shape[0] - functions.shape[0]
     for k in range(n_in):
         i = in_index[k]
@@ -139,7 +160,7 @@ def network_force(state, buf, net, ctrl):
 @numba.njit(cache=True, inline="always")
 def failed(state, ctrl):
     """True when the cart left the track, a pole fell past the task's angle limit, or the state is not finite."""
-    x_limit, angle_limit = ctrl[4], ctrl[5]
+    x_limit, angle_limit = ctrl.track_limit, ctrl.angle_limit
     ok = abs(state[0]) <= x_limit and abs(state[2]) <= angle_limit and abs(state[4]) <= angle_limit
     if angle_limit == np.inf:  # no angle failure: still fail on a non-finite state
         ok = ok and np.isfinite(state[2]) and np.isfinite(state[4]) and np.isfinite(state[1])

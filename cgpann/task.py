@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass, fields, replace
+from typing import NamedTuple
 
 import numpy as np
 
@@ -46,6 +47,17 @@ FORCE_MODE_IDS = {"bang-bang": 0, "continuous": 1}
 # The canonical code's input scaling, per state variable in the physics order
 # (x, x_dot, theta1, theta1_dot, theta2, theta2_dot): x / 4.8, x_dot / 2, theta / 0.52, theta_dot / 2.
 CANONICAL_SCALE = (1 / 4.8, 1 / 2.0, 1 / 0.52, 1 / 2.0, 1 / 0.52, 1 / 2.0)
+
+
+class Control(NamedTuple):
+    """What the compiled closed loops read of a task (:meth:`Task.control`)."""
+
+    in_index: np.ndarray  # state index of each network input, -1 for the constant bias input
+    in_scale: np.ndarray  # each input's multiplier (the constant's value for the bias input)
+    force_mode: int  # FORCE_MODE_IDS
+    force: float  # force magnitude (N)
+    track_limit: float  # m
+    angle_limit: float  # rad, +inf when there is none
 
 
 class TaskError(ValueError):
@@ -102,21 +114,21 @@ class Task:
             return np.ones(6)
         return np.array([CANONICAL_SCALE[i] for i in NETWORK_INPUT_ORDER])
 
-    def control(self) -> tuple:
-        """What the compiled closed loops read: (in_index, in_scale, force_mode, force, track, angle limit).
-
-        ``in_index[k]`` is the state index of network input k (-1 for the constant bias input)
-        and ``in_scale[k]`` its multiplier (the constant's value for the bias input); the
-        angle limit is +inf when there is none.
-        """
+    def control(self) -> Control:
+        """What the compiled closed loops read: inputs, force rule and limits (:class:`Control`)."""
         index = list(NETWORK_INPUT_ORDER)
         scale = list(self.input_scales())
         if self.bias_input is not None:
             index.append(-1)
             scale.append(float(self.bias_input))
-        return (np.array(index, dtype=np.int64), np.array(scale, dtype=np.float64), FORCE_MODE_IDS[self.force],
-                float(self.force_magnitude), float(self.track_limit),
-                math.inf if self.angle_limit is None else float(self.angle_limit))  # fmt: skip
+        return Control(
+            np.array(index, dtype=np.int64),
+            np.array(scale, dtype=np.float64),
+            FORCE_MODE_IDS[self.force],
+            float(self.force_magnitude),
+            float(self.track_limit),
+            math.inf if self.angle_limit is None else float(self.angle_limit),
+        )
 
     def decision_rule(self) -> str:
         """The force rule in words, for champion files and reports."""

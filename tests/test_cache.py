@@ -40,3 +40,39 @@ def test_a_change_in_an_inlined_module_is_not_hidden_by_the_cache(tmp_path):
     f.write_text(f.read_text().replace("return math.tanh(z)", "return 0.5 * math.tanh(z)"))
     assert _probe(root, tmp_path) == first / 2
     assert len(list((tmp_path / ".cache" / "cgpann" / "numba").iterdir())) == 2  # one folder per source version
+
+
+def test_the_search_loop_and_the_kernels_are_kept_on_disk_for_both_backends():
+    """Every compiled signature of the loop and the kernels has a cache entry: a new process loads, not compiles.
+
+    numba cannot cache a function that takes a function argument or holds an address of this
+    process (a ctypes function, a global pointer); such a function would be compiled anew in
+    every process (issue 21: 25-31 s per evolve). Reads numba's cache through its dispatcher.
+    """
+    import numpy as np
+
+    from cgpann import loop
+    from cgpann.experiment import RunConfig, run_evolution
+    from cgpann.genome import Genome, GenomeSpec
+    from cgpann.physics import kernels, make_backend, mujoco_backend
+    from cgpann.task import make_task
+
+    dispatchers = [loop.run_chunk, kernels.evaluate_starts]
+    net = Genome.random(GenomeSpec(rows=2, cols=2), np.random.default_rng(0)).network()
+    for backend in ("analytic", "mujoco"):
+        run_evolution(RunConfig(backend=backend, task=make_task(goal=50), rows=2, cols=2, max_evals=20), 0)
+        sim = make_backend(backend)
+        sim.evaluate(net, np.zeros((1, 6)), 5)
+        sim.trajectory(net, np.zeros(6), 5)
+        sim.rollout(np.zeros(6), np.ones(3))
+        sim.accelerations(np.zeros((1, 6)), np.ones(1))
+        sim.decision(np.zeros(6), 10.0, np.zeros(6), True)
+        episode, phys = sim.kernel()
+        episode(phys, sim.task.control(), net.arrays(), np.zeros(6), 5)
+        dispatchers += list(sim.kernels)
+    for d in dispatchers:
+        assert d.signatures, d
+        for sig in d.signatures:
+            assert d._cache.load_overload(sig, d.targetctx) is not None, f"{d.py_func.__qualname__}{sig} is not cached"
+    callback = mujoco_backend._coulomb_passive  # the Coulomb friction callback (a cfunc)
+    assert callback._cache.load_overload(callback._sig, callback._targetdescr.target_context) is not None

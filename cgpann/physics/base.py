@@ -1,13 +1,21 @@
-"""The interface both physics backends share, and the input checks they apply."""
+"""The interface both physics backends share: the public methods and their checks, once.
+
+A backend is a set of compiled kernels (:class:`Kernels`) and the physics arguments they
+take (:meth:`Backend.physics`, a named tuple of :mod:`cgpann.physics.kernels`). This class
+checks every input and calls them; a backend module implements only the kernels, its
+configuration and what its simulator's warnings mean.
+"""
 
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from typing import ClassVar, NamedTuple
 
 import numpy as np
 
-from cgpann.network import Network
+from cgpann.network import NetArrays, Network
 from cgpann.params import TASK
+from cgpann.physics.kernels import evaluate_starts
 from cgpann.task import Task
 
 DEFAULT_SUBSTEPS = {"rk4": 2, "euler": 1, "semi-implicit": 2}
@@ -51,7 +59,7 @@ def check_steps(max_steps: int) -> int:
     return int(max_steps)
 
 
-def check_network(network: Network, task: Task) -> tuple:
+def check_network(network: Network, task: Task) -> NetArrays:
     """The network's arrays for the compiled loops, or raise if its inputs do not match the task's."""
     if network.n_inputs != task.n_inputs:
         raise PhysicsError(
@@ -59,6 +67,26 @@ def check_network(network: Network, task: Task) -> tuple:
             f"({', '.join(task.input_names)})"
         )
     return network.arrays()
+
+
+class Kernels(NamedTuple):
+    """A backend's compiled functions; each takes the backend's physics arguments first.
+
+    - ``episode(phys, ctrl, net, start, max_steps) -> int``: decisions survived (registered
+      with :func:`cgpann.physics.kernels.register_episode`);
+    - ``decision(phys, ctrl, state, force, out, restart) -> bool``: one decision into out,
+      True if out fails the task;
+    - ``trajectory(phys, ctrl, net, start, max_steps, states, forces) -> int``: the closed loop
+      into states/forces, the decisions run, or -(t + 1) if the simulator warned on decision t;
+    - ``rollout(phys, s0, forces, out) -> int``: open loop into out, -1, or the decision warned on;
+    - ``accelerations(phys, states, forces, out) -> int``: into out, -1, or the state warned on.
+    """
+
+    episode: object
+    decision: object
+    trajectory: object
+    rollout: object
+    accelerations: object
 
 
 class Backend(ABC):
@@ -70,10 +98,39 @@ class Backend(ABC):
     physics, its force rule, inputs and limits the closed loop.
     """
 
-    name: str
+    name: ClassVar[str]
+    integrators: ClassVar[tuple[str, ...]]
+    cart_friction_modes: ClassVar[tuple[str, ...]]
+    kernels: ClassVar[Kernels]
     integrator: str
     substeps: int
     task: Task
+
+    def _configure(self, integrator: str, substeps: int | None, task: Task) -> None:
+        """Check and set the integrator, substeps and task (PhysicsError naming what this backend offers)."""
+        if integrator not in self.integrators:
+            raise PhysicsError(
+                f"unknown integrator {integrator!r} for the {self.name} backend; choose one of {self.integrators}"
+            )
+        if task.cart_friction not in self.cart_friction_modes:
+            raise PhysicsError(
+                f"cart_friction {task.cart_friction!r} is not offered by the {self.name} backend; "
+                f"choose one of {self.cart_friction_modes}"
+            )
+        self.integrator = integrator
+        self.substeps = DEFAULT_SUBSTEPS[integrator] if substeps is None else int(substeps)
+        if self.substeps < 1:
+            raise PhysicsError(f"substeps must be >= 1; got {substeps}")
+        self.task = task
+        self._ctrl = task.control()
+
+    @abstractmethod
+    def physics(self) -> tuple:
+        """The physics arguments the kernels take (a named tuple); fetch it again before each chunk of work."""
+
+    def warning_error(self, where: str) -> PhysicsError:
+        """The error for a kernel that stopped on a simulator warning ``where`` (e.g. "on decision 3")."""
+        return PhysicsError(f"the {self.name} simulator warned {where}")
 
     @property
     def cart_friction(self) -> str:
@@ -99,24 +156,38 @@ class Backend(ABC):
             "equations": self.task.equations,
         }
 
-    @abstractmethod
     def kernel(self) -> tuple:
         """(episode, phys) for compiled callers: ``episode(phys, ctrl, net, start, max_steps) -> int``.
 
-        ``episode`` is a numba function that runs one closed-loop episode (the rule of
+        ``episode`` is the numba function that runs one closed-loop episode (the rule of
         :meth:`evaluate`); ``ctrl`` is ``task.control()`` and ``net`` is ``Network.arrays()``.
-        Call it again before each chunk of compiled work.
+        Compiled code calls :func:`cgpann.physics.kernels.closed_loop` with ``phys`` instead,
+        which picks this episode from phys's type. Call again before each chunk of compiled work.
         """
+        return self.kernels.episode, self.physics()
 
-    @abstractmethod
     def accelerations(self, states: np.ndarray, forces: np.ndarray) -> np.ndarray:
         """(x_ddot, theta1_ddot, theta2_ddot) at (N, 6) states under (N,) forces."""
+        s = check_states(states)
+        f = check_forces(forces, len(s))
+        out = np.empty((len(s), 3))
+        bad = self.kernels.accelerations(self.physics(), s, f, out)
+        if bad >= 0:
+            raise self.warning_error(f"at state {bad}")
+        return out
 
-    @abstractmethod
     def rollout(self, initial_state: np.ndarray, forces: np.ndarray) -> np.ndarray:
         """Integrate open loop: (6,) start and (T,) forces -> (T+1, 6) states."""
+        s0 = check_states(initial_state, "initial_state")
+        if len(s0) != 1:
+            raise PhysicsError("rollout takes a single initial state of shape (6,)")
+        f = check_forces(forces)
+        out = np.empty((len(f) + 1, 6))
+        bad = self.kernels.rollout(self.physics(), s0[0], f, out)
+        if bad >= 0:
+            raise self.warning_error(f"on decision {bad} of the rollout")
+        return out
 
-    @abstractmethod
     def decision(self, state: np.ndarray, force: float, out: np.ndarray, restart: bool = False) -> bool:
         """One decision with ``force`` held, from ``state`` into ``out``; True if ``out`` fails the task.
 
@@ -124,18 +195,24 @@ class Backend(ABC):
         env). It checks nothing: pass float64 C-contiguous (6,) arrays (``out`` may be
         ``state``) and a finite force. ``restart`` marks an episode's first decision, where
         MuJoCo resets its data as :meth:`evaluate` does, so a run of decisions reproduces
-        :meth:`trajectory` and :meth:`rollout` bit for bit.
+        :meth:`trajectory` and :meth:`rollout` bit for bit. A decision the simulator warns
+        on fails, with ``out`` NaN.
         """
+        return self.kernels.decision(self.physics(), self._ctrl, state, force, out, restart)
 
-    @abstractmethod
     def evaluate(self, network: Network, starts: np.ndarray, max_steps: int | None = None) -> np.ndarray:
         """Decisions each start state survives under the controller, capped at max_steps (None: the task's goal).
 
         A decision counts when the state after it is still within the track and angle
-        limits; a start state already outside them survives 0 decisions.
+        limits; a start state already outside them survives 0 decisions. A decision the
+        simulator warns on (MuJoCo: a bad number) fails the episode.
         """
+        s = check_states(starts, "starts")
+        out = np.empty(len(s), dtype=np.int64)
+        net = check_network(network, self.task)
+        evaluate_starts(self.physics(), self._ctrl, net, s, self._steps(max_steps), out)
+        return out
 
-    @abstractmethod
     def trajectory(
         self, network: Network, start: np.ndarray, max_steps: int | None = None
     ) -> tuple[np.ndarray, np.ndarray]:
@@ -144,3 +221,13 @@ class Backend(ABC):
         The failing decision and its state are included, so T = evaluate(...) + 1 when
         the run fails and T = max_steps when it does not (T = 0 for a start already outside the limits).
         """
+        s = check_states(start, "start")
+        if len(s) != 1:
+            raise PhysicsError("trajectory takes a single start state of shape (6,)")
+        n = self._steps(max_steps)
+        net = check_network(network, self.task)
+        states, forces = np.empty((n + 1, 6)), np.empty(n)
+        t = self.kernels.trajectory(self.physics(), self._ctrl, net, s[0], n, states, forces)
+        if t < 0:
+            raise self.warning_error(f"on decision {-t - 1} of the trajectory")
+        return states[: t + 1].copy(), forces[:t].copy()

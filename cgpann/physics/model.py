@@ -12,11 +12,14 @@ import functools
 import hashlib
 import importlib.resources
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import mujoco
 import numpy as np
 
 from cgpann.params import PHYSICS, CartPoleParams
+
+if TYPE_CHECKING:
+    import mujoco
 
 JOINT_NAMES = ("slider", "hinge1", "hinge2")
 # Values written at full precision parse to within a few ulps; a 5-digit rounding
@@ -164,6 +167,8 @@ _SOLVER_OPTIONS = ("solver", "iterations", "tolerance", "ls_iterations", "ls_tol
 @functools.cache
 def _defaults() -> mujoco.MjModel:
     """One slide joint with MuJoCo's defaults everywhere: where the defaults above are read."""
+    import mujoco  # here, not at the top: an analytic run never loads MuJoCo
+
     xml = '<mujoco><worldbody><body><joint type="slide"/><geom size="0.1"/></body></worldbody></mujoco>'
     return mujoco.MjModel.from_xml_string(xml)
 
@@ -174,6 +179,8 @@ def _flag_name(prefix: str, member: str) -> str:
 
 
 def _check_flags(opt) -> list[str]:
+    import mujoco  # here, not at the top: an analytic run never loads MuJoCo
+
     problems = []
     for enum, prefix, flags, want, inert, why, word in (
         (mujoco.mjtDisableBit, "mjDSBL_", opt.disableflags, int(mujoco.mjtDisableBit.mjDSBL_CONTACT),
@@ -199,6 +206,8 @@ def _check_flags(opt) -> list[str]:
 
 
 def _check_options(model: mujoco.MjModel, params: CartPoleParams) -> list[str]:
+    import mujoco  # here, not at the top: an analytic run never loads MuJoCo
+
     opt = model.opt
     problems = []
     if not np.allclose(opt.gravity, [0, 0, -params.gravity], rtol=0, atol=1e-12):
@@ -224,6 +233,8 @@ def _check_options(model: mujoco.MjModel, params: CartPoleParams) -> list[str]:
 
 
 def _check_joints(model: mujoco.MjModel, names: tuple, params: CartPoleParams) -> list[str]:
+    import mujoco  # here, not at the top: an analytic run never loads MuJoCo
+
     problems = []
     want_types = (mujoco.mjtJoint.mjJNT_SLIDE, mujoco.mjtJoint.mjJNT_HINGE, mujoco.mjtJoint.mjJNT_HINGE)
     want_axes = ((1, 0, 0), (0, 1, 0), (0, 1, 0))
@@ -283,6 +294,8 @@ def _check_joints(model: mujoco.MjModel, names: tuple, params: CartPoleParams) -
 
 
 def _check_bodies(model: mujoco.MjModel, params: CartPoleParams) -> list[str]:
+    import mujoco  # here, not at the top: an analytic run never loads MuJoCo
+
     problems = []
     cart, pole1, pole2 = (int(model.jnt_bodyid[j]) for j in range(3))
     if model.body_parentid[pole1] != cart or model.body_parentid[pole2] != cart:
@@ -333,6 +346,8 @@ def _check_bodies(model: mujoco.MjModel, params: CartPoleParams) -> list[str]:
 
 
 def _check_actuator(model: mujoco.MjModel) -> list[str]:
+    import mujoco  # here, not at the top: an analytic run never loads MuJoCo
+
     if model.nu != 1 or model.actuator_trntype[0] != mujoco.mjtTrn.mjTRN_JOINT or model.actuator_trnid[0, 0] != 0:
         return ["expected exactly one actuator, a motor on the slider joint"]
     problems = []
@@ -376,6 +391,8 @@ def check_model(model: mujoco.MjModel, params: CartPoleParams = PHYSICS) -> list
     Covers what the MJCF writes (masses, inertias, frictions, gravity) and every other MuJoCo
     feature that could act on the three dofs (see the notes above ``_INERT_DISABLE``).
     """
+    import mujoco  # here, not at the top: an analytic run never loads MuJoCo
+
     if (model.nq, model.nv, model.njnt) != (3, 3, 3):
         return [f"expected 3 joints (slider, hinge1, hinge2) with nq = nv = 3; got njnt={model.njnt}, "
                 f"nq={model.nq}, nv={model.nv}"]  # fmt: skip
@@ -398,6 +415,8 @@ def check_model(model: mujoco.MjModel, params: CartPoleParams = PHYSICS) -> list
 
 def load_model(path: str | Path | None = None, params: CartPoleParams = PHYSICS) -> mujoco.MjModel:
     """Load the MJCF model (default: the packaged one) and check it; raise ModelError naming every problem."""
+    import mujoco  # here, not at the top: an analytic run never loads MuJoCo
+
     path = packaged_model_path() if path is None else Path(path)
     if not path.is_file():
         raise ModelError(f"model file not found: {path}")

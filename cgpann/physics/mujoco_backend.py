@@ -15,19 +15,15 @@ from pathlib import Path
 import mujoco
 import numba
 import numpy as np
+from llvmlite import binding as llvm
+from llvmlite import ir
 from numba import types
 from numba.extending import intrinsic
 
-from cgpann.network import Network, failed, network_force
+from cgpann.network import failed, network_force
 from cgpann.params import PHYSICS, CartPoleParams
-from cgpann.physics.base import (
-    DEFAULT_SUBSTEPS,
-    Backend,
-    PhysicsError,
-    check_forces,
-    check_network,
-    check_states,
-)
+from cgpann.physics.base import Backend, Kernels, PhysicsError
+from cgpann.physics.kernels import MujocoLib, MujocoPhys, register_episode
 from cgpann.physics.model import load_model, model_identity, packaged_model_path
 from cgpann.task import PAPER, Task
 
@@ -51,14 +47,16 @@ def _load_libmujoco() -> ctypes.CDLL:
     return ctypes.CDLL(found[0])
 
 
+def _address(lib: ctypes.CDLL, name: str) -> int:
+    return int(ctypes.cast(getattr(lib, name), ctypes.c_void_p).value)
+
+
 _lib = _load_libmujoco()
-_mj_step = _lib.mj_step
-_mj_forward = _lib.mj_forward
-_mj_reset = _lib.mj_resetData
-_mj_check_pos, _mj_check_vel, _mj_check_acc = _lib.mj_checkPos, _lib.mj_checkVel, _lib.mj_checkAcc
-for _fn in (_mj_step, _mj_forward, _mj_reset, _mj_check_pos, _mj_check_vel, _mj_check_acc):
-    _fn.argtypes = [ctypes.c_void_p, ctypes.c_void_p]
-    _fn.restype = None
+# Passed to the kernels as arguments (not read as globals), so the compiled kernels hold no
+# address of this process and numba caches them on disk.
+LIB = MujocoLib(
+    *(_address(_lib, n) for n in ("mj_step", "mj_forward", "mj_resetData", "mj_checkPos", "mj_checkVel", "mj_checkAcc"))
+)
 
 
 # --- Exact Coulomb cart friction through mjcb_passive -----------------------------------
@@ -68,7 +66,24 @@ for _fn in (_mj_step, _mj_forward, _mj_reset, _mj_check_pos, _mj_check_vel, _mj_
 # backend is collected, so a recycled address is never mistaken for ours.
 _REGISTRY_SIZE = 256
 _REGISTRY = np.zeros((_REGISTRY_SIZE, 4), dtype=np.int64)
-_REGISTRY_ADDR = _REGISTRY.ctypes.data
+# The callback finds the registry through a symbol of this process, resolved when its code is
+# loaded, so the compiled callback holds no address and numba caches it on disk.
+_REGISTRY_SYMBOL = "cgpann_coulomb_registry"
+llvm.add_symbol(_REGISTRY_SYMBOL, _REGISTRY.ctypes.data)
+
+
+@intrinsic
+def _registry_address(typingctx):
+    """The address of _REGISTRY in this process (the symbol registered above)."""
+
+    def codegen(context, builder, signature, args):
+        g = builder.module.globals.get(_REGISTRY_SYMBOL)
+        if g is None:
+            g = ir.GlobalVariable(builder.module, ir.IntType(8), name=_REGISTRY_SYMBOL)
+            g.linkage = "external"
+        return builder.ptrtoint(g, ir.IntType(64))
+
+    return types.int64(), codegen
 
 
 def _pointer_cast(element: types.Type):
@@ -99,11 +114,12 @@ def _address_of(typingctx, ptr):
     return sig, codegen
 
 
-@numba.cfunc(types.void(types.voidptr, types.voidptr), nopython=True)
+@numba.cfunc(types.void(types.voidptr, types.voidptr), nopython=True, cache=True)
 def _coulomb_passive(m, d):
     """mjcb_passive: qfrc_passive[0] -= mu_c sgn(qvel[0]) for registered mjData only."""
-    rows = numba.carray(_i64_pointer(_REGISTRY_ADDR), (_REGISTRY_SIZE, 4))
-    mus = numba.carray(_f64_pointer(_REGISTRY_ADDR), (_REGISTRY_SIZE, 4))
+    registry = _registry_address()
+    rows = numba.carray(_i64_pointer(registry), (_REGISTRY_SIZE, 4))
+    mus = numba.carray(_f64_pointer(registry), (_REGISTRY_SIZE, 4))
     addr = _address_of(d)
     for i in range(_REGISTRY_SIZE):
         if rows[i, 0] == addr:
@@ -153,15 +169,6 @@ def _unregister_coulomb(row: int) -> None:
 # and trajectory raise PhysicsError.
 
 
-@numba.njit(inline="always")
-def _warned(warn):
-    """True when MuJoCo has raised any warning since the last reset."""
-    for i in range(warn.shape[0]):
-        if warn[i] != 0:
-            return True
-    return False
-
-
 # What MuJoCo does after each warning (so why the run cannot be trusted from there).
 _WARNING_CONSEQUENCE = {
     "mjWARN_BADQPOS": "MuJoCo then resets the state to rest",
@@ -182,108 +189,137 @@ def _warning_error(data: mujoco.MjData, where: str) -> PhysicsError:
     return PhysicsError(f"MuJoCo warned {where}: {'; '.join(texts)}")
 
 
-@numba.njit(inline="always")
-def _set_state(mp, dp, qpos, qvel, s):
-    _mj_reset(mp, dp)
+@intrinsic
+def _call(typingctx, fn, m, d):
+    """Call the C function at address fn with (mjModel*, mjData*): mj_step and its kin (no GIL, no Python)."""
+    sig = types.void(types.int64, types.int64, types.int64)
+
+    def codegen(context, builder, signature, args):
+        ptr = ir.IntType(8).as_pointer()
+        fnty = ir.FunctionType(ir.VoidType(), [ptr, ptr])
+        f = builder.inttoptr(args[0], fnty.as_pointer())
+        builder.call(f, [builder.inttoptr(args[1], ptr), builder.inttoptr(args[2], ptr)])
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
+@numba.njit(cache=True, inline="always")
+def _warned(warn):
+    """True when MuJoCo has raised any warning since the last reset."""
+    for i in range(warn.shape[0]):
+        if warn[i] != 0:
+            return True
+    return False
+
+
+@numba.njit(cache=True, inline="always")
+def _set_state(phys, s):
+    _call(phys.lib.reset, phys.model, phys.data)
+    qpos, qvel = phys.qpos, phys.qvel
     qpos[0], qvel[0], qpos[1], qvel[1], qpos[2], qvel[2] = s[0], s[1], s[2], s[3], s[4], s[5]
 
 
-@numba.njit(inline="always")
-def _get_state(qpos, qvel, s):
+@numba.njit(cache=True, inline="always")
+def _get_state(phys, s):
+    qpos, qvel = phys.qpos, phys.qvel
     s[0], s[1], s[2], s[3], s[4], s[5] = qpos[0], qvel[0], qpos[1], qvel[1], qpos[2], qvel[2]
 
 
-@numba.njit(inline="always")
-def _decision(mp, dp, ctrl, warn, force, substeps):
+@numba.njit(cache=True, inline="always")
+def _hold(phys, force):
     """Hold force for one decision; True if MuJoCo warned (the state is then not to be trusted)."""
-    ctrl[0] = force
-    for _ in range(substeps):
-        _mj_step(mp, dp)
-    return _warned(warn)
+    phys.ctrl[0] = force
+    for _ in range(phys.substeps):
+        _call(phys.lib.step, phys.model, phys.data)
+    return _warned(phys.warnings)
 
 
-@numba.njit(nogil=True)
-def _accelerations(mp, dp, qpos, qvel, ctrl, warn, qacc, states, forces, out):
-    """qacc at each state; returns the index of the first state MuJoCo warned on, or -1."""
+@numba.njit(cache=True, nogil=True)
+def accelerations(phys, states, forces, out):
+    """qacc at each state into out; returns the index of the first state MuJoCo warned on, or -1."""
+    m, d, lib = phys.model, phys.data, phys.lib
+    qacc = phys.qacc
     for i in range(states.shape[0]):
-        s = states[i]
-        _set_state(mp, dp, qpos, qvel, s)
-        ctrl[0] = forces[i]
-        _mj_check_pos(mp, dp)  # the checks mj_step makes around mj_forward (mj_forward makes none)
-        _mj_check_vel(mp, dp)
-        _mj_forward(mp, dp)
-        _mj_check_acc(mp, dp)
-        if _warned(warn):
+        _set_state(phys, states[i])
+        phys.ctrl[0] = forces[i]
+        _call(lib.check_pos, m, d)  # the checks mj_step makes around mj_forward (mj_forward makes none)
+        _call(lib.check_vel, m, d)
+        _call(lib.forward, m, d)
+        _call(lib.check_acc, m, d)
+        if _warned(phys.warnings):
             return i
         out[i, 0], out[i, 1], out[i, 2] = qacc[0], qacc[1], qacc[2]
     return -1
 
 
-@numba.njit(nogil=True)
-def _rollout(mp, dp, qpos, qvel, ctrl, warn, s0, forces, substeps, out):
+@numba.njit(cache=True, nogil=True)
+def rollout(phys, s0, forces, out):
     """Open loop into out; returns the first decision MuJoCo warned on, or -1."""
-    _set_state(mp, dp, qpos, qvel, s0)
+    _set_state(phys, s0)
     out[0] = s0
     for t in range(forces.shape[0]):
-        if _decision(mp, dp, ctrl, warn, forces[t], substeps):
+        if _hold(phys, forces[t]):
             return t
-        _get_state(qpos, qvel, out[t + 1])
+        _get_state(phys, out[t + 1])
     return -1
 
 
-@numba.njit(nogil=True)
-def _one_decision(phys, ctrl, state, force, out, restart):
+@numba.njit(cache=True, nogil=True)
+def decision(phys, ctrl, state, force, out, restart):
     """One decision from state; the data is reset to state at a restart or if it holds another state.
 
     A decision MuJoCo warns on fails (as in episode) and leaves out NaN: MuJoCo has reset the state.
     """
-    mp, dp, qpos, qvel, act, warn, substeps = phys
-    if restart or not (qpos[0] == state[0] and qvel[0] == state[1] and qpos[1] == state[2]
-                       and qvel[1] == state[3] and qpos[2] == state[4] and qvel[2] == state[5]):  # fmt: skip
-        _set_state(mp, dp, qpos, qvel, state)
-    if _decision(mp, dp, act, warn, force, substeps):
+    qpos, qvel = phys.qpos, phys.qvel
+    same = (
+        qpos[0] == state[0]
+        and qvel[0] == state[1]
+        and qpos[1] == state[2]
+        and qvel[1] == state[3]
+        and qpos[2] == state[4]
+        and qvel[2] == state[5]
+    )
+    if restart or not same:
+        _set_state(phys, state)
+    if _hold(phys, force):
         out[:] = np.nan
         return True
-    _get_state(qpos, qvel, out)
+    _get_state(phys, out)
     return failed(out, ctrl)
 
 
-@numba.njit(nogil=True)
+@numba.njit(cache=True, nogil=True)
 def episode(phys, ctrl, net, start, max_steps):
     """Decisions survived from one start under the network (0 if the start already fails).
 
     A decision on which MuJoCo warns (a bad number: it would reset the state) fails the episode.
     """
-    mp, dp, qpos, qvel, act, warn, substeps = phys
-    buf = np.empty(ctrl[0].shape[0] + net[0].shape[0])
+    buf = np.empty(ctrl.in_index.shape[0] + net.functions.shape[0])
     s = start.copy()
-    _set_state(mp, dp, qpos, qvel, s)
+    _set_state(phys, s)
     if failed(s, ctrl):
         return 0
     t = 0
     while t < max_steps:
         f = network_force(s, buf, net, ctrl)
-        if _decision(mp, dp, act, warn, f, substeps):
+        if _hold(phys, f):
             break
-        _get_state(qpos, qvel, s)
+        _get_state(phys, s)
         if failed(s, ctrl):
             break
         t += 1
     return t
 
 
-@numba.njit(nogil=True)
-def _evaluate(phys, ctrl, net, starts, max_steps, out):
-    for i in range(starts.shape[0]):
-        out[i] = episode(phys, ctrl, net, starts[i], max_steps)
+register_episode(MujocoPhys, episode)
 
 
-@numba.njit(nogil=True)
-def _trajectory(phys, ctrl, net, start, max_steps, states, forces):
+@numba.njit(cache=True, nogil=True)
+def trajectory(phys, ctrl, net, start, max_steps, states, forces):
     """Closed loop into states/forces; returns the decisions run, or -(t + 1) if MuJoCo warned on decision t."""
-    mp, dp, qpos, qvel, act, warn, substeps = phys
-    buf = np.empty(ctrl[0].shape[0] + net[0].shape[0])
-    _set_state(mp, dp, qpos, qvel, start)
+    buf = np.empty(ctrl.in_index.shape[0] + net.functions.shape[0])
+    _set_state(phys, start)
     states[0] = start
     if failed(start, ctrl):
         return 0
@@ -291,19 +327,27 @@ def _trajectory(phys, ctrl, net, start, max_steps, states, forces):
     while t < max_steps:
         f = network_force(states[t], buf, net, ctrl)
         forces[t] = f
-        if _decision(mp, dp, act, warn, f, substeps):
+        if _hold(phys, f):
             return -(t + 1)
         t += 1
-        _get_state(qpos, qvel, states[t])
+        _get_state(phys, states[t])
         if failed(states[t], ctrl):
             break
     return t
 
 
 class MujocoBackend(Backend):
-    """The MJCF model stepped by MuJoCo with RK4 or semi-implicit Euler (eulerdamp off)."""
+    """The MJCF model stepped by MuJoCo with RK4 or semi-implicit Euler (eulerdamp off).
+
+    A copy or an unpickled backend (``copy.deepcopy``, ``pickle``, a vector env's worker)
+    is built afresh from the same arguments, so it has its own mjData registered for the
+    Coulomb callback and simulates exactly what the original does.
+    """
 
     name = "mujoco"
+    integrators = INTEGRATORS
+    cart_friction_modes = CART_FRICTION_MODES
+    kernels = Kernels(episode, decision, trajectory, rollout, accelerations)
 
     def __init__(
         self,
@@ -318,23 +362,14 @@ class MujocoBackend(Backend):
                 "the mujoco backend has no explicit Euler (MuJoCo's Euler is semi-implicit); "
                 "use integrator='semi-implicit' or 'rk4', or the analytic backend for the paper's Euler"
             )
-        if integrator not in INTEGRATORS:
-            raise PhysicsError(f"unknown integrator {integrator!r} for the mujoco backend; choose one of {INTEGRATORS}")
-        cart_friction = task.cart_friction
-        if cart_friction not in CART_FRICTION_MODES:
-            raise PhysicsError(
-                f"cart_friction {cart_friction!r} is not offered by the mujoco backend; choose one of {CART_FRICTION_MODES}"
-            )
         if task.equations == "printed-2":
             raise PhysicsError(
                 "equations='printed-2' (only equation (2) as printed) is not a rigid-body system, so the MJCF model "
                 "cannot express it; use the analytic backend, or equations='printed' (a reversed gravity)"
             )
-        self.integrator = integrator
-        self.substeps = DEFAULT_SUBSTEPS[integrator] if substeps is None else int(substeps)
-        if self.substeps < 1:
-            raise PhysicsError(f"substeps must be >= 1; got {substeps}")
-        self.task = task
+        self._configure(integrator, substeps, task)
+        self._arguments = (integrator, substeps, task, model, params)
+        self.params = params
         self.model_path = packaged_model_path() if model is None else Path(model)
         self.model = load_model(self.model_path, params)
         self.model_id = model_identity(self.model_path)  # portable name and SHA-256, for result files
@@ -347,6 +382,7 @@ class MujocoBackend(Backend):
         else:
             m.opt.integrator = mujoco.mjtIntegrator.mjINT_EULER
             m.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_EULERDAMP
+        cart_friction = task.cart_friction
         self.mu_c = float(m.dof_frictionloss[0]) if cart_friction == "coulomb" else 0.0
         if cart_friction != "frictionloss":
             m.dof_frictionloss[0] = 0.0
@@ -354,72 +390,24 @@ class MujocoBackend(Backend):
         if cart_friction == "coulomb":
             _install_coulomb_callback()
             weakref.finalize(self, _unregister_coulomb, _register_coulomb(self.data, self.mu_c))
-        self._ctrl = task.control()
 
-    def _views(self) -> tuple:
+    def __reduce__(self) -> tuple:
+        """Copies and pickles rebuild the backend from its arguments (its own mjData, registered for friction)."""
+        return (type(self), self._arguments)
+
+    def physics(self) -> MujocoPhys:
+        """The compiled kernels' physics arguments: the model and data and live views of the data."""
         if self.cart_friction == "coulomb":
             _install_coulomb_callback()  # re-check: someone may have replaced or removed it
         d = self.data
-        return (self.model._address, d._address, d.qpos, d.qvel, d.ctrl, d.warning.number)
+        return MujocoPhys(
+            self.model._address, d._address, d.qpos, d.qvel, d.qacc, d.ctrl, d.warning.number, self.substeps, LIB
+        )
 
-    def kernel(self) -> tuple:
-        """(episode, phys): the compiled single-start closed loop and its physics arguments."""
-        return episode, (*self._views(), self.substeps)
+    def warning_error(self, where: str) -> PhysicsError:
+        """PhysicsError naming the MuJoCo warnings counted in the data (after a kernel stopped on one)."""
+        return _warning_error(self.data, where)
 
     def describe(self) -> dict:
         """The backend's configuration, with the model's portable name and SHA-256 and the MuJoCo version."""
         return {**super().describe(), **self.model_id, "mujoco": mujoco.__version__}
-
-    def accelerations(self, states: np.ndarray, forces: np.ndarray) -> np.ndarray:
-        """MuJoCo's qacc (x_ddot, theta1_ddot, theta2_ddot) at (N, 6) states under (N,) forces."""
-        s = check_states(states)
-        f = check_forces(forces, len(s))
-        out = np.empty((len(s), 3))
-        bad = _accelerations(*self._views(), self.data.qacc, s, f, out)
-        if bad >= 0:
-            raise _warning_error(self.data, f"at state {bad}")
-        return out
-
-    def rollout(self, initial_state: np.ndarray, forces: np.ndarray) -> np.ndarray:
-        """Integrate open loop: (6,) start and (T,) forces -> (T+1, 6) states."""
-        s0 = check_states(initial_state, "initial_state")
-        if len(s0) != 1:
-            raise PhysicsError("rollout takes a single initial state of shape (6,)")
-        f = check_forces(forces)
-        out = np.empty((len(f) + 1, 6))
-        bad = _rollout(*self._views(), s0[0], f, self.substeps, out)
-        if bad >= 0:
-            raise _warning_error(self.data, f"on decision {bad} of the rollout")
-        return out
-
-    def decision(self, state: np.ndarray, force: float, out: np.ndarray, restart: bool = False) -> bool:
-        """One decision from ``state`` into ``out`` (unchecked); True if ``out`` fails the task.
-
-        The data carries on from the previous decision when it still holds ``state`` (as in
-        :meth:`evaluate`'s loop), and is reset to ``state`` otherwise or at a restart. A
-        decision MuJoCo warns on (a bad number) fails, as in :meth:`evaluate`, with ``out`` NaN.
-        """
-        return _one_decision(self.kernel()[1], self._ctrl, state, force, out, restart)
-
-    def evaluate(self, network: Network, starts: np.ndarray, max_steps: int | None = None) -> np.ndarray:
-        """Decisions each start state survives under the controller, capped at max_steps (default: the goal)."""
-        s = check_states(starts, "starts")
-        out = np.empty(len(s), dtype=np.int64)
-        net = check_network(network, self.task)
-        _evaluate(self.kernel()[1], self._ctrl, net, s, self._steps(max_steps), out)
-        return out
-
-    def trajectory(
-        self, network: Network, start: np.ndarray, max_steps: int | None = None
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """Closed-loop run until failure or max_steps: (T+1, 6) states and (T,) forces."""
-        s = check_states(start, "start")
-        if len(s) != 1:
-            raise PhysicsError("trajectory takes a single start state of shape (6,)")
-        n = self._steps(max_steps)
-        net = check_network(network, self.task)
-        states, forces = np.empty((n + 1, 6)), np.empty(n)
-        t = _trajectory(self.kernel()[1], self._ctrl, net, s[0], n, states, forces)
-        if t < 0:
-            raise _warning_error(self.data, f"on decision {-t - 1} of the trajectory")
-        return states[: t + 1].copy(), forces[:t].copy()

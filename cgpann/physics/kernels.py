@@ -1,0 +1,130 @@
+"""The compiled closed loop every backend provides, chosen at compile time by its physics arguments' type.
+
+A backend's compiled functions take its physics arguments as one named tuple
+(:class:`AnalyticPhys`, :class:`MujocoPhys`, ...). :func:`closed_loop` is the one episode
+compiled callers (the search loop, the backends' ``evaluate``) call: numba picks the
+backend's own ``episode`` from the tuple's class when it compiles the caller, so a caller
+is compiled, and cached on disk, once per backend, with no function passed at run time
+(numba cannot cache a function that takes a function argument).
+
+Every episode has the signature ``episode(phys, ctrl, net, start, max_steps) -> int``:
+the decisions survived from ``start`` under the network (0 if the start already fails),
+``ctrl`` from :meth:`cgpann.task.Task.control` and ``net`` from
+:meth:`cgpann.network.Network.arrays`. A backend module registers its episode with
+:func:`register_episode` when it is imported; a phys tuple exists only once its backend's
+module is imported, so an analytic run never imports MuJoCo.
+
+Two kernels wrap others, for the loop's own tests and benchmarks:
+:class:`ScriptedPhys` returns a fixed sequence of fitnesses (one per episode, in order),
+and :class:`RecordingPhys` runs an inner backend's episode and records each fitness.
+"""
+
+from __future__ import annotations
+
+from typing import Any, NamedTuple
+
+import numba
+import numpy as np
+from numba.extending import overload
+
+
+class AnalyticPhys(NamedTuple):
+    """The analytic backend's physics arguments."""
+
+    integrator: int  # equations.INTEGRATOR_IDS
+    substeps: int  # integrator steps per decision
+    step: float  # integrator step size (s)
+    params: np.ndarray  # equations.pack_params
+
+
+class MujocoLib(NamedTuple):
+    """Addresses of the MuJoCo C functions the compiled MuJoCo kernels call (read in each process)."""
+
+    step: int  # mj_step
+    forward: int  # mj_forward
+    reset: int  # mj_resetData
+    check_pos: int  # mj_checkPos
+    check_vel: int  # mj_checkVel
+    check_acc: int  # mj_checkAcc
+
+
+class MujocoPhys(NamedTuple):
+    """The MuJoCo backend's physics arguments: its mjModel and mjData and live views of the data."""
+
+    model: int  # mjModel address
+    data: int  # mjData address
+    qpos: np.ndarray
+    qvel: np.ndarray
+    qacc: np.ndarray
+    ctrl: np.ndarray
+    warnings: np.ndarray  # mjData.warning[i].number, int32
+    substeps: int
+    lib: MujocoLib
+
+
+class ScriptedPhys(NamedTuple):
+    """A stand-in physics whose episode n returns fitness[n] (n counted in counter[0])."""
+
+    fitness: np.ndarray  # int64
+    counter: np.ndarray  # (1,) int64
+
+
+class RecordingPhys(NamedTuple):
+    """Another backend's physics whose episodes' fitnesses are recorded into fitness[counter[0]++]."""
+
+    inner: Any  # the wrapped backend's phys tuple
+    fitness: np.ndarray  # int64, long enough for every episode
+    counter: np.ndarray  # (1,) int64
+
+
+EPISODES: dict[type, object] = {}
+
+
+def register_episode(phys_class: type, episode) -> None:
+    """Make ``episode`` (a numba function) the closed loop of physics arguments of ``phys_class``."""
+    EPISODES[phys_class] = episode
+
+
+def closed_loop(phys, ctrl, net, start, max_steps):
+    """Decisions survived from one start under the network: the episode of phys's backend (compiled callers)."""
+    raise NotImplementedError("closed_loop runs only inside numba-compiled code")
+
+
+@overload(closed_loop)
+def _closed_loop(phys, ctrl, net, start, max_steps):
+    kind = getattr(phys, "instance_class", None)
+    episode = EPISODES.get(kind)
+    if episode is None:
+        return None
+
+    def impl(phys, ctrl, net, start, max_steps):
+        return episode(phys, ctrl, net, start, max_steps)
+
+    return impl
+
+
+@numba.njit(cache=True)
+def _scripted_episode(phys, ctrl, net, start, max_steps):
+    n = phys.counter[0]
+    phys.counter[0] = n + 1
+    return min(phys.fitness[n], max_steps)
+
+
+@numba.njit(cache=True)
+def _recording_episode(phys, ctrl, net, start, max_steps):
+    fit = closed_loop(phys.inner, ctrl, net, start, max_steps)
+    n = phys.counter[0]
+    phys.fitness[n] = fit
+    phys.counter[0] = n + 1
+    return fit
+
+
+register_episode(ScriptedPhys, _scripted_episode)
+register_episode(RecordingPhys, _recording_episode)
+
+
+@numba.njit(cache=True, nogil=True)
+def evaluate_starts(phys, ctrl, net, starts, max_steps, out):
+    """out[i] = decisions survived from starts[i] (the closed loop of phys's backend)."""
+    for i in range(starts.shape[0]):
+        out[i] = closed_loop(phys, ctrl, net, starts[i], max_steps)
