@@ -52,6 +52,7 @@ import numpy as np
 from cgpann.genome import Genome, GenomeSpec, decode, draw_genes, gene_table
 from cgpann.mutation import Mutation, change_genes, choose_by_probability, choose_genes, chooser_scratch
 from cgpann.network import NetArrays
+from cgpann.physics import kernels
 from cgpann.physics.kernels import closed_loop
 from cgpann.starts import RANDOM_THETA, RANDOM_X
 
@@ -343,7 +344,7 @@ def network_of(search, slot):
 # ---------------------------------------------------------------------------------------
 
 
-@numba.njit(cache=True)
+@numba.njit(inline="always")  # compiled (and cached) only as part of run_chunk
 def generation(phys, ctrl, search, es, run, u, su, start):
     """Ask, evaluate and tell one generation (the rules of experiment.search with OnePlusLambda / RandomSearch)."""
     st, order, history = run.state[0], run.order, run.history
@@ -403,8 +404,7 @@ def generation(phys, ctrl, search, es, run, u, su, start):
         st.parent_fitness = batch_fitness
 
 
-@numba.njit(cache=True)
-def run_chunk(phys, ctrl, search, es, run, u, su, start, stop_counted, stop_decisions):
+def _run_chunk(phys, ctrl, search, es, run, u, su, start, stop_counted, stop_decisions):
     """Generations until the run ends, a stop count is reached, or a buffer could run dry in the next one."""
     st = run.state[0]
     new_uniforms = search.varying.shape[0]
@@ -420,6 +420,11 @@ def run_chunk(phys, ctrl, search, es, run, u, su, start, stop_counted, stop_deci
         if st.n_history >= run.history.shape[0]:
             break
         generation(phys, ctrl, search, es, run, u, su, start)
+
+
+run_chunk = numba.njit(cache=True)(_run_chunk)
+# For an episode from outside the package (kernels.cached): its code is not covered by the cache's digest.
+run_chunk_uncached = numba.njit(_run_chunk)
 
 
 # ---------------------------------------------------------------------------------------
@@ -590,7 +595,7 @@ def run_search(
         st["n_history"] = 0
         phys = sim.physics()  # again before each chunk (the MuJoCo backend re-checks its callback)
         t0, evals0, decisions0 = time.perf_counter(), int(st["counted"]), int(st["decisions"])
-        run_chunk(
+        (run_chunk if kernels.cached(phys) else run_chunk_uncached)(
             phys,
             ctrl,
             search,

@@ -5,8 +5,13 @@ import shutil
 import subprocess
 import sys
 from pathlib import Path
+from typing import NamedTuple
+
+import numba
+import numpy as np
 
 import cgpann
+from cgpann.task import PAPER
 
 PROBE = """
 import numpy as np
@@ -49,8 +54,6 @@ def test_the_search_loop_and_the_kernels_are_kept_on_disk_for_both_backends():
     process (a ctypes function, a global pointer); such a function would be compiled anew in
     every process (issue 21: 25-31 s per evolve). Reads numba's cache through its dispatcher.
     """
-    import numpy as np
-
     from cgpann import loop
     from cgpann.experiment import RunConfig, run_evolution
     from cgpann.genome import Genome, GenomeSpec
@@ -76,3 +79,48 @@ def test_the_search_loop_and_the_kernels_are_kept_on_disk_for_both_backends():
             assert d._cache.load_overload(sig, d.targetctx) is not None, f"{d.py_func.__qualname__}{sig} is not cached"
     callback = mujoco_backend._coulomb_passive  # the Coulomb friction callback (a cfunc)
     assert callback._cache.load_overload(callback._sig, callback._targetdescr.target_context) is not None
+
+
+class _OutsidePhys(NamedTuple):
+    """A stand-in physics defined outside the package: its episode returns fitness[counter[0]++]."""
+
+    fitness: np.ndarray
+    counter: np.ndarray
+
+
+@numba.njit
+def _outside_episode(phys, ctrl, net, start, max_steps):
+    n = phys.counter[0]
+    phys.counter[0] = n + 1
+    return min(phys.fitness[n], max_steps)
+
+
+class _OutsideSim:
+    task = PAPER
+
+    def __init__(self, fitness):
+        self.phys = _OutsidePhys(np.asarray(fitness, dtype=np.int64), np.zeros(1, np.int64))
+
+    def physics(self):
+        return self.phys
+
+
+def test_an_episode_from_outside_the_package_runs_in_the_uncached_loop():
+    """The cache folder is keyed by the package's sources only, so a loop holding another module's episode is not
+    written to it (an edit of that episode would otherwise be hidden by a stale entry)."""
+    from cgpann import loop
+    from cgpann.genome import GenomeSpec
+    from cgpann.mutation import Mutation
+    from cgpann.physics import kernels
+
+    kernels.register_episode(_OutsidePhys, _outside_episode)
+    sim = _OutsideSim([1, 2, 3, 4, 5, 0, 0, 9, 0, 100])
+    assert not kernels.cached(sim.physics()) and kernels.cached(
+        kernels.ScriptedPhys(sim.phys.fitness, sim.phys.counter)
+    )
+    rng = np.random.default_rng(0)
+    out = loop.run_search(loop.Genotypes(GenomeSpec(rows=2, cols=2), Mutation(0.5)), sim, 100, 50, np.zeros(6), rng,
+                          rng, False)  # fmt: skip
+    assert (out.evaluations, out.best_fitness, out.history) == (10, 100, [[5, 5], [9, 9], [10, 100]])
+    assert any("_OutsidePhys" in str(sig) for sig in loop.run_chunk_uncached.signatures)
+    assert not any("_OutsidePhys" in str(sig) for sig in loop.run_chunk.signatures)

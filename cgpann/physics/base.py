@@ -15,7 +15,7 @@ import numpy as np
 
 from cgpann.network import NetArrays, Network
 from cgpann.params import TASK
-from cgpann.physics.kernels import evaluate_starts
+from cgpann.physics import kernels
 from cgpann.task import Task
 
 DEFAULT_SUBSTEPS = {"rk4": 2, "euler": 1, "semi-implicit": 2}
@@ -210,7 +210,7 @@ class Backend(ABC):
         s = check_states(starts, "starts")
         out = np.empty(len(s), dtype=np.int64)
         net = check_network(network, self.task)
-        evaluate_starts(self.physics(), self._ctrl, net, s, self._steps(max_steps), out)
+        kernels.evaluate(self.physics(), self._ctrl, net, s, self._steps(max_steps), out)
         return out
 
     def trajectory(

@@ -14,6 +14,13 @@ the decisions survived from ``start`` under the network (0 if the start already 
 :func:`register_episode` when it is imported; a phys tuple exists only once its backend's
 module is imported, so an analytic run never imports MuJoCo.
 
+Caching: a compiled caller holds the episode's code, but numba checks a cache entry only
+against the caller's own file; the package keys its cache folder by a digest of its own
+sources (:mod:`cgpann`), which covers the package's episodes. An episode registered from
+outside the package (a test's, a user's) is not covered, so callers compiled for its phys
+type are not cached (:func:`cached`; the search loop and ``evaluate_starts`` have uncached
+twins for them) and an edit of that episode always takes effect.
+
 Two kernels wrap others, for the loop's own tests and benchmarks:
 :class:`ScriptedPhys` returns a fixed sequence of fitnesses (one per episode, in order),
 and :class:`RecordingPhys` runs an inner backend's episode and records each fitness.
@@ -78,11 +85,24 @@ class RecordingPhys(NamedTuple):
 
 
 EPISODES: dict[type, object] = {}
+_PACKAGE_OWN: set[type] = set()  # phys classes whose episode is this package's (covered by its cache digest)
 
 
 def register_episode(phys_class: type, episode) -> None:
     """Make ``episode`` (a numba function) the closed loop of physics arguments of ``phys_class``."""
     EPISODES[phys_class] = episode
+    own = all(m == "cgpann" or m.startswith("cgpann.") for m in (phys_class.__module__, episode.py_func.__module__))
+    if own:
+        _PACKAGE_OWN.add(phys_class)
+    else:
+        _PACKAGE_OWN.discard(phys_class)
+
+
+def cached(phys) -> bool:
+    """True when compiled callers of phys's episode may be cached on disk (the episode is this package's)."""
+    if isinstance(phys, RecordingPhys):
+        return cached(phys.inner)
+    return type(phys) in _PACKAGE_OWN
 
 
 def closed_loop(phys, ctrl, net, start, max_steps):
@@ -123,8 +143,16 @@ register_episode(ScriptedPhys, _scripted_episode)
 register_episode(RecordingPhys, _recording_episode)
 
 
-@numba.njit(cache=True, nogil=True)
-def evaluate_starts(phys, ctrl, net, starts, max_steps, out):
+def _evaluate_starts(phys, ctrl, net, starts, max_steps, out):
     """out[i] = decisions survived from starts[i] (the closed loop of phys's backend)."""
     for i in range(starts.shape[0]):
         out[i] = closed_loop(phys, ctrl, net, starts[i], max_steps)
+
+
+evaluate_starts = numba.njit(cache=True, nogil=True)(_evaluate_starts)
+evaluate_starts_uncached = numba.njit(nogil=True)(_evaluate_starts)  # for episodes from outside the package
+
+
+def evaluate(phys, ctrl, net, starts, max_steps, out) -> None:
+    """out[i] = decisions survived from starts[i], by the cached or the uncached compiled loop (:func:`cached`)."""
+    (evaluate_starts if cached(phys) else evaluate_starts_uncached)(phys, ctrl, net, starts, max_steps, out)
