@@ -88,8 +88,11 @@ def table(header: list[str], rows: list[list[str]]) -> str:
 
 
 def runs_txt(st: dict, planned: int) -> str:
-    """Runs finished, marked when fewer than planned."""
-    return f"{st['runs']}" if st["runs"] == planned else f"{st['runs']}/{planned} (incomplete)"
+    """Runs finished, marked when fewer than planned (and how many of the missing ones raised an error)."""
+    if st["runs"] == planned:
+        return f"{st['runs']}"
+    raised = f", {st['raised']} raised" if st.get("raised") else ""
+    return f"{st['runs']}/{planned} (incomplete{raised})"
 
 
 def ratio(ours: float | None, paper: float | None, lower_bound: bool = False) -> str:
@@ -309,10 +312,19 @@ def previous_loop_comparison(out: Path, cells: list, runs: dict, owners: dict, b
 
 
 def build_report(out: Path, cells: list, runs: dict, owners: dict, settings, seeds: list[int], study: dict,
-                 figures: bool = True) -> Path:  # fmt: skip
-    """Write report.md, report.json and the figures; return the report.md path."""
+                 figures: bool = True, errors: dict | None = None) -> dict:  # fmt: skip
+    """Write report.md and report.json (each only when its content changed) and the figures.
+
+    ``errors``: cell id -> the error documents of runs that raised (no run file), listed
+    in the report and never counted. Returns {"report": report.md path, "written": [...],
+    "unchanged": [...]} (paths of report.md and report.json).
+    """
+    errors = errors or {}
     planned = len(seeds)
     stats = {c.id: cell_stats(runs.get(c.id, [])) for c in cells}
+    for c in cells:
+        if errors.get(c.id):
+            stats[c.id]["raised"] = len(errors[c.id])
     groups = {g: [c for c in cells if c.group == g] for g in ("II", "III", "IV", "backend")}
     budget = settings.max_evals
     big = max(settings.sizes)
@@ -327,6 +339,14 @@ def build_report(out: Path, cells: list, runs: dict, owners: dict, settings, see
         md.append(f"**These are not the paper's settings** (goal {settings.goal:,}, grid sizes "
                   f"{', '.join(map(str, settings.sizes))}, {planned} runs per cell; the paper: goal 100,000, sizes "
                   "5, 10, 15, 50 runs), so the ratios to the paper's figures are not a comparison.\n")  # fmt: skip
+    raised = [(c.id, e) for c in cells for e in errors.get(c.id, [])]
+    if raised:
+        md.append(f"**{len(raised)} run(s) raised an error** and have no result: they are not counted in any "
+                  "figure (their cells show fewer runs). A run is fixed by its seed; running the study again "
+                  "retries them.\n")  # fmt: skip
+        md.append(table(["cell", "seed", "error"], [[cid, str(e.get("seed")), str(e.get("error")).replace("|", "\\|")]
+                                                     for cid, e in raised]))  # fmt: skip
+        md.append("")
     md.append("## How to read the figures\n")
     md.append(
         f"- Goal: balance {settings.goal:,} decisions (0.02 s each). Budget: {budget:,} genotype evaluations per run.\n"
@@ -541,6 +561,11 @@ def build_report(out: Path, cells: list, runs: dict, owners: dict, settings, see
                     }
                     for d in runs.get(c.id, [])
                 ],
+                **(
+                    {"errors": [{"seed": e.get("seed"), "error": e.get("error")} for e in errors[c.id]]}
+                    if errors.get(c.id)
+                    else {}
+                ),
             }
             for c in cells
         },  # fmt: skip
@@ -552,12 +577,16 @@ def build_report(out: Path, cells: list, runs: dict, owners: dict, settings, see
         "git_commits": commits,
         "cgpann_source_digests": digests,
     }
-    from cgpann.jsonio import write_json, write_text_atomic
+    from cgpann.jsonio import update_json, update_text
 
-    write_json(out / "report.json", doc)
     path = out / "report.md"
-    write_text_atomic(path, blank_after_tables("\n".join(md)) + "\n")
-    return path
+    done: dict[str, list[str]] = {"written": [], "unchanged": []}
+    # the same figures give the same bytes: a file is rewritten only when more than its generation time changed
+    changed = update_json(out / "report.json", doc, ignore=("generated_at",))
+    done["written" if changed else "unchanged"].append(str(out / "report.json"))
+    changed = update_text(path, blank_after_tables("\n".join(md)) + "\n", ignore=r"^Generated \S+ \S+ \S+ from")
+    done["written" if changed else "unchanged"].append(str(path))
+    return {"report": path, **done}
 
 
 def blank_after_tables(text: str) -> str:

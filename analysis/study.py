@@ -50,6 +50,7 @@ from cgpann.task import make_task
 from cgpann.workers import pool_worker
 
 RUN_FORMAT = "cgpann-study-run/1"
+ERROR_FORMAT = "cgpann-study-error/1"  # a run that raised: seed-<S>.error.json, listed in the report, retried
 STUDY_FORMAT = "cgpann-study/1"
 
 # ---------------------------------------------------------------------------------------
@@ -182,6 +183,24 @@ def champion_path(out: Path, storage: str, seed: int) -> Path:
     return out / "runs" / storage / f"seed-{seed}.champion.json"
 
 
+def error_path(out: Path, storage: str, seed: int) -> Path:
+    """Where the record of a run that raised lives (removed once the run finishes)."""
+    return out / "runs" / storage / f"seed-{seed}.error.json"
+
+
+def error_doc(job: Job, err: BaseException) -> dict:
+    """The record of a run that raised: cell, seed, configuration, the error and its traceback."""
+    import traceback
+
+    cause = getattr(err, "cause", None) or err  # ray.exceptions.RayTaskError wraps the task's own exception
+    remote = getattr(err.__cause__, "tb", None)  # concurrent.futures' _RemoteTraceback: the worker's traceback
+    tb = remote or "".join(traceback.format_exception(type(err), err, err.__traceback__))
+    return {"format": ERROR_FORMAT, "cell": job.storage, "seed": job.seed, "method": job.config.method,
+            "config": normalized(job.config), "error": f"{type(cause).__name__}: {cause}", "advice": retry_advice(err),
+            "traceback": tb, "versions": versions(), "source": source_state(), "host": platform.node(),
+            "failed_at": time.strftime("%Y-%m-%dT%H:%M:%S%z")}  # fmt: skip
+
+
 def normalized(config: RunConfig | WeightsESConfig) -> dict:
     """The configuration as it reads back from JSON (tuples become lists, etc.)."""
     return json.loads(json.dumps(config.as_dict()))
@@ -295,11 +314,16 @@ def scan(out: Path, cells: list[Cell], seeds: list[int], owners: dict[str, str])
     return finished, todo, corrupt
 
 
-def load_finished(out: Path, cells: list[Cell], seeds: list[int], owners: dict[str, str]) -> dict[str, list[dict]]:
-    """Cell id -> its finished run documents (seed order), for the report; never modifies files."""
+def load_finished(out: Path, cells: list[Cell], seeds: list[int], owners: dict[str, str],
+                  errors: dict[str, list[dict]] | None = None) -> dict[str, list[dict]]:  # fmt: skip
+    """Cell id -> its finished run documents (seed order), for the report; never modifies files.
+
+    ``errors``, when given, is filled with cell id -> the error records of seeds that
+    have no run file but a ``seed-<S>.error.json`` (runs that raised).
+    """
     runs: dict[str, list[dict]] = {}
     for c in cells:
-        docs = []
+        docs, failed = [], []
         for s in seeds:
             p = run_path(out, owners[c.id], s)
             if p.exists():
@@ -307,8 +331,59 @@ def load_finished(out: Path, cells: list[Cell], seeds: list[int], owners: dict[s
                     docs.append(load_run(p, c.config, s))
                 except (CorruptRun, ConfigMismatch) as err:
                     print(f"report: skipping {err}", file=sys.stderr)
+            elif (e := error_path(out, owners[c.id], s)).exists():
+                try:
+                    doc = json.loads(e.read_text())
+                    failed.append({"seed": s, "error": str(doc.get("error")), "file": str(e)})
+                except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+                    failed.append({"seed": s, "error": f"(unreadable error record {e})", "file": str(e)})
         runs[c.id] = docs
+        if errors is not None and failed:
+            errors[c.id] = failed
     return runs
+
+
+def lost_runs(out: Path, runs: dict[str, list[dict]]) -> list[tuple[str, list[int]]]:
+    """(cell, seeds) the folder's current report.json counts that the rebuilt report would not (run files gone)."""
+    path = out / "report.json"
+    if not path.exists():
+        return []
+    try:
+        old = json.loads(path.read_text())
+        cells = old.get("cells") or {}
+        counted = {cid: {int(r["seed"]) for r in cdoc.get("runs", [])} for cid, cdoc in cells.items()}
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError, AttributeError, KeyError, TypeError, ValueError):
+        return []  # an unreadable report holds nothing to keep
+    lost = []
+    for cid, seeds in counted.items():
+        have = {int(d["seed"]) for d in runs.get(cid, [])}
+        if seeds - have:
+            lost.append((cid, sorted(seeds - have)))
+    return lost
+
+
+def seed_text(seeds: list[int]) -> str:
+    """Seeds as ranges: '0-49' or '1, 3-5'."""
+    parts, start = [], None
+    for i, s in enumerate(seeds):
+        if start is None:
+            start = s
+        if i + 1 == len(seeds) or seeds[i + 1] != s + 1:
+            parts.append(str(s) if s == start else f"{start}-{s}")
+            start = None
+    return ", ".join(parts)
+
+
+def lost_message(out: Path, lost: list[tuple[str, list[int]]]) -> str:
+    """Why a report is not rebuilt: the runs it would drop, and what to do."""
+    n = sum(len(v) for _, v in lost)
+    first = "; ".join(f"{cid}: seeds {seed_text(v)}" for cid, v in lost[:3]) + ("; ..." if len(lost) > 3 else "")
+    return (
+        f"{out / 'report.json'} counts {n:,} run(s) in {len(lost)} cell(s) whose run files are not in "
+        f"{out / 'runs'} ({first}); rebuilding the report would drop them, so report.md, report.json, "
+        "study.json and the figures are left as they are. Restore the run files (run the study into this "
+        "folder again: a run is fixed by its seed), or pass --drop-lost-runs to rebuild from the files there"
+    )
 
 
 # ---------------------------------------------------------------------------------------
@@ -458,16 +533,22 @@ def check_ray_address(address: str, timeout: float = 5.0) -> None:
         raise ConnectionError(f"nothing answers at {address} ({err.strerror or err})") from None
 
 
+def ray_module():
+    """The ray module, or a StudyError saying how to install it."""
+    try:
+        import ray
+    except ImportError:
+        raise StudyError("--executor ray needs Ray, an optional extra: pip install 'cgpann[ray]'") from None
+    return ray
+
+
 def run_ray(tasks: list[Job], address: str | None, workers: int, on_done: OnDone, on_error: OnError) -> None:
     """Run the tasks as Ray tasks (one CPU each); the driver writes the files, as locally.
 
     ``address`` None starts a local Ray instance with ``workers`` CPUs; "auto" or
     "HOST:PORT" joins a running cluster. Every node needs this package installed.
     """
-    try:
-        import ray
-    except ImportError:
-        raise StudyError("--executor ray needs Ray, an optional extra: pip install 'cgpann[ray]'") from None
+    ray = ray_module()
     hint = " (start one with `ray start --head`, or leave out --address to start a local Ray on this machine)"
     try:
         if address is None:
@@ -557,6 +638,9 @@ def build_parser() -> argparse.ArgumentParser:
                          "(a folder keeps the kind it was made with)")  # fmt: skip
     ap.add_argument("--report-only", action="store_true", help="write the report from the run files; run nothing")
     ap.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    ap.add_argument("--drop-lost-runs", action="store_true",
+                    help="rebuild the report although runs its current report.json counts have no run file here "
+                         "(they leave the report); without it such a rebuild is refused")  # fmt: skip
     return ap
 
 
@@ -663,9 +747,29 @@ def fmt_time(seconds: float) -> str:
     return f"{h}h{m:02d}m" if h else (f"{m}m{s:02d}s" if m else f"{s}s")
 
 
-def record_invocation(out: Path, argv: list[str], settings: Settings, runs: int, seeds: list[int],
+def report_scope(
+    stored: dict | None, all_cells: list[Cell], cells: list[Cell], seeds: list[int]
+) -> tuple[list[Cell], list[int]]:
+    """The cells and seeds a folder's report covers: what study.json holds plus what this command runs.
+
+    A partial command (``--cells X``, a smaller ``--runs``) adds runs; it never narrows the
+    report or the stored settings. Only seeds beyond the stored ones (a larger ``--runs``
+    or another ``--seed``) extend them.
+    """
+    ids = set((stored or {}).get("cells") or {}) | {c.id for c in cells}
+    saved_seeds = ((stored or {}).get("settings") or {}).get("seeds") or []
+    return [c for c in all_cells if c.id in ids], sorted({int(v) for v in saved_seeds} | set(seeds))
+
+
+def record_invocation(out: Path, argv: list[str] | None, settings: Settings, seeds: list[int],
                       cells: list[Cell], owners: dict[str, str], model: dict | None = None) -> dict:  # fmt: skip
-    """DIR/study.json: settings, seeds, cells and their configurations, and every invocation."""
+    """DIR/study.json: settings, the report's seeds, its cells and their configurations, and every invocation that ran.
+
+    ``argv`` None (``--report-only``, which runs nothing) records no invocation. The file
+    is rewritten only when its content changes, in the layout it has (compact or indented).
+    """
+    from cgpann.jsonio import update_json
+
     path = out / "study.json"
     doc = {}
     if path.exists():
@@ -678,13 +782,14 @@ def record_invocation(out: Path, argv: list[str], settings: Settings, runs: int,
         cell_docs[c.id] = {"group": c.group, "label": c.label, "storage": owners[c.id], "method": c.method,
                            "paper": c.paper, "note": c.note, "config": normalized(c.config)}  # fmt: skip
     invocations = list(doc.get("invocations", []))
-    invocations.append({"command": ["python", "-m", "analysis.study", *argv], "cwd": os.getcwd(),
-                        "started_at": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "host": platform.node(),
-                        "versions": versions()})  # fmt: skip
+    if argv is not None:
+        invocations.append({"command": ["python", "-m", "analysis.study", *argv], "cwd": os.getcwd(),
+                            "started_at": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "host": platform.node(),
+                            "versions": versions()})  # fmt: skip
     doc = {"format": STUDY_FORMAT,
-           "settings": {**normalized_settings(settings), "runs": runs, "seeds": seeds, **(model or {})},
+           "settings": {**normalized_settings(settings), "runs": len(seeds), "seeds": seeds, **(model or {})},
            "cells": cell_docs, "invocations": invocations}  # fmt: skip
-    write_json(path, doc)
+    update_json(path, doc)
     return doc
 
 
@@ -743,6 +848,19 @@ def main(argv: list[str] | None = None) -> int:
         check_folder(out, settings.readings)
     except ValueError as err:
         ap.error(str(err))
+    report_cells, report_seeds = report_scope(stored, all_cells, cells, seeds)
+    saved = (stored or {}).get("settings", {})
+    mujoco_cells = any(c.config.backend == "mujoco" for c in cells) and not args.report_only  # runs on MuJoCo
+    try:  # every check that needs no folder comes before the folder is made
+        model = model_settings(settings, saved, mujoco_cells)
+        if mujoco_cells:
+            from cgpann.physics import make_backend
+
+            make_backend("mujoco", model=settings.model)  # a bad model is reported now, not once per run
+        if args.executor == "ray" and not args.report_only:
+            ray_module()
+    except (StudyError, ValueError) as err:
+        ap.error(str(err))
     try:
         prepare_dir(out, "study folder")
     except OutputError as err:
@@ -758,26 +876,27 @@ def main(argv: list[str] | None = None) -> int:
             print(
                 f"note: took over the lock of a process that is gone ({describe_holder(lock.stale)})", file=sys.stderr
             )
-        return _run_study(out, argv, args, settings, runs, seeds, cells, owners, (stored or {}).get("settings", {}))
+        scope = (report_cells, report_seeds)
+        return _run_study(out, argv, args, settings, runs, seeds, cells, owners, model, scope)
     finally:
         lock.release()
 
 
 def _run_study(out: Path, argv: list[str], args: argparse.Namespace, settings: Settings, runs: int, seeds: list[int],
-               cells: list[Cell], owners: dict[str, str], saved: dict) -> int:  # fmt: skip
-    """Main, once the folder is locked: check the model, run the missing runs, write the report."""
-    mujoco_cells = any(c.config.backend == "mujoco" for c in cells) and not args.report_only  # runs on MuJoCo
+               cells: list[Cell], owners: dict[str, str], model: dict, scope: tuple[list[Cell], list[int]]) -> int:  # fmt: skip
+    """Main, once the folder is locked: run the missing runs, then write the report over the folder's whole scope."""
+    report_cells, report_seeds = scope
     try:
-        model = model_settings(settings, saved, mujoco_cells)
-        if mujoco_cells:
-            from cgpann.physics import make_backend
-
-            make_backend("mujoco", model=settings.model)  # a bad model is reported now, not once per run
         if args.report_only:
-            study = record_invocation(out, argv, settings, runs, seeds, cells, owners, model)
-            return write_report(out, cells, seeds, owners, settings, study, args)
+            errors: dict[str, list[dict]] = {}
+            runs_found = load_finished(out, report_cells, report_seeds, owners, errors)
+            lost = lost_runs(out, runs_found)
+            if lost and not args.drop_lost_runs:
+                raise StudyError(lost_message(out, lost))
+            study = record_invocation(out, None, settings, report_seeds, report_cells, owners, model)
+            return write_report(out, report_cells, report_seeds, owners, settings, study, args, (runs_found, errors))
         finished, todo, corrupt = scan(out, cells, seeds, owners)  # refuses mismatched run files first
-        study = record_invocation(out, argv, settings, runs, seeds, cells, owners, model)
+        study = record_invocation(out, argv, settings, report_seeds, cells, owners, model)
     except (StudyError, ValueError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
@@ -798,6 +917,7 @@ def _run_study(out: Path, argv: list[str], args: argparse.Namespace, settings: S
 
     def on_done(job: Job, docs: dict) -> None:
         store(out, job, docs)
+        error_path(out, job.storage, job.seed).unlink(missing_ok=True)  # an earlier attempt's error is resolved
         session["done"] += 1
         per_cell_done[job.storage] += 1
         r = docs["run"]["result"]
@@ -813,8 +933,10 @@ def _run_study(out: Path, argv: list[str], args: argparse.Namespace, settings: S
 
     def on_error(job: Job, err: BaseException) -> None:
         session["errors"] += 1
-        print(f"ERROR {job.storage} seed {job.seed}: {type(err).__name__}: {err} ({retry_advice(err)})",
-              file=sys.stderr, flush=True)  # fmt: skip
+        path = error_path(out, job.storage, job.seed)
+        write_json(path, error_doc(job, err))
+        print(f"ERROR {job.storage} seed {job.seed}: {type(err).__name__}: {err} ({retry_advice(err)}); "
+              f"recorded in {path}", file=sys.stderr, flush=True)  # fmt: skip
 
     try:
         if tasks and args.executor == "ray":
@@ -828,24 +950,36 @@ def _run_study(out: Path, argv: list[str], args: argparse.Namespace, settings: S
         print(f"interrupted: {session['done']} runs finished in this session are kept in {out}; "
               f"run the same command again to resume", file=sys.stderr)  # fmt: skip
         return 130
-    errors = f", {session['errors']} errors" if session["errors"] else ""
+    errors = f", {session['errors']} raised (recorded as seed-<S>.error.json)" if session["errors"] else ""
     print(f"{session['done']} runs finished in {fmt_time(time.perf_counter() - t0)}{errors}; wrote "
           f"{2 * session['done']} run and champion files under {out / 'runs'}", file=sys.stderr)  # fmt: skip
-    rc = write_report(out, cells, seeds, owners, settings, study, args)
+    failed: dict[str, list[dict]] = {}
+    runs_found = load_finished(out, report_cells, report_seeds, owners, failed)
+    lost = lost_runs(out, runs_found)
+    if lost and not args.drop_lost_runs:
+        print(f"error: report not rebuilt: {lost_message(out, lost)}", file=sys.stderr)
+        return 2
+    if len(report_cells) > len(cells):
+        print(f"report: over all {len(report_cells)} cells of {out} (this command ran {len(cells)})", file=sys.stderr)
+    rc = write_report(out, report_cells, report_seeds, owners, settings, study, args, (runs_found, failed))
+    if session["errors"]:
+        print(f"{session['errors']} run(s) raised an error: exit status 1", file=sys.stderr)
     return 1 if session["errors"] else rc
 
 
 def write_report(out: Path, cells: list[Cell], seeds: list[int], owners: dict[str, str], settings: Settings,
-                 study: dict, args: argparse.Namespace) -> int:  # fmt: skip
-    """Build report.md, report.json and the figures from the run files; return the exit code."""
+                 study: dict, args: argparse.Namespace, found: tuple[dict, dict]) -> int:  # fmt: skip
+    """Build report.md, report.json and the figures from the run files found; return the exit code."""
     from analysis.report import build_report
 
-    runs = load_finished(out, cells, seeds, owners)
-    path = build_report(out, cells, runs, owners, settings, seeds, study, figures=not args.no_figures)
+    runs, errors = found
+    done = build_report(out, cells, runs, owners, settings, seeds, study, figures=not args.no_figures, errors=errors)
     figures = sorted((json.loads((out / "report.json").read_text()).get("figures") or {}).values())
-    print(f"report: {path}", file=sys.stderr)
-    print(f"wrote {path}, {out / 'report.json'}, {out / 'study.json'}"
-          + (f" and {len(figures)} figures ({', '.join(figures)})" if figures else ""), file=sys.stderr)  # fmt: skip
+    print(f"report: {done['report']}", file=sys.stderr)
+    written = ", ".join(done["written"]) or "nothing"
+    same = f"; unchanged: {', '.join(done['unchanged'])}" if done["unchanged"] else ""
+    print(f"wrote {written}" + (f" and {len(figures)} figures ({', '.join(figures)})" if figures else "") + same,
+          file=sys.stderr)  # fmt: skip
     return 0
 
 

@@ -172,15 +172,108 @@ min_species_size   = 2
 """
 
 
+def adjust_spawn_exact(spawn_amounts: list[int], pop_size: int, min_species_size: int) -> list[int]:
+    """neat-python 2.0.0's ``DefaultReproduction._adjust_spawn_exact`` without its one-pass limit.
+
+    neat-python trims an excess of offspring one per species per pass, largest species
+    first, but stops after the first pass and raises "could not match pop_size=... with
+    min_species_size=..." whenever the excess is larger than the number of species above
+    the minimum, although min_species_size * species <= pop_size can be met. This
+    function makes the same first pass (so every split neat-python finds is found
+    identically, and a run that never hit the error is unchanged bit for bit) and goes on
+    with further passes while a pass still removes an offspring. A real conflict (more
+    species than pop_size / min_species_size) is still raised, as neat-python does.
+    """
+    spawn_amounts = list(spawn_amounts)
+    total = sum(spawn_amounts)
+    if total == pop_size:
+        return spawn_amounts
+    if len(spawn_amounts) * min_species_size > pop_size:
+        raise RuntimeError(
+            f"Configuration conflict: population size {pop_size} is less than num_species * min_species_size "
+            f"{len(spawn_amounts) * min_species_size} ({len(spawn_amounts)} * {min_species_size}). Cannot satisfy "
+            "per-species minima."
+        )
+    diff = pop_size - total
+    indexed = list(enumerate(spawn_amounts))
+    if diff > 0:  # as neat-python: extras to the smaller species first, round robin
+        indexed.sort(key=lambda x: x[1])
+        i = 0
+        while diff > 0:
+            idx, val = indexed[i]
+            spawn_amounts[idx] = val + 1
+            indexed[i] = (idx, val + 1)
+            diff -= 1
+            i = (i + 1) % len(indexed)
+        return spawn_amounts
+    remaining = -diff
+    indexed.sort(key=lambda x: x[1], reverse=True)  # as neat-python: from the larger species first
+    while remaining > 0:
+        removed = 0
+        for i, (idx, val) in enumerate(indexed):
+            if remaining == 0:
+                break
+            if val > min_species_size:
+                spawn_amounts[idx] = val - 1
+                indexed[i] = (idx, val - 1)
+                remaining -= 1
+                removed += 1
+        if removed == 0:  # cannot happen when species * min_species_size <= pop_size
+            raise RuntimeError(f"could not match pop_size={pop_size} with min_species_size={min_species_size}")
+    return spawn_amounts
+
+
 def make_neat_config(text: str):
     """A neat.Config from configuration text (neat-python reads configurations from files)."""
     neat = _neat()
+
+    class DefaultReproduction(neat.DefaultReproduction):  # the name neat-python reads its config section by
+        """neat-python's reproduction that cannot fail on a split of the population (see reproduce_fix)."""
+
+        species_dropped = 0
+
+        def _adjust_spawn_exact(self, spawn_amounts, pop_size, min_species_size):
+            return adjust_spawn_exact(spawn_amounts, pop_size, min_species_size)
+
+        def reproduce(self, config, species, pop_size, generation):
+            """neat-python's reproduce; more species than the population can hold lose their least fit ones.
+
+            Each species is given at least max(min_species_size, elitism) = 2 offspring, so
+            neat-python raises "Configuration conflict" when more than pop_size // 2
+            species survive. Here the least fit species beyond that capacity are removed
+            as if stagnant (ascending fitness, the order neat-python's stagnation lists
+            them), which happens only where neat-python would raise.
+            """
+            rc = self.reproduction_config
+            capacity = pop_size // max(rc.min_species_size, rc.elitism)
+            stagnation, update = self.stagnation, self.stagnation.update
+
+            def capped(species_set, gen):
+                marked = update(species_set, gen)
+                excess = sum(not stagnant for _, _, stagnant in marked) - capacity
+                if excess <= 0:
+                    return marked
+                out = []
+                for sid, s, stagnant in marked:
+                    if not stagnant and excess > 0:
+                        stagnant, excess = True, excess - 1
+                        self.species_dropped += 1
+                    out.append((sid, s, stagnant))
+                return out
+
+            stagnation.update = capped
+            try:
+                return super().reproduce(config, species, pop_size, generation)
+            finally:
+                del stagnation.update
+
     fd, path = tempfile.mkstemp(suffix=".ini", prefix="cgpann-neat-")
     try:
         with os.fdopen(fd, "w") as fh:
             fh.write(text)
-        return neat.Config(neat.DefaultGenome, neat.DefaultReproduction, neat.DefaultSpeciesSet,
-                           neat.DefaultStagnation, path)  # fmt: skip
+        return neat.Config(
+            neat.DefaultGenome, DefaultReproduction, neat.DefaultSpeciesSet, neat.DefaultStagnation, path
+        )
     finally:
         os.unlink(path)
 
@@ -291,8 +384,10 @@ class NEAT:
 
     def run_info(self) -> dict:
         """What the champion file records about the search itself."""
-        return {"neat_generations": self.generation, "neat_extinctions": self.extinctions,
+        info = {"neat_generations": self.generation, "neat_extinctions": self.extinctions,
                 "neat_species": len(self.population.species.species), "neat_python": NEAT_VERSION}  # fmt: skip
+        dropped = getattr(self.population.reproduction, "species_dropped", 0)
+        return {**info, "neat_species_dropped": dropped} if dropped else info  # recorded only where it happened
 
 
 def run_neat(config: NEATConfig, seed: int, progress: ProgressFn | None = None):
