@@ -491,7 +491,7 @@ def format_table(results: dict) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     """Command-line entry point: run the benchmarks, print the table, write the JSON."""
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(prog="python -m analysis.bench", description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="small sizes, for a smoke test")
     ap.add_argument("--out", type=Path, default=None,
                     help=f"JSON output (default {DEFAULT_OUT}; with --quick {DEFAULT_QUICK_OUT})")  # fmt: skip

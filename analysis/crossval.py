@@ -1132,7 +1132,7 @@ def write(results: dict, out: str | Path) -> tuple[Path, Path]:
 
 def main(argv: list[str] | None = None) -> int:
     """Command-line entry point: run every section, write Markdown and JSON (and a Rerun file)."""
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(prog="python -m analysis.crossval", description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=None,
                     help=f"output directory (default {DEFAULT_OUT}; with --quick {DEFAULT_QUICK_OUT})")  # fmt: skip
     ap.add_argument("--quick", action="store_true", help="small sizes (a few seconds), for tests")
@@ -1142,9 +1142,8 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     out = args.out or (DEFAULT_QUICK_OUT if args.quick else DEFAULT_OUT)
     try:
-        prepare_dir(out)  # before minutes of simulation, not after
-        make_backend("mujoco", model=args.model)  # a bad --model is reported now
-    except (OutputError, ModelError) as err:
+        make_backend("mujoco", model=args.model)  # a bad --model is reported now, before any folder is made
+    except ModelError as err:
         ap.error(str(err))
     if args.rerun:  # an unwritable recording fails now, not after the run
         from cgpann.recording import check_writable
@@ -1154,6 +1153,10 @@ def main(argv: list[str] | None = None) -> int:
         except OSError as err:
             print(f"{ap.prog}: error: {err}", file=sys.stderr)
             return 2
+    try:
+        prepare_dir(out)  # before minutes of simulation, not after
+    except OutputError as err:
+        ap.error(str(err))
     results = run(quick=args.quick, seed=args.seed, model=args.model)
     jp, mp = write(results, out)
     if args.rerun:

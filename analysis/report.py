@@ -311,8 +311,17 @@ def previous_loop_comparison(out: Path, cells: list, runs: dict, owners: dict, b
             "p_mean_below_0.05": sum(r["p_mean"] < 0.05 for r in rows)}  # fmt: skip
 
 
-def build_report(out: Path, cells: list, runs: dict, owners: dict, settings, seeds: list[int], study: dict,
-                 figures: bool = True, errors: dict | None = None) -> dict:  # fmt: skip
+def build_report(
+    out: Path,
+    cells: list,
+    runs: dict,
+    owners: dict,
+    settings,
+    seeds: list[int],
+    study: dict,
+    figures: bool = True,
+    errors: dict | None = None,
+) -> dict:
     """Write report.md and report.json (each only when its content changed) and the figures.
 
     ``errors``: cell id -> the error documents of runs that raised (no run file), listed
@@ -341,11 +350,17 @@ def build_report(out: Path, cells: list, runs: dict, owners: dict, settings, see
                   "5, 10, 15, 50 runs), so the ratios to the paper's figures are not a comparison.\n")  # fmt: skip
     raised = [(c.id, e) for c in cells for e in errors.get(c.id, [])]
     if raised:
-        md.append(f"**{len(raised)} run(s) raised an error** and have no result: they are not counted in any "
-                  "figure (their cells show fewer runs). A run is fixed by its seed; running the study again "
-                  "retries them.\n")  # fmt: skip
-        md.append(table(["cell", "seed", "error"], [[cid, str(e.get("seed")), str(e.get("error")).replace("|", "\\|")]
-                                                     for cid, e in raised]))  # fmt: skip
+        md.append(
+            f"**{len(raised)} run(s) raised an error** and have no result: they are not counted in any "
+            "figure (their cells show fewer runs). A run is fixed by its seed; running the study again "
+            "retries them.\n"
+        )
+        md.append(
+            table(
+                ["cell", "seed", "error"],
+                [[cid, str(e.get("seed")), str(e.get("error")).replace("|", "\\|")] for cid, e in raised],
+            )
+        )
         md.append("")
     md.append("## How to read the figures\n")
     md.append(
@@ -582,10 +597,10 @@ def build_report(out: Path, cells: list, runs: dict, owners: dict, settings, see
     path = out / "report.md"
     done: dict[str, list[str]] = {"written": [], "unchanged": []}
     # the same figures give the same bytes: a file is rewritten only when more than its generation time changed
-    changed = update_json(out / "report.json", doc, ignore=("generated_at",))
-    done["written" if changed else "unchanged"].append(str(out / "report.json"))
     changed = update_text(path, blank_after_tables("\n".join(md)) + "\n", ignore=r"^Generated \S+ \S+ \S+ from")
     done["written" if changed else "unchanged"].append(str(path))
+    changed = update_json(out / "report.json", doc, ignore=("generated_at",))
+    done["written" if changed else "unchanged"].append(str(out / "report.json"))
     return {"report": path, **done}
 
 

@@ -40,7 +40,7 @@ from analysis.paper import (
     SIZES,
 )
 from cgpann.baselines import WeightsESConfig, run_weights_es
-from cgpann.cli import OutputError, add_model_option, nonnegative_int, positive_int, prepare_dir
+from cgpann.cli import HelpFormatter, OutputError, add_model_option, nonnegative_int, positive_int, prepare_dir
 from cgpann.experiment import RunConfig, backend_for, run_evolution
 from cgpann.jsonio import write_json
 from cgpann.lock import FolderLock, LockHeld, describe_holder
@@ -195,10 +195,20 @@ def error_doc(job: Job, err: BaseException) -> dict:
     cause = getattr(err, "cause", None) or err  # ray.exceptions.RayTaskError wraps the task's own exception
     remote = getattr(err.__cause__, "tb", None)  # concurrent.futures' _RemoteTraceback: the worker's traceback
     tb = remote or "".join(traceback.format_exception(type(err), err, err.__traceback__))
-    return {"format": ERROR_FORMAT, "cell": job.storage, "seed": job.seed, "method": job.config.method,
-            "config": normalized(job.config), "error": f"{type(cause).__name__}: {cause}", "advice": retry_advice(err),
-            "traceback": tb, "versions": versions(), "source": source_state(), "host": platform.node(),
-            "failed_at": time.strftime("%Y-%m-%dT%H:%M:%S%z")}  # fmt: skip
+    return {
+        "format": ERROR_FORMAT,
+        "cell": job.storage,
+        "seed": job.seed,
+        "method": job.config.method,
+        "config": normalized(job.config),
+        "error": f"{type(cause).__name__}: {cause}",
+        "advice": retry_advice(err),
+        "traceback": tb,
+        "versions": versions(),
+        "source": source_state(),
+        "host": platform.node(),
+        "failed_at": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+    }
 
 
 def normalized(config: RunConfig | WeightsESConfig) -> dict:
@@ -314,8 +324,9 @@ def scan(out: Path, cells: list[Cell], seeds: list[int], owners: dict[str, str])
     return finished, todo, corrupt
 
 
-def load_finished(out: Path, cells: list[Cell], seeds: list[int], owners: dict[str, str],
-                  errors: dict[str, list[dict]] | None = None) -> dict[str, list[dict]]:  # fmt: skip
+def load_finished(
+    out: Path, cells: list[Cell], seeds: list[int], owners: dict[str, str], errors: dict[str, list[dict]] | None = None
+) -> dict[str, list[dict]]:
     """Cell id -> its finished run documents (seed order), for the report; never modifies files.
 
     ``errors``, when given, is filled with cell id -> the error records of seeds that
@@ -607,7 +618,7 @@ def size_list(text: str) -> tuple[int, ...]:
 def build_parser() -> argparse.ArgumentParser:
     """The command-line interface."""
     ap = argparse.ArgumentParser(prog="python -m analysis.study", description=__doc__.splitlines()[0],
-                                 formatter_class=argparse.ArgumentDefaultsHelpFormatter)  # fmt: skip
+                                 formatter_class=HelpFormatter)  # fmt: skip
     ap.add_argument("--backend", choices=("analytic", "mujoco"), default=None,
                     help="physics of the Table II/III/IV cells (the backend-* cells fix their own; default analytic)")  # fmt: skip
     ap.add_argument("--runs", type=positive_int, default=None, help="runs per cell (default 50; --quick: 3)")
@@ -638,9 +649,12 @@ def build_parser() -> argparse.ArgumentParser:
                          "(a folder keeps the kind it was made with)")  # fmt: skip
     ap.add_argument("--report-only", action="store_true", help="write the report from the run files; run nothing")
     ap.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
-    ap.add_argument("--drop-lost-runs", action="store_true",
-                    help="rebuild the report although runs its current report.json counts have no run file here "
-                         "(they leave the report); without it such a rebuild is refused")  # fmt: skip
+    ap.add_argument(
+        "--drop-lost-runs",
+        action="store_true",
+        help="rebuild the report although runs its current report.json counts have no run file here "
+        "(they leave the report); without it such a rebuild is refused",
+    )
     return ap
 
 
@@ -761,12 +775,20 @@ def report_scope(
     return [c for c in all_cells if c.id in ids], sorted({int(v) for v in saved_seeds} | set(seeds))
 
 
-def record_invocation(out: Path, argv: list[str] | None, settings: Settings, seeds: list[int],
-                      cells: list[Cell], owners: dict[str, str], model: dict | None = None) -> dict:  # fmt: skip
+def record_invocation(
+    out: Path,
+    argv: list[str] | None,
+    settings: Settings,
+    seeds: list[int],
+    cells: list[Cell],
+    owners: dict[str, str],
+    model: dict | None = None,
+) -> tuple[dict, bool]:
     """DIR/study.json: settings, the report's seeds, its cells and their configurations, and every invocation that ran.
 
     ``argv`` None (``--report-only``, which runs nothing) records no invocation. The file
     is rewritten only when its content changes, in the layout it has (compact or indented).
+    Returns the document and whether the file was written.
     """
     from cgpann.jsonio import update_json
 
@@ -783,14 +805,19 @@ def record_invocation(out: Path, argv: list[str] | None, settings: Settings, see
                            "paper": c.paper, "note": c.note, "config": normalized(c.config)}  # fmt: skip
     invocations = list(doc.get("invocations", []))
     if argv is not None:
-        invocations.append({"command": ["python", "-m", "analysis.study", *argv], "cwd": os.getcwd(),
-                            "started_at": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "host": platform.node(),
-                            "versions": versions()})  # fmt: skip
+        invocations.append(
+            {
+                "command": ["python", "-m", "analysis.study", *argv],
+                "cwd": os.getcwd(),
+                "started_at": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+                "host": platform.node(),
+                "versions": versions(),
+            }
+        )
     doc = {"format": STUDY_FORMAT,
            "settings": {**normalized_settings(settings), "runs": len(seeds), "seeds": seeds, **(model or {})},
            "cells": cell_docs, "invocations": invocations}  # fmt: skip
-    update_json(path, doc)
-    return doc
+    return doc, update_json(path, doc)
 
 
 def normalized_settings(s: Settings) -> dict:
@@ -882,8 +909,18 @@ def main(argv: list[str] | None = None) -> int:
         lock.release()
 
 
-def _run_study(out: Path, argv: list[str], args: argparse.Namespace, settings: Settings, runs: int, seeds: list[int],
-               cells: list[Cell], owners: dict[str, str], model: dict, scope: tuple[list[Cell], list[int]]) -> int:  # fmt: skip
+def _run_study(
+    out: Path,
+    argv: list[str],
+    args: argparse.Namespace,
+    settings: Settings,
+    runs: int,
+    seeds: list[int],
+    cells: list[Cell],
+    owners: dict[str, str],
+    model: dict,
+    scope: tuple[list[Cell], list[int]],
+) -> int:
     """Main, once the folder is locked: run the missing runs, then write the report over the folder's whole scope."""
     report_cells, report_seeds = scope
     try:
@@ -893,8 +930,10 @@ def _run_study(out: Path, argv: list[str], args: argparse.Namespace, settings: S
             lost = lost_runs(out, runs_found)
             if lost and not args.drop_lost_runs:
                 raise StudyError(lost_message(out, lost))
-            study = record_invocation(out, None, settings, report_seeds, report_cells, owners, model)
-            return write_report(out, report_cells, report_seeds, owners, settings, study, args, (runs_found, errors))
+            study, wrote = record_invocation(out, None, settings, report_seeds, report_cells, owners, model)
+            return write_report(
+                out, report_cells, report_seeds, owners, settings, (study, wrote), args, (runs_found, errors)
+            )
         finished, todo, corrupt = scan(out, cells, seeds, owners)  # refuses mismatched run files first
         study = record_invocation(out, argv, settings, report_seeds, cells, owners, model)
     except (StudyError, ValueError) as err:
@@ -935,8 +974,12 @@ def _run_study(out: Path, argv: list[str], args: argparse.Namespace, settings: S
         session["errors"] += 1
         path = error_path(out, job.storage, job.seed)
         write_json(path, error_doc(job, err))
-        print(f"ERROR {job.storage} seed {job.seed}: {type(err).__name__}: {err} ({retry_advice(err)}); "
-              f"recorded in {path}", file=sys.stderr, flush=True)  # fmt: skip
+        print(
+            f"ERROR {job.storage} seed {job.seed}: {type(err).__name__}: {err} ({retry_advice(err)}); "
+            f"recorded in {path}",
+            file=sys.stderr,
+            flush=True,
+        )
 
     try:
         if tasks and args.executor == "ray":
@@ -967,19 +1010,31 @@ def _run_study(out: Path, argv: list[str], args: argparse.Namespace, settings: S
     return 1 if session["errors"] else rc
 
 
-def write_report(out: Path, cells: list[Cell], seeds: list[int], owners: dict[str, str], settings: Settings,
-                 study: dict, args: argparse.Namespace, found: tuple[dict, dict]) -> int:  # fmt: skip
+def write_report(
+    out: Path,
+    cells: list[Cell],
+    seeds: list[int],
+    owners: dict[str, str],
+    settings: Settings,
+    study: tuple[dict, bool],
+    args: argparse.Namespace,
+    found: tuple[dict, dict],
+) -> int:
     """Build report.md, report.json and the figures from the run files found; return the exit code."""
     from analysis.report import build_report
 
     runs, errors = found
+    study, study_written = study
     done = build_report(out, cells, runs, owners, settings, seeds, study, figures=not args.no_figures, errors=errors)
     figures = sorted((json.loads((out / "report.json").read_text()).get("figures") or {}).values())
     print(f"report: {done['report']}", file=sys.stderr)
+    (done["written"] if study_written else done["unchanged"]).append(str(out / "study.json"))
     written = ", ".join(done["written"]) or "nothing"
     same = f"; unchanged: {', '.join(done['unchanged'])}" if done["unchanged"] else ""
-    print(f"wrote {written}" + (f" and {len(figures)} figures ({', '.join(figures)})" if figures else "") + same,
-          file=sys.stderr)  # fmt: skip
+    print(
+        f"wrote {written}" + (f" and {len(figures)} figures ({', '.join(figures)})" if figures else "") + same,
+        file=sys.stderr,
+    )
     return 0
 
 

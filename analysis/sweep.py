@@ -63,7 +63,7 @@ from analysis.study import (
     run_path,
     store,
 )
-from cgpann.cli import OutputError, positive_int, prepare_dir
+from cgpann.cli import HelpFormatter, OutputError, positive_int, prepare_dir
 from cgpann.experiment import RunConfig
 from cgpann.jsonio import write_json
 from cgpann.lock import FolderLock, LockHeld
@@ -722,7 +722,7 @@ def plot_figures(out: Path, sw: Sweep) -> list[Path]:
 def build_parser() -> argparse.ArgumentParser:
     """The command-line interface."""
     ap = argparse.ArgumentParser(prog="python -m analysis.sweep", description=__doc__.splitlines()[0],
-                                 formatter_class=argparse.ArgumentDefaultsHelpFormatter)  # fmt: skip
+                                 formatter_class=HelpFormatter)  # fmt: skip
     ap.add_argument("--stages", nargs="+", choices=STAGES, default=list(STAGES),
                     help="stages to run, in order (each needs the ones before it complete)")  # fmt: skip
     ap.add_argument("--workers", type=positive_int, default=min(2, os.cpu_count() or 1))

@@ -165,6 +165,10 @@ def load_champion(path: str | Path):
     path = Path(path)
     try:
         text = path.read_text()
+    except UnicodeDecodeError as err:
+        raise ChampionError(
+            f"{path}: not a text file (byte {err.start} is not UTF-8), so not a champion file"
+        ) from None
     except OSError as err:
         raise ChampionError(f"cannot read champion file {path}: {err.strerror}") from None
     try:

@@ -6,16 +6,34 @@ import argparse
 import os
 from pathlib import Path
 
+INT64_MAX = 2**63 - 1  # counts, budgets, goals and seeds pass through compiled code as 64-bit integers
+
+
+def _at_most_int64(v: int) -> int:
+    if v > INT64_MAX:
+        raise argparse.ArgumentTypeError(f"expected an integer of at most {INT64_MAX:,} (64 bits), got {v:,}")
+    return v
+
 
 def positive_int(text: str) -> int:
-    """An integer >= 1."""
+    """An integer >= 1 that fits in 64 bits."""
     try:
         v = int(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
     if v < 1:
         raise argparse.ArgumentTypeError(f"expected a positive integer, got {v}")
-    return v
+    return _at_most_int64(v)
+
+
+class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
+    """argparse's defaults in the help, except where the help already states one or there is none (None)."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        if "default" in text or action.default is None or action.default is False:
+            return text
+        return super()._get_help_string(action)
 
 
 def rate(text: str) -> float:
@@ -148,7 +166,7 @@ def nonnegative_int(text: str) -> int:
         raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}") from None
     if v < 0:
         raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {v}")
-    return v
+    return _at_most_int64(v)
 
 
 def add_model_option(ap: argparse.ArgumentParser) -> None:

@@ -15,12 +15,14 @@ finished run.
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import sys
 import time
 from pathlib import Path
 
 from cgpann.cli import (
+    HelpFormatter,
     OutputError,
     add_model_option,
     add_task_arguments,
@@ -36,6 +38,7 @@ from cgpann.experiment import RunConfig, RunResult, run_many
 from cgpann.functions import FUNCTION_NAMES
 from cgpann.genome import GenomeError
 from cgpann.jsonio import write_json
+from cgpann.lock import FolderLock, LockHeld, describe_holder
 from cgpann.methods import METHODS, make_config, option_defaults
 from cgpann.mutation import MODES
 from cgpann.physics import BACKENDS, PhysicsError
@@ -51,7 +54,7 @@ ALL_OPTIONS = sorted({o for m in METHODS.values() for o in m.options})
 def build_parser() -> argparse.ArgumentParser:
     """The command-line interface."""
     ap = argparse.ArgumentParser(prog="python -m cgpann.evolve", description=__doc__.splitlines()[0],
-                                 formatter_class=argparse.ArgumentDefaultsHelpFormatter)  # fmt: skip
+                                 formatter_class=HelpFormatter)  # fmt: skip
     ap.add_argument("--backend", choices=BACKENDS, default="analytic")
     ap.add_argument(
         "--integrator",
@@ -95,13 +98,23 @@ def build_parser() -> argparse.ArgumentParser:
     opt("--sigma0", "CMA-ES initial step size", type=positive_float)
     opt("--popsize", "CMA-ES population size (default: pycma's 4 + floor(3 ln n))", type=positive_int)
     opt("--mutation-prob", "CoSyNE per-weight mutation probability", type=rate)
-    ap.add_argument("--seed", type=nonnegative_int, default=0)
-    ap.add_argument("--runs", type=positive_int, default=4)
-    ap.add_argument("--workers", type=positive_int, default=min(2, os.cpu_count() or 1))
-    ap.add_argument("--max-evals", type=positive_int, default=100_000)
+    ap.add_argument("--seed", type=nonnegative_int, default=0, help="first seed; runs use S, S+1, ...")
+    ap.add_argument("--runs", type=positive_int, default=4, help="independent runs")
+    ap.add_argument("--workers", type=positive_int, default=min(2, os.cpu_count() or 1), help="processes")
+    ap.add_argument("--max-evals", type=positive_int, default=100_000, help="budget of evaluations per run")
     ap.add_argument("--generalize", action="store_true", help="run the 625-state test on every champion")
     ap.add_argument("--out", type=Path, default=None, help="default: runs/<backend>-<init>-<time>")
-    ap.add_argument("--overwrite", action="store_true", help="replace the run an --out folder already holds")
+    ap.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="replace the run an --out folder holds (deleted only once the new runs are all written)",
+    )
+    ap.add_argument(
+        "--resume",
+        action="store_true",
+        help="finish the run an --out folder holds: its finished runs are kept, the others run "
+        "(same options as that run)",
+    )
     add_model_option(ap)
     add_task_arguments(ap)
     rr_group = ap.add_argument_group("Rerun logging (progress and each champion; see cgpann/recording.py)")
@@ -151,6 +164,23 @@ def open_rerun_logger(args, config: RunConfig):
     return None
 
 
+def task_text(task) -> str:
+    """The task by the preset it is closest to: 'canonical task', 'paper task with init='random'', ..."""
+    from dataclasses import fields
+
+    from cgpann.task import TASKS
+
+    def diffs(base) -> list[str]:
+        return [
+            f"{f.name}={getattr(task, f.name)!r}"
+            for f in fields(task)
+            if getattr(task, f.name) != getattr(base, f.name)
+        ]
+
+    name, d = min(((n, diffs(t)) for n, t in TASKS.items()), key=lambda nd: len(nd[1]))
+    return f"{name} task" + (f" with {', '.join(d)}" if d else "")
+
+
 def method_text(config) -> str:
     """The method's settings in a few words, for the progress line."""
     d = config.as_dict()
@@ -162,33 +192,101 @@ def method_text(config) -> str:
     return ", ".join(f"{k} {v}" for k, v in d.items() if k not in skip)
 
 
-def prepare_out_dir(out: Path, overwrite: bool = False) -> Path:
-    """Create the output folder (and champions/); refuse one holding another run unless overwrite.
+STAGING = ".overwrite-new"  # --overwrite writes the new run here; the old one is replaced only once it is complete
 
-    With overwrite, the earlier run's summary and champions are deleted first, so the
-    folder never mixes two runs. Raises OutputError naming the problem.
+
+def old_run_files(out: Path) -> list[Path]:
+    """The files of the run a folder holds: its summary.json and champions."""
+    return [p for p in (out / "summary.json",) if p.is_file()] + sorted((out / "champions").glob("seed-*.json"))
+
+
+def prepare_out_dir(out: Path, overwrite: bool = False, resume: bool = False) -> Path:
+    """Create the output folder and return where the new runs are written; refuse one holding another run.
+
+    A folder that already holds a run is refused unless ``resume`` (the runs are added to
+    it) or ``overwrite``: then the new runs go to ``DIR/.overwrite-new/`` and the old run
+    is deleted only after the last new run is written (:func:`replace_run`), so an
+    interrupted --overwrite leaves the old run as it was. Raises OutputError.
     """
     prepare_dir(out)
-    old = [p for p in (out / "summary.json",) if p.is_file()] + sorted((out / "champions").glob("seed-*.json"))
-    if old and not overwrite:
-        raise OutputError(f"output folder {out} already holds a run ({len(old)} files: {', '.join(p.name for p in old[:3])}"
-                          f"{', ...' if len(old) > 3 else ''}); choose another --out, or pass --overwrite to replace it")  # fmt: skip
-    prepare_dir(out / "champions")
-    for p in old:
+    old = old_run_files(out)
+    if old and not (overwrite or resume):
+        raise OutputError(
+            f"output folder {out} already holds a run ({len(old)} files: {', '.join(p.name for p in old[:3])}"
+            f"{', ...' if len(old) > 3 else ''}); choose another --out, pass --resume to finish it, or "
+            "--overwrite to replace it"
+        )
+    target = out
+    if old and overwrite:
+        import shutil
+
+        target = out / STAGING
+        shutil.rmtree(target, ignore_errors=True)  # an earlier interrupted --overwrite's partial run
+    prepare_dir(target / "champions")
+    return target
+
+
+def replace_run(out: Path, staged: Path) -> None:
+    """Replace the run in ``out`` by the complete run in ``staged`` (its summary moved in last)."""
+    for p in old_run_files(out):
         p.unlink()
-    return out
+    for p in sorted((staged / "champions").glob("seed-*.json")):
+        os.replace(p, out / "champions" / p.name)
+    os.replace(staged / "summary.json", out / "summary.json")
+    import shutil
+
+    shutil.rmtree(staged, ignore_errors=True)
 
 
-def summary_doc(config: RunConfig, seeds: list[int], results: list[RunResult], wall: float, **extra) -> dict:
-    """The summary.json document for a batch of runs."""
-    rs = sorted(results, key=lambda r: r.seed)
+def resumed_runs(out: Path, config, seeds: list[int]) -> tuple[list[dict], dict]:
+    """The finished runs of the run in ``out`` (kept by --resume) and its summary; OutputError if it is another run."""
+    path = out / "summary.json"
+    try:
+        doc = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise OutputError(f"--resume: {out} holds no summary.json to resume") from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
+        raise OutputError(f"--resume: {path} cannot be read ({err})") from None
+    want = json.loads(json.dumps(config.as_dict()))
+    if doc.get("config") != want:
+        diff = sorted(
+            k for k in set(want) | set(doc.get("config") or {}) if (doc.get("config") or {}).get(k) != want.get(k)
+        )
+        raise OutputError(
+            f"--resume: {out} holds a run of another configuration (differs in {', '.join(diff)}); "
+            "give the options of that run, or choose another --out"
+        )
+    if doc.get("seeds") != seeds:
+        old = doc.get("seeds") or []
+        raise OutputError(
+            f"--resume: {out} holds the run of seeds {old[0] if old else '?'}..{old[-1] if old else '?'} "
+            f"({len(old)} runs), not {seeds[0]}..{seeds[-1]}: give its --seed and --runs"
+        )
+    kept = [r for r in doc.get("runs", []) if (out / "champions" / f"seed-{r['seed']}.json").is_file()]
+    return kept, doc
+
+
+def summary_doc(
+    config: RunConfig,
+    seeds: list[int],
+    results: list[RunResult],
+    wall: float,
+    kept: list[dict] | None = None,
+    failed: dict[int, dict] | None = None,
+    **extra,
+) -> dict:
+    """The summary.json document for a batch of runs: finished runs (``kept`` from an earlier invocation) and failures."""
+    runs = sorted([*(kept or []), *(r.as_dict() for r in results)], key=lambda r: r["seed"])
+    failed = failed or {}
     return {
         "config": config.as_dict(),
         "seeds": seeds,
-        "completed": len(rs),
-        "stats": summarize([r.evaluations for r in rs], [r.success for r in rs]),
-        "stats_performed": summarize([r.evaluations_performed for r in rs], [r.success for r in rs]),
-        "runs": [r.as_dict() for r in rs],
+        "completed": len(runs),
+        "failed": len(failed),  # runs that raised: no result, listed in "errors", not counted in the stats
+        "stats": summarize([r["evaluations"] for r in runs], [r["success"] for r in runs]),
+        "stats_performed": summarize([r["evaluations_performed"] for r in runs], [r["success"] for r in runs]),
+        "runs": runs,
+        "errors": [failed[s] for s in sorted(failed)],
         "wall_time": wall,
         "versions": versions(),
         "command": sys.argv,
@@ -216,56 +314,138 @@ def main(argv: list[str] | None = None) -> int:
         backend_for(config)  # fail now on a bad backend, integrator or model
     except (GenomeError, PhysicsError, ModelError, ValueError) as err:
         ap.error(str(err))
+    if args.resume and args.overwrite:
+        ap.error("--resume keeps the runs the folder holds and --overwrite replaces them: give one")
+    if args.resume and args.out is None:
+        ap.error("--resume needs the --out folder of the run to finish")
     if problem := rerun_path_problem(args):  # before any folder is made or run started
         print(f"{ap.prog}: error: {problem}", file=sys.stderr)
         return 2
     out = args.out or Path("runs") / f"{args.backend}-{task.init}-{time.strftime('%Y%m%d-%H%M%S')}"
+    if out.exists() and not out.is_dir():
+        ap.error(f"output folder {out} is a file, not a folder")
     try:
-        prepare_out_dir(out, args.overwrite)
+        prepare_dir(out)
     except OutputError as err:
         ap.error(str(err))
+    lock = FolderLock(out, "evolve.lock")
+    try:
+        lock.acquire()
+    except LockHeld as err:
+        print(
+            f"{ap.prog}: error: {err}; two runs in one --out would mix: wait for it, or choose another --out",
+            file=sys.stderr,
+        )
+        return 2
+    try:
+        if lock.stale:
+            print(
+                f"note: took over the lock of a process that is gone ({describe_holder(lock.stale)})", file=sys.stderr
+            )
+        return _evolve(ap, args, config, task, out)
+    finally:
+        lock.release()
 
+
+def _evolve(ap: argparse.ArgumentParser, args: argparse.Namespace, config, task, out: Path) -> int:
+    """Main, once --out is locked: run the missing runs, write champions and summary.json."""
     seeds = [args.seed + i for i in range(args.runs)]
+    kept: list[dict] = []
+    old_summary: dict = {}
+    try:
+        if args.resume:
+            kept, old_summary = resumed_runs(out, config, seeds)
+        target = prepare_out_dir(out, args.overwrite, args.resume)
+    except OutputError as err:
+        ap.error(str(err))
+    done_seeds = {r["seed"] for r in kept}
+    todo = [s for s in seeds if s not in done_seeds]
+    if args.resume:
+        print(f"resuming {out}: {len(kept)} finished runs kept, {len(todo)} to run", file=sys.stderr)
     rerun_log = open_rerun_logger(args, config)
     results: list[RunResult] = []
+    failed: dict[int, dict] = {}
     t0 = time.perf_counter()
+    wall0 = float(old_summary.get("wall_time") or 0.0)
     live: dict[int, tuple[int, float]] = {}
     last_print = [0.0]
+
+    def summary(interrupted: bool) -> dict:
+        return summary_doc(
+            config,
+            seeds,
+            results,
+            wall0 + time.perf_counter() - t0,
+            kept,
+            failed,
+            interrupted=interrupted,
+            generalize=args.generalize,
+        )
 
     def on_progress(seed: int, evals: int, best: float) -> None:
         live[seed] = (evals, best)
         if time.perf_counter() - last_print[0] > 5.0:
             last_print[0] = time.perf_counter()
             running = ", ".join(f"seed {s}: {e} evals, best {b:.0f}" for s, (e, b) in sorted(live.items()))
-            print(f"  [{len(results)}/{len(seeds)} done] {running}", file=sys.stderr, flush=True)
+            print(f"  [{len(kept) + len(results)}/{len(seeds)} done] {running}", file=sys.stderr, flush=True)
 
     def on_result(r: RunResult) -> None:
         live.pop(r.seed, None)
         if args.generalize:
+            from cgpann.experiment import backend_for
             from cgpann.generalize import generalization
 
             r.champion.meta["generalization"] = generalization(r.champion, backend_for(config))
-        r.champion.save(out / "champions" / f"seed-{r.seed}.json")
+        r.champion.save(target / "champions" / f"seed-{r.seed}.json")
         results.append(r)
         gen = r.champion.meta.get("generalization")
         gtxt = f", generalizes to {gen['successes']}/625" if gen else ""
         status = "success" if r.success else f"FAILED (best {r.best_fitness})"
-        print(f"[{len(results)}/{len(seeds)}] seed {r.seed}: {status} after {r.evaluations} evaluations "
+        print(f"[{len(kept) + len(results)}/{len(seeds)}] seed {r.seed}: {status} after {r.evaluations} evaluations "
               f"({r.evaluations_performed} simulated), {r.wall_time:.1f} s{gtxt}", file=sys.stderr, flush=True)  # fmt: skip
-        write_json(out / "summary.json", summary_doc(config, seeds, results, time.perf_counter() - t0,
-                                                     interrupted=False, generalize=args.generalize))  # fmt: skip
+        write_json(target / "summary.json", summary(False))
         if rerun_log is not None:
             rerun_log.run_finished(r)
 
-    print(f"evolving {len(seeds)} runs of {args.method} on {args.backend}/{args.integrator}, {method_text(config)}, "
-          f"{task.init} start; {task.describe()} -> {out}", file=sys.stderr)  # fmt: skip
+    def on_error(seed: int, err: BaseException) -> None:
+        import traceback
+
+        live.pop(seed, None)
+        remote = getattr(err.__cause__, "tb", None)  # the worker's traceback (concurrent.futures)
+        failed[seed] = {
+            "seed": seed,
+            "error": f"{type(err).__name__}: {err}",
+            "traceback": remote or "".join(traceback.format_exception(type(err), err, err.__traceback__)),
+        }
+        print(
+            f"[{len(kept) + len(results)}/{len(seeds)}] seed {seed}: RAISED {type(err).__name__}: {err} (recorded "
+            "in summary.json as failed; a run is fixed by its seed, so --resume repeats it until its cause is "
+            "fixed)",
+            file=sys.stderr,
+            flush=True,
+        )
+        write_json(target / "summary.json", summary(False))
+
+    print(
+        f"evolving {len(todo)} runs of {args.method} on {args.backend}/{args.integrator}, {method_text(config)}, "
+        f"{task.init} start; {task_text(task)} -> {out}",
+        file=sys.stderr,
+    )
     try:
-        run_many(config, seeds, args.workers, on_result=on_result, on_progress=on_progress)
+        run_many(config, todo, args.workers, on_result=on_result, on_progress=on_progress, on_error=on_error)
     except KeyboardInterrupt:
-        write_json(out / "summary.json", summary_doc(config, seeds, results, time.perf_counter() - t0,
-                                                     interrupted=True, generalize=args.generalize))  # fmt: skip
-        print(f"interrupted: {len(results)} finished runs kept in {out}; wrote {out / 'summary.json'} and "
-              f"{len(results)} champion file(s) in {out / 'champions'}", file=sys.stderr)  # fmt: skip
+        write_json(target / "summary.json", summary(True))
+        n = len(kept) + len(results)
+        where = (
+            f"; the run {out} held is untouched, the new runs stay in {target} (a new --overwrite discards them)"
+            if target != out
+            else "; finish it with the same command and --resume"
+        )
+        print(
+            f"interrupted: {n} finished runs kept in {target}; wrote {target / 'summary.json'} and "
+            f"{len(results)} champion file(s) in {target / 'champions'}{where}",
+            file=sys.stderr,
+        )
         if rerun_log is not None:
             rerun_log.close()
             print(rerun_log.report(), file=sys.stderr)
@@ -273,18 +453,31 @@ def main(argv: list[str] | None = None) -> int:
     if rerun_log is not None:
         rerun_log.close()
         print(rerun_log.report(), file=sys.stderr)
-    doc = summary_doc(config, seeds, results, time.perf_counter() - t0, interrupted=False, generalize=args.generalize)
+    doc = summary(False)
     if args.generalize:
-        gens = [r.champion.meta["generalization"]["successes"] for r in results]
-        doc["generalization"] = {
-            "mean": sum(gens) / len(gens),
-            "per_seed": {r.seed: g for r, g in zip(results, gens, strict=True)},
-        }
-    write_json(out / "summary.json", doc)
+        per_seed = {int(k): v for k, v in ((old_summary.get("generalization") or {}).get("per_seed") or {}).items()}
+        per_seed.update({r.seed: r.champion.meta["generalization"]["successes"] for r in results})
+        per_seed = {s: per_seed[s] for s in sorted(per_seed) if s in {r["seed"] for r in doc["runs"]}}
+        if per_seed:
+            doc["generalization"] = {"mean": sum(per_seed.values()) / len(per_seed), "per_seed": per_seed}
+    write_json(target / "summary.json", doc)
+    if target != out:
+        replace_run(out, target)
+        print(f"replaced the run {out} held by the new one (written first in {target})", file=sys.stderr)
     st = doc["stats"]
-    print(f"done in {doc['wall_time']:.1f} s: {st['successes']}/{st['runs']} runs reached the goal; evaluations "
-          f"mean {st['mean']:.1f}, median {st['median']:.1f}, std {st['std']:.1f}  ->  {out / 'summary.json'}")  # fmt: skip
+    if st["runs"]:
+        print(
+            f"done in {doc['wall_time']:.1f} s: {st['successes']}/{st['runs']} runs reached the goal; evaluations "
+            f"mean {st['mean']:.1f}, median {st['median']:.1f}, std {st['std']:.1f}  ->  {out / 'summary.json'}"
+        )
     print(f"wrote {out / 'summary.json'} and {len(results)} champion file(s) in {out / 'champions'}", file=sys.stderr)
+    if failed:
+        print(
+            f"{len(failed)} of {len(seeds)} runs raised an error (seeds {', '.join(map(str, sorted(failed)))}; "
+            "summary.json lists them under errors): exit status 1",
+            file=sys.stderr,
+        )
+        return 1
     return 0
 
 

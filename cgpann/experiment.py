@@ -355,18 +355,27 @@ def run_many(
     workers: int = 1,
     on_result: Callable[[RunResult], None] | None = None,
     on_progress: ProgressFn | None = None,
+    on_error: Callable[[int, BaseException], None] | None = None,
 ) -> list[RunResult]:
     """Run one evolution per seed over ``workers`` processes; results in completion order.
 
     ``on_result`` is called in this process as each run finishes (write it out there,
-    so an interrupted batch keeps every finished run). On KeyboardInterrupt the
-    pending runs are cancelled and the exception propagates.
+    so an interrupted batch keeps every finished run). ``on_error(seed, exception)``,
+    when given, is called for a run that raises and the other runs go on (without it
+    the first error propagates). On KeyboardInterrupt the pending runs are cancelled
+    and the exception propagates.
     """
     seeds = list(seeds)
     results: list[RunResult] = []
     if workers <= 1 or len(seeds) <= 1:
         for s in seeds:
-            r = run_evolution(config, s, on_progress)
+            try:
+                r = run_evolution(config, s, on_progress)
+            except Exception as err:  # noqa: BLE001 - reported, the other runs go on
+                if on_error is None:
+                    raise
+                on_error(s, err)
+                continue
             results.append(r)
             if on_result:
                 on_result(r)
@@ -377,7 +386,8 @@ def run_many(
         max_workers=workers, mp_context=ctx, initializer=_init_worker, initargs=(queue, os.getpid())
     )
     try:
-        pending: set[Future] = {pool.submit(_worker_run, config, s) for s in seeds}
+        seed_of: dict[Future, int] = {pool.submit(_worker_run, config, s): s for s in seeds}
+        pending: set[Future] = set(seed_of)
         while pending:
             done, pending = wait(pending, timeout=0.25, return_when=FIRST_COMPLETED)
             while not queue.empty():
@@ -385,6 +395,10 @@ def run_many(
                 if on_progress:
                     on_progress(*item)
             for fut in done:
+                err = fut.exception()
+                if err is not None and on_error is not None:
+                    on_error(seed_of[fut], err)
+                    continue
                 r = fut.result()
                 results.append(r)
                 if on_result:

@@ -12,7 +12,7 @@ import sys
 import numpy as np
 
 from cgpann.champion import load_champion
-from cgpann.cli import add_model_option, add_task_arguments, task_from_args
+from cgpann.cli import add_model_option, add_task_arguments, positive_int, task_from_args
 from cgpann.genome import GenomeError
 from cgpann.physics import BACKENDS, Backend, PhysicsError, make_backend
 from cgpann.physics.model import ModelError, model_mismatch
@@ -52,7 +52,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     ap.add_argument("--backend", choices=BACKENDS, default=None, help="default: the champion's own")
     ap.add_argument("--integrator", choices=("rk4", "euler", "semi-implicit"), default=None)
-    ap.add_argument("--steps", type=int, default=STEPS)
+    ap.add_argument("--steps", type=positive_int, default=STEPS, help=f"decisions per start (default {STEPS})")
     ap.add_argument("--json", action="store_true", help="print the result as JSON")
     add_task_arguments(ap, with_start=False, preset=None)
     add_model_option(ap)
@@ -64,11 +64,10 @@ def main(argv: list[str] | None = None) -> int:
         warning = model_mismatch(genome.meta.get("physics") or {}, sim.describe())
         if warning:
             print(warning, file=sys.stderr)
-        if args.steps < 1:
-            raise PhysicsError(f"--steps must be >= 1; got {args.steps}")
         res = generalization(genome, sim, args.steps)
     except (GenomeError, PhysicsError, ModelError, ValueError) as err:
-        print(f"error: {err}", file=sys.stderr)
+        text = str(err)  # name the champion file unless the message does (e.g. a champion run on the wrong task)
+        print(f"error: {text if str(args.champion) in text else f'{args.champion}: {text}'}", file=sys.stderr)
         return 2
     if args.json:
         print(json.dumps(res, indent=1))

@@ -382,6 +382,10 @@ class Genome:
         path = Path(path)
         try:
             text = path.read_text()
+        except UnicodeDecodeError as err:
+            raise GenomeError(
+                f"{path}: not a text file (byte {err.start} is not UTF-8), so not a genome file"
+            ) from None
         except OSError as err:
             raise GenomeError(f"cannot read genome file {path}: {err.strerror}") from None
         try:

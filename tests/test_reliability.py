@@ -4,7 +4,6 @@ Every test runs a command end to end on a tiny configuration in a temporary fold
 """
 
 import json
-import os
 import subprocess
 import sys
 from pathlib import Path
@@ -19,8 +18,11 @@ CELLS = ["II-3x3-r0.1-o1", "II-3x3-r0.2-o1"]
 
 def snapshot(out: Path) -> dict[str, bytes]:
     """Every file of a folder (lock file aside) and its bytes."""
-    return {str(p.relative_to(out)): p.read_bytes() for p in sorted(out.rglob("*")) if p.is_file()
-            and p.name != "study.lock"}  # fmt: skip
+    return {
+        str(p.relative_to(out)): p.read_bytes()
+        for p in sorted(out.rglob("*"))
+        if p.is_file() and p.name != "study.lock"
+    }
 
 
 def report(out: Path) -> dict:
@@ -119,7 +121,11 @@ def test_study_records_a_run_that_raises_and_retries_it(tmp_path, monkeypatch, c
     folder = out / "runs" / CELLS[0]
     assert sorted(p.name for p in folder.glob("seed-?.json")) == ["seed-0.json", "seed-2.json"]
     rec = json.loads((folder / "seed-1.error.json").read_text())
-    assert rec["seed"] == 1 and rec["error"].startswith("RuntimeError: could not match") and "Traceback" in rec["traceback"]
+    assert (
+        rec["seed"] == 1
+        and rec["error"].startswith("RuntimeError: could not match")
+        and "Traceback" in rec["traceback"]
+    )
     md = (out / "report.md").read_text()
     assert "1 run(s) raised an error" in md and "| II-3x3-r0.1-o1 | 1 | RuntimeError: could not match" in md
     assert "2/3 (incomplete, 1 raised)" in md
@@ -144,3 +150,278 @@ def test_report_json_keeps_a_compact_layout(made):
     assert study.main(["--out", str(out), "--report-only", "--drop-lost-runs"]) == 0
     text = (out / "report.json").read_text()
     assert text.startswith('{"') and "\n" not in text and len(report(out)["cells"][CELLS[0]]["runs"]) == 2
+
+
+# --- item 4 in evolve: a run that raises is recorded as failed, the others finish ----------------
+
+EVOLVE = ["--rows", "2", "--cols", "2", "--workers", "1", "--max-evals", "200", "--goal", "30"]
+
+
+def test_evolve_records_a_run_that_raises(tmp_path, monkeypatch, capsys):
+    from cgpann import evolve, experiment
+
+    real = experiment.run_evolution
+
+    def flaky(config, seed, *a, **k):
+        if seed == 1:
+            raise RuntimeError("could not match pop_size=150 with min_species_size=2")
+        return real(config, seed, *a, **k)
+
+    monkeypatch.setattr(experiment, "run_evolution", flaky)
+    out = tmp_path / "e"
+    assert evolve.main([*EVOLVE, "--runs", "3", "--out", str(out)]) == 1
+    err = capsys.readouterr().err
+    assert "seed 1: RAISED RuntimeError: could not match" in err and "exit status 1" in err
+    doc = json.loads((out / "summary.json").read_text())
+    assert doc["completed"] == 2 and doc["failed"] == 1 and doc["interrupted"] is False
+    assert [r["seed"] for r in doc["runs"]] == [0, 2] and doc["stats"]["runs"] == 2
+    assert doc["errors"][0]["seed"] == 1 and doc["errors"][0]["error"].startswith("RuntimeError: could not match")
+    assert sorted(p.name for p in (out / "champions").iterdir()) == ["seed-0.json", "seed-2.json"]
+    monkeypatch.setattr(experiment, "run_evolution", real)  # cause removed: --resume runs seed 1 only
+    assert evolve.main([*EVOLVE, "--runs", "3", "--out", str(out), "--resume"]) == 0
+    doc = json.loads((out / "summary.json").read_text())
+    assert doc["completed"] == 3 and doc["failed"] == 0 and "resuming" in capsys.readouterr().err
+
+
+def test_adjust_spawn_exact_goes_on_where_neat_python_stops():
+    """Hand-worked: 26 offspring planned for 20, two species above the minimum of 2.
+
+    neat-python 2.0.0 removes one from each of them (24 left) and raises; three passes
+    of two give [7, 7, 2, 2, 2].
+    """
+    neat = pytest.importorskip("neat")
+    from cgpann.methods.neat import adjust_spawn_exact, make_neat_config, neat_config_text
+
+    config = make_neat_config(neat_config_text(4, 20, 100))
+    stock = neat.DefaultReproduction(config.reproduction_config, neat.reporting.ReporterSet(), None)
+    with pytest.raises(RuntimeError, match="could not match pop_size=20"):
+        stock._adjust_spawn_exact([10, 10, 2, 2, 2], 20, 2)
+    assert adjust_spawn_exact([10, 10, 2, 2, 2], 20, 2) == [7, 7, 2, 2, 2]
+    import random
+
+    rng = random.Random(0)
+    for _ in range(2000):  # wherever neat-python succeeds, the same split
+        spawn = [rng.randint(2, 30) for _ in range(rng.randint(1, 8))]
+        pop = rng.randint(2 * len(spawn), 120)
+        try:
+            expected = stock._adjust_spawn_exact(list(spawn), pop, 2)
+        except RuntimeError:
+            got = adjust_spawn_exact(spawn, pop, 2)
+            assert sum(got) == pop and min(got) >= 2
+            continue
+        assert adjust_spawn_exact(spawn, pop, 2) == expected
+
+
+@pytest.mark.parametrize("pop, seed", [(10, 3), (10, 6), (2, 0)])
+def test_neat_runs_that_neat_python_crashed_on_finish(tmp_path, pop, seed):
+    """canonical task, pop 10 seed 3: "could not match"; seed 6 and pop 2: "Configuration conflict" (neat-python 2.0.0)."""
+    pytest.importorskip("neat")
+    out = tmp_path / "n"
+    p = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "cgpann.evolve",
+            "--method",
+            "neat",
+            "--task",
+            "canonical",
+            "--pop-size",
+            str(pop),
+            "--seed",
+            str(seed),
+            "--runs",
+            "1",
+            "--workers",
+            "1",
+            "--max-evals",
+            "3000",
+            "--out",
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+    )
+    assert p.returncode == 0, p.stderr
+    doc = json.loads((out / "summary.json").read_text())
+    assert doc["completed"] == 1 and doc["failed"] == 0
+
+
+# --- item 5: evolve --out is locked; an interrupted evolve is resumed; --overwrite replaces last --
+
+
+def test_a_second_evolve_on_the_same_out_is_refused(tmp_path, capsys):
+    from cgpann import evolve
+
+    out = tmp_path / "e"
+    first = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "cgpann.evolve",
+            "--runs",
+            "2",
+            "--workers",
+            "1",
+            "--max-evals",
+            "100000",
+            "--out",
+            str(out),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        import time
+
+        deadline = time.time() + 120
+        while time.time() < deadline and not (out / "evolve.lock").exists():
+            time.sleep(0.1)
+        assert (out / "evolve.lock").exists()
+        assert evolve.main([*EVOLVE, "--runs", "1", "--seed", "9", "--out", str(out)]) == 2
+        err = capsys.readouterr().err
+        assert f"pid {first.pid}" in err and "would mix" in err
+        assert not (out / "champions" / "seed-9.json").exists()
+    finally:
+        first.kill()
+        first.communicate()
+
+
+def test_resume_finishes_an_interrupted_evolve(tmp_path, capsys):
+    from cgpann import evolve
+
+    full, out = tmp_path / "full", tmp_path / "e"
+    assert evolve.main([*EVOLVE, "--runs", "3", "--out", str(full)]) == 0
+    assert evolve.main([*EVOLVE, "--runs", "3", "--out", str(out)]) == 0
+    doc = json.loads((out / "summary.json").read_text())  # what Ctrl-C after two runs leaves
+    doc["runs"] = [r for r in doc["runs"] if r["seed"] != 2]
+    doc["completed"], doc["interrupted"] = 2, True
+    (out / "summary.json").write_text(json.dumps(doc))
+    (out / "champions" / "seed-2.json").unlink()
+    kept = {p.name: p.read_bytes() for p in (out / "champions").iterdir()}
+    with pytest.raises(SystemExit):  # another configuration is not this run
+        evolve.main([*EVOLVE, "--runs", "3", "--max-evals", "300", "--out", str(out), "--resume"])
+    assert "another configuration (differs in max_evals)" in capsys.readouterr().err
+    assert evolve.main([*EVOLVE, "--runs", "3", "--out", str(out), "--resume"]) == 0
+    assert "1 champion file(s)" in capsys.readouterr().err
+    assert all((out / "champions" / k).read_bytes() == v for k, v in kept.items())
+    doc, ref = (json.loads((d / "summary.json").read_text()) for d in (out, full))
+    assert doc["interrupted"] is False and doc["completed"] == 3
+    strip = ("wall_time",)
+    assert [{k: v for k, v in r.items() if k not in strip} for r in doc["runs"]] == [
+        {k: v for k, v in r.items() if k not in strip} for r in ref["runs"]
+    ]
+
+
+def test_overwrite_deletes_the_old_run_only_after_the_new_one_is_written(tmp_path, monkeypatch):
+    from cgpann import evolve, experiment
+
+    out = tmp_path / "e"
+    assert evolve.main([*EVOLVE, "--runs", "2", "--out", str(out)]) == 0
+    before = {str(p.relative_to(out)): p.read_bytes() for p in out.rglob("*.json")}
+    real = experiment.run_evolution
+
+    def interrupted(config, seed, *a, **k):
+        if seed == 8:
+            raise KeyboardInterrupt
+        return real(config, seed, *a, **k)
+
+    monkeypatch.setattr(experiment, "run_evolution", interrupted)
+    assert evolve.main([*EVOLVE, "--runs", "2", "--seed", "7", "--out", str(out), "--overwrite"]) == 130
+    assert {
+        str(p.relative_to(out)): p.read_bytes() for p in out.rglob("*.json") if ".overwrite-new" not in str(p)
+    } == before
+    monkeypatch.setattr(experiment, "run_evolution", real)
+    assert evolve.main([*EVOLVE, "--runs", "2", "--seed", "7", "--out", str(out), "--overwrite"]) == 0
+    assert sorted(p.name for p in (out / "champions").iterdir()) == ["seed-7.json", "seed-8.json"]
+    assert json.loads((out / "summary.json").read_text())["seeds"] == [7, 8] and not (out / ".overwrite-new").exists()
+
+
+# --- item 6: bad values get a clear error before any folder is made -------------------------------
+
+BIG = "100000000000000000000000"  # 1e23 written out: past 64 bits
+
+
+@pytest.mark.parametrize(
+    "module, args",
+    [
+        ("cgpann.evolve", ["--max-evals", BIG]),
+        ("cgpann.evolve", ["--goal", BIG]),
+        ("cgpann.evolve", ["--seed", BIG]),
+        ("analysis.study", ["--max-evals", BIG]),
+        ("analysis.study", ["--goal", BIG]),
+    ],
+)
+def test_integers_past_64_bits_are_refused_before_any_folder(tmp_path, module, args):
+    out = tmp_path / "o"
+    p = subprocess.run([sys.executable, "-m", module, *args, "--out", str(out)], capture_output=True, text=True)
+    assert p.returncode == 2 and "expected an integer of at most 9,223,372,036,854,775,807 (64 bits)" in p.stderr
+    assert "Traceback" not in p.stderr and not out.exists()
+
+
+def test_generalize_steps_past_64_bits(tmp_path):
+    from cgpann import generalize
+
+    with pytest.raises(SystemExit) as exc:
+        generalize.main(["no-such-champion.json", "--steps", BIG])
+    assert exc.value.code == 2
+
+
+def test_bad_model_or_missing_ray_makes_no_folder(tmp_path, monkeypatch, capsys):
+    from analysis import crossval
+
+    bad = tmp_path / "bad.xml"
+    bad.write_text("<mujoco")
+    for main, args in ((crossval.main, ["--quick"]), (study.main, ["--cells", "backend-mujoco-rk4", *TINY])):
+        out = tmp_path / "o"
+        with pytest.raises(SystemExit) as exc:
+            main([*args, "--model", str(bad), "--out", str(out)])
+        assert exc.value.code == 2 and str(bad) in capsys.readouterr().err and not out.exists()
+    monkeypatch.setitem(sys.modules, "ray", None)  # import ray raises ImportError: Ray not installed
+    out = tmp_path / "r"
+    with pytest.raises(SystemExit) as exc:
+        study.main([*TINY, "--runs", "1", "--cells", CELLS[0], "--executor", "ray", "--out", str(out)])
+    assert exc.value.code == 2 and "pip install 'cgpann[ray]'" in capsys.readouterr().err and not out.exists()
+
+
+# --- item 9: messages -------------------------------------------------------------------------------
+
+
+def test_champion_errors_name_the_file(tmp_path, capsys):
+    from cgpann import generalize
+    from cgpann.genome import Genome, GenomeError
+
+    bad = tmp_path / "champ.json"
+    bad.write_bytes(b'\xff\xfe{"format": "cgpann-genome/1"}')
+    assert generalize.main([str(bad)]) == 2
+    assert f"{bad}: not a text file (byte 0 is not UTF-8)" in capsys.readouterr().err
+    with pytest.raises(GenomeError, match=f"{bad}: not a text file"):
+        Genome.load(bad)
+    out = tmp_path / "e"  # a paper-task champion (6 inputs) run on the canonical task (7 inputs)
+    from cgpann import evolve
+
+    assert evolve.main([*EVOLVE, "--runs", "1", "--out", str(out)]) == 0
+    champ = out / "champions" / "seed-0.json"
+    capsys.readouterr()
+    assert generalize.main([str(champ), "--task", "canonical", "--steps", "10"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"error: {champ}: ") and "6 inputs" in err
+
+
+def test_program_names_help_defaults_and_task_names(capsys):
+    from analysis import bench, crossval
+    from cgpann import evolve
+
+    for main, prog in ((crossval.main, "python -m analysis.crossval"), (bench.main, "python -m analysis.bench")):
+        with pytest.raises(SystemExit):
+            main(["--no-such-option"])
+        assert f"{prog}: error" in capsys.readouterr().err
+    for parser in (evolve.build_parser(), study.build_parser()):
+        text = parser.format_help()
+        assert "(default: None)" not in text and ") (default" not in text
+    from cgpann.task import make_task
+
+    assert evolve.task_text(make_task("canonical")) == "canonical task"
+    assert evolve.task_text(make_task("canonical", init="zero")) == "canonical task with init='zero'"
+    assert evolve.task_text(make_task("paper", goal=30)) == "paper task with goal=30"

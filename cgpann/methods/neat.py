@@ -28,6 +28,11 @@ left at its behaviour: every child comes from crossover (of two distinct or equa
 parents) followed by mutation (NEAT 1.2: 25% mutation only), no interspecies mating,
 and nodes carry their own bias (NEAT 1.2 used only the bias input).
 
+Two repairs of neat-python 2.0.0's reproduction (:func:`make_neat_config`), each acting
+only where neat-python would raise, so a run neat-python completes is unchanged: the
+spawn adjustment goes on past its first pass (:func:`adjust_spawn_exact`), and species
+beyond the population's capacity (pop_size // 2) lose their least fit ones, as if stagnant.
+
 Output: the one output node is a sigmoid in [0, 1], read as ``u = 2 * out - 1``
 (``output_map = (2, -1)``), so the canonical task's force 10 * clip(u, -1, 1) equals
 NEAT 1.2's ``(out - 0.5) * 20`` N and the paper task's bang-bang switches at out = 0.5.
