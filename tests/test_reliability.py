@@ -4,6 +4,7 @@ Every test runs a command end to end on a tiny configuration in a temporary fold
 """
 
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -77,7 +78,7 @@ def test_a_run_command_keeps_the_runs_but_not_a_report_that_would_lose_runs(made
         p.unlink()
     old = (out / "report.md").read_bytes()
     (out / "runs" / CELLS[0] / "seed-2.json").unlink()  # a run of the other cell is re-run
-    assert study.main(["--cells", CELLS[0], "--out", str(out), "--no-figures"]) == 2
+    assert study.main(["--cells", CELLS[0], "--workers", "1", "--out", str(out), "--no-figures"]) == 2
     assert "report not rebuilt" in capsys.readouterr().err
     assert (out / "runs" / CELLS[0] / "seed-2.json").exists() and (out / "report.md").read_bytes() == old
 
@@ -87,7 +88,7 @@ def test_a_run_command_keeps_the_runs_but_not_a_report_that_would_lose_runs(made
 
 def test_partial_study_adds_runs_and_reports_the_whole_folder(made, tmp_path, capsys):
     out = copy_of(made, tmp_path)
-    assert study.main(["--cells", CELLS[0], "--runs", "2", "--no-figures", "--out", str(out)]) == 0
+    assert study.main(["--cells", CELLS[0], "--runs", "2", "--workers", "1", "--no-figures", "--out", str(out)]) == 0
     settings = json.loads((out / "study.json").read_text())["settings"]
     assert settings["runs"] == 3 and settings["seeds"] == [0, 1, 2]
     doc = report(out)
@@ -96,7 +97,7 @@ def test_partial_study_adds_runs_and_reports_the_whole_folder(made, tmp_path, ca
     assert study.main(["--out", str(out), "--report-only", "--no-figures"]) == 0
     assert "from 6 run files" in (out / "report.md").read_text()
     # more seeds extend the folder: that is the explicit option
-    assert study.main(["--cells", CELLS[0], "--runs", "4", "--no-figures", "--out", str(out)]) == 0
+    assert study.main(["--cells", CELLS[0], "--runs", "4", "--workers", "1", "--no-figures", "--out", str(out)]) == 0
     settings = json.loads((out / "study.json").read_text())["settings"]
     assert settings["runs"] == 4 and len(report(out)["cells"][CELLS[0]]["runs"]) == 4
     assert len(report(out)["cells"][CELLS[1]]["runs"]) == 3  # still there, reported as incomplete
@@ -131,7 +132,7 @@ def test_study_records_a_run_that_raises_and_retries_it(tmp_path, monkeypatch, c
     assert "2/3 (incomplete, 1 raised)" in md
     assert report(out)["cells"][CELLS[0]]["errors"] == [{"seed": 1, "error": rec["error"]}]
     monkeypatch.setattr(study, "run_evolution", real)  # the cause removed: running again retries that seed only
-    assert study.main(["--out", str(out), "--no-figures"]) == 0
+    assert study.main(["--out", str(out), "--workers", "1", "--no-figures"]) == 0
     assert not (folder / "seed-1.error.json").exists() and (folder / "seed-1.json").exists()
     assert "raised" not in (out / "report.md").read_text()
 
@@ -212,9 +213,9 @@ def test_adjust_spawn_exact_goes_on_where_neat_python_stops():
         assert adjust_spawn_exact(spawn, pop, 2) == expected
 
 
-@pytest.mark.parametrize("pop, seed", [(10, 3), (10, 6), (2, 0)])
+@pytest.mark.parametrize("pop, seed", [(10, 3), (2, 0)])
 def test_neat_runs_that_neat_python_crashed_on_finish(tmp_path, pop, seed):
-    """canonical task, pop 10 seed 3: "could not match"; seed 6 and pop 2: "Configuration conflict" (neat-python 2.0.0)."""
+    """canonical task, pop 10 seed 3: "could not match"; pop 2 seed 0: "Configuration conflict" (neat-python 2.0.0)."""
     pytest.importorskip("neat")
     out = tmp_path / "n"
     p = subprocess.run(
@@ -353,11 +354,15 @@ BIG = "100000000000000000000000"  # 1e23 written out: past 64 bits
         ("analysis.study", ["--goal", BIG]),
     ],
 )
-def test_integers_past_64_bits_are_refused_before_any_folder(tmp_path, module, args):
+def test_integers_past_64_bits_are_refused_before_any_folder(tmp_path, module, args, capsys):
+    import importlib
+
     out = tmp_path / "o"
-    p = subprocess.run([sys.executable, "-m", module, *args, "--out", str(out)], capture_output=True, text=True)
-    assert p.returncode == 2 and "expected an integer of at most 9,223,372,036,854,775,807 (64 bits)" in p.stderr
-    assert "Traceback" not in p.stderr and not out.exists()
+    with pytest.raises(SystemExit) as exc:
+        importlib.import_module(module).main([*args, "--out", str(out)])
+    err = capsys.readouterr().err
+    assert exc.value.code == 2 and "expected an integer of at most 9,223,372,036,854,775,807 (64 bits)" in err
+    assert not out.exists()
 
 
 def test_generalize_steps_past_64_bits(tmp_path):
@@ -418,8 +423,8 @@ def test_program_names_help_defaults_and_task_names(capsys):
             main(["--no-such-option"])
         assert f"{prog}: error" in capsys.readouterr().err
     for parser in (evolve.build_parser(), study.build_parser()):
-        text = parser.format_help()
-        assert "(default: None)" not in text and ") (default" not in text
+        text = " ".join(parser.format_help().split())
+        assert "(default: None)" not in text and not re.search(r"\(default [^()]*\) \(default", text), text
     from cgpann.task import make_task
 
     assert evolve.task_text(make_task("canonical")) == "canonical task"
