@@ -373,6 +373,16 @@ def lost_runs(out: Path, runs: dict[str, list[dict]]) -> list[tuple[str, list[in
     return lost
 
 
+def same_runs(out: Path, runs: dict[str, list[dict]]) -> bool:
+    """Whether the folder's report.json counts exactly these runs (cell by cell, seed by seed)."""
+    try:
+        cells = json.loads((out / "report.json").read_text()).get("cells") or {}
+        counted = {cid: sorted(int(r["seed"]) for r in c.get("runs", [])) for cid, c in cells.items()}
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError, AttributeError, KeyError, TypeError, ValueError):
+        return False
+    return counted == {cid: sorted(int(d["seed"]) for d in docs) for cid, docs in runs.items()}
+
+
 def seed_text(seeds: list[int]) -> str:
     """Seeds as ranges: '0-49' or '1, 3-5'."""
     parts, start = [], None
@@ -1002,6 +1012,19 @@ def _run_study(
     if lost and not args.drop_lost_runs:
         print(f"error: report not rebuilt: {lost_message(out, lost)}", file=sys.stderr)
         return 2
+    if not session["done"] and not session["errors"] and not corrupt and same_runs(out, runs_found):
+        print(
+            f"report: {out / 'report.md'} left as it is: no new runs, and it counts every run there (this "
+            f"invocation is recorded in {out / 'study.json'}; --report-only lists it)",
+            file=sys.stderr,
+        )
+        return 0
+    if args.no_figures and (out / "fig-trajectory.png").exists():
+        print(
+            "note: --no-figures: report.md is rebuilt without its figures (the fig-*.png files stay, from an "
+            "earlier build); --report-only rebuilds them",
+            file=sys.stderr,
+        )
     if len(report_cells) > len(cells):
         print(f"report: over all {len(report_cells)} cells of {out} (this command ran {len(cells)})", file=sys.stderr)
     rc = write_report(out, report_cells, report_seeds, owners, settings, study, args, (runs_found, failed))
