@@ -1,0 +1,281 @@
+"""Counting rules with scripted fitness: exact evaluation counts through every loop, worked out by hand.
+
+A scripted backend returns a fixed fitness per simulated evaluation (in the order the
+loop simulates), so the counts follow from the paper's rule alone: the five initial
+genotypes count 1..5, generation g >= 1 counts its children 5 + 4 (g - 1) + 1 ..
+5 + 4 g, and the run stops at the first genotype that reaches the goal or at
+``max_evals``, even mid generation. The compiled loop (``cgpann.loop.run_search``), the
+plain-Python loop (``cgpann.experiment.search``) and the methods' loop
+(``cgpann.methods.base.search``, NEAT) are each held to it.
+
+The identical-network skip is checked by what it must never skip: a child whose network
+differs from its parent's in an active weight (every weight of a fixed 6-5-1 network is
+active), and any child when each evaluation draws its own start.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+import pytest
+
+from cgpann.baselines import FixedNetwork, WeightsESConfig, weight_genotypes
+from cgpann.es import OnePlusLambda
+from cgpann.experiment import RunConfig, run_evolution, run_evolution_reference, search
+from cgpann.genome import Genome, GenomeSpec
+from cgpann.loop import Genotypes, run_search
+from cgpann.mutation import Mutation
+from cgpann.starts import ZERO
+from cgpann.task import make_task
+
+GOAL = 1000
+
+
+@numba.njit
+def scripted_episode(phys, ctrl, net, start, max_steps):
+    """The next scripted fitness: phys[0] counts the simulations, phys[1:] holds the script."""
+    i = int(phys[0])
+    phys[0] = i + 1
+    return min(int(phys[1 + i]), max_steps)
+
+
+class ScriptedSim:
+    """A backend whose i-th simulated evaluation has fitness script[i], for the compiled and the Python loops."""
+
+    def __init__(self, script, goal: int = GOAL, init: str = "zero", init_draw: str = "run") -> None:
+        self.task = make_task("paper", goal=goal, init=init, init_draw=init_draw)
+        self.phys = np.concatenate([[0.0], np.asarray(script, dtype=np.float64), np.zeros(1000)])
+        self.starts: list[np.ndarray] = []
+
+    @property
+    def simulated(self) -> int:
+        """Evaluations simulated so far."""
+        return int(self.phys[0])
+
+    def kernel(self):
+        """(episode, phys) as Backend.kernel."""
+        return scripted_episode, self.phys
+
+    def evaluate(self, network, starts, max_steps=None):
+        """The next scripted fitness, as Backend.evaluate for one start."""
+        self.starts.append(np.array(starts[0]))
+        return np.array([scripted_episode(self.phys, None, None, None, GOAL if max_steps is None else max_steps)])
+
+
+SPEC = GenomeSpec(rows=5, cols=5, outputs=1)
+MUTATION = Mutation(0.1, "count")
+
+
+def compiled(
+    sim: ScriptedSim,
+    max_evals: int,
+    seed: int = 0,
+    skip: bool = False,
+    start: np.ndarray | None = ZERO,
+    genotypes: Genotypes | None = None,
+) -> tuple[int, int, int, list]:
+    """(counted, performed, best, history) of the compiled loop on the scripted backend."""
+    rng, start_rng = np.random.default_rng(seed), np.random.default_rng(seed + 1)
+    out = run_search(genotypes or Genotypes(SPEC, MUTATION), sim, GOAL, max_evals, start, rng, start_rng, skip)
+    return out.evaluations, out.performed, out.best_fitness, out.history
+
+
+def python_loop(
+    sim: ScriptedSim, max_evals: int, seed: int = 0, skip: bool = False, start: np.ndarray | None = ZERO
+) -> tuple[int, int, int, list]:
+    """(counted, performed, best, history) of the plain-Python loop on the scripted backend."""
+    rng, start_rng = np.random.default_rng(seed), np.random.default_rng(seed + 1)
+    es = OnePlusLambda(lambda r: Genome.random(SPEC, r), MUTATION, rng)
+    counted, performed, best, _, history = search(es, sim, GOAL, max_evals, start, start_rng, skip)
+    return counted, performed, best, history
+
+
+LOOPS = {"compiled": compiled, "python": python_loop}
+
+
+def script_goal_at(g: int, k: int) -> list[int]:
+    """Initial fitnesses 1..5; every child below the parent; child k of generation g reaches the goal."""
+    if g == 0:
+        return [1, 2, 3, 4, 5][: k - 1] + [GOAL]
+    return [1, 2, 3, 4, 5] + [0] * (4 * (g - 1) + k - 1) + [GOAL]
+
+
+@pytest.mark.parametrize("loop", LOOPS)
+@pytest.mark.parametrize(("g", "k"), [(0, 1), (0, 5), (1, 1), (1, 4), (3, 2), (7, 3)])
+def test_the_goal_at_child_k_of_generation_g_counts_5_plus_4_g_minus_1_plus_k(loop, g, k):
+    expected = k if g == 0 else 5 + 4 * (g - 1) + k
+    sim = ScriptedSim(script_goal_at(g, k))
+    counted, performed, best, _ = LOOPS[loop](sim, max_evals=10_000)
+    assert (counted, performed, best) == (expected, expected, GOAL)
+    assert sim.simulated == expected  # nothing after the goal was simulated
+
+
+@pytest.mark.parametrize("loop", LOOPS)
+@pytest.mark.parametrize("max_evals", [1, 3, 5, 6, 8, 9, 12, 27])
+def test_the_budget_ends_the_run_at_exactly_max_evals(loop, max_evals):
+    sim = ScriptedSim([1, 2, 3, 4, 5] + [0] * 100)  # never reaches the goal
+    counted, performed, best, _ = LOOPS[loop](sim, max_evals=max_evals)
+    assert (counted, performed, sim.simulated) == (max_evals, max_evals, max_evals)
+    assert best == min(max_evals, 5)
+
+
+@pytest.mark.parametrize("loop", LOOPS)
+def test_history_records_each_parent_change_at_its_count(loop):
+    # initial 1..5: parent 5 after 5 counted; gen 1 [0, 0, 7, 0]: parent 7 at 9; gen 2 [7, 3, 7, 1]: a tie
+    # goes to the (later) offspring, the parent's fitness does not change, no record; gen 3 [0, GOAL]:
+    # the goal at count 15, recorded by the tell of the partial generation.
+    script = [1, 2, 3, 4, 5, 0, 0, 7, 0, 7, 3, 7, 1, 0, GOAL]
+    sim = ScriptedSim(script)
+    counted, performed, best, history = LOOPS[loop](sim, max_evals=100)
+    assert (counted, performed, best) == (15, 15, GOAL)
+    assert history == [[5, 5], [9, 7], [15, GOAL]]
+
+
+@pytest.mark.parametrize("loop", LOOPS)
+def test_a_later_equal_child_replaces_the_parent(loop):
+    # Ties go to the newest: after gen 1 the parent is child 4 (fitness 5, equal to the old parent). Its
+    # children are mutants of it, so with the skip off nothing is observable but the counts, which stay exact.
+    sim = ScriptedSim([5, 5, 5, 5, 5, 5, 5, 5, 5] + [0] * 50)
+    counted, performed, best, history = LOOPS[loop](sim, max_evals=21)
+    assert (counted, performed, best, history) == (21, 21, 5, [[5, 5]])
+
+
+# ---------------------------------------------------------------- the identical-network skip
+
+
+def test_compiled_skip_never_skips_a_child_that_differs_in_an_active_weight():
+    # Only the weights of a fixed 6-5-1 network vary, and every one of them is active: each mutation changes
+    # the network, so every child is simulated even with the skip on.
+    cfg = WeightsESConfig(hidden=5)
+    sim = ScriptedSim([1, 2, 3, 4, 5] + [0] * 200)
+    counted, performed, _, _ = compiled(sim, max_evals=105, skip=True, genotypes=weight_genotypes(cfg))
+    assert (counted, performed, sim.simulated) == (105, 105, 105)
+
+
+def test_python_skip_never_skips_a_child_that_differs_in_an_active_weight():
+    sim = ScriptedSim([1, 2, 3, 4, 5] + [0] * 200)
+    rng = np.random.default_rng(0)
+    es = OnePlusLambda(lambda r: FixedNetwork.random(5, r), lambda parent, r: parent.mutated(1, r), rng)
+    counted, performed, _, _, _ = search(es, sim, GOAL, 105, np.zeros(6), rng, True)
+    assert (counted, performed, sim.simulated) == (105, 105, 105)
+
+
+def test_network_key_tells_apart_networks_that_differ_in_one_active_weight():
+    net = FixedNetwork.random(5, np.random.default_rng(3))
+    for j in range(net.n_weights if hasattr(net, "n_weights") else len(net.flat())):
+        w = net.flat()
+        w[j] = -w[j] if w[j] != 0 else 0.5
+        other = FixedNetwork.from_flat(5, w)
+        assert other.network().key() != net.network().key(), j
+    assert FixedNetwork.from_flat(5, net.flat()).network().key() == net.network().key()
+
+
+@pytest.mark.parametrize("loop", LOOPS)
+def test_skip_fires_on_the_5x5_one_output_cell_with_a_fixed_start(loop):
+    # 5x5 genomes with one output have few active genes: a 10% mutation often leaves the network as it was.
+    sim = ScriptedSim([1, 2, 3, 4, 5] + [0] * 400)
+    counted, performed, _, _ = LOOPS[loop](sim, max_evals=305, skip=True)
+    assert counted == 305 and performed == sim.simulated and performed < counted
+
+
+def test_compiled_skip_never_fires_with_a_start_drawn_per_evaluation():
+    # run_search is asked to skip, but a start drawn per evaluation makes every evaluation a new one
+    sim = ScriptedSim([1, 2, 3, 4, 5] + [0] * 400, init="random", init_draw="evaluation")
+    counted, performed, _, _ = compiled(sim, max_evals=305, skip=True, start=None)
+    assert (counted, performed, sim.simulated) == (305, 305, 305)
+
+
+@pytest.mark.parametrize("run", [run_evolution, run_evolution_reference], ids=["compiled", "python"])
+def test_skip_never_fires_with_a_start_drawn_per_evaluation(run):
+    # The 5x5 / 1-output cell, where a fixed start skips often (below): with a start per evaluation the same
+    # network meets another start, so every evaluation must be simulated.
+    per_eval = RunConfig(
+        task=make_task(init="random", init_draw="evaluation", goal=50), rows=5, cols=5, outputs=1, max_evals=300
+    )
+    fixed = RunConfig(task=make_task(init="random", init_draw="run", goal=50), rows=5, cols=5, outputs=1, max_evals=300)
+    r = run(per_eval, 4)
+    assert r.evaluations_performed == r.evaluations and r.start_state is None
+    f = run(fixed, 4)
+    assert f.evaluations_performed < f.evaluations  # the skip does fire on this cell
+
+
+# ---------------------------------------------------------------- NEAT's counting
+
+
+class KeyedCandidate:
+    """A NEAT candidate that tells the scripted backend which genome it is."""
+
+    def __init__(self, cand, board: dict) -> None:
+        self.cand, self.board = cand, board
+        self.known_fitness = cand.known_fitness
+        self.key = cand.key
+
+    def network(self):
+        """The candidate's network; notes its genome key for the backend."""
+        self.board["key"] = self.cand.key
+        return self.cand.network()
+
+
+class KeyedSim:
+    """Fitness by genome key: the goal for one (generation, key), else a fixed small value per key."""
+
+    def __init__(self, target: tuple[int, int] | None, board: dict) -> None:
+        self.target, self.board = target, board
+        self.simulated = 0
+
+    def evaluate(self, network, starts, max_steps=None):
+        """Scripted fitness of the genome whose network was just asked for."""
+        self.simulated += 1
+        key = self.board["key"]
+        if (self.board["generation"], key) == self.target:
+            return np.array([GOAL])
+        return np.array([key % 7])
+
+
+def neat_run(pop_size: int, target, max_evals: int):
+    """Run methods.base.search on NEAT with keyed fitness; return the counts and the population orders seen."""
+    pytest.importorskip("neat")
+    from cgpann.methods.base import search as method_search
+    from cgpann.methods.neat import NEAT
+
+    board: dict = {"generation": 0}
+    orders: list[list[int]] = []
+    opt = NEAT(6, pop_size, GOAL, seed=11)
+
+    class Driver:
+        generation = 0
+
+        def ask(self):
+            orders.append(list(opt.population.population))  # neat-python's population dict, in its order
+            board["generation"] = len(orders) - 1
+            return [KeyedCandidate(c, board) for c in opt.ask()]
+
+        def tell(self, fits):
+            opt.tell(fits)
+
+    sim = KeyedSim(target, board)
+    counted, performed, best, _, _ = method_search(
+        Driver(), sim, GOAL, max_evals, np.zeros(6), np.random.default_rng(0)
+    )
+    return counted, performed, best, orders, sim
+
+
+@pytest.mark.parametrize("generation", [0, 1, 3])
+def test_neat_counts_pop_size_times_generation_plus_index_and_skips_elites(generation):
+    pop = 12
+    # First find the population orders of this seed, then aim the goal at a genome that is not an elite and
+    # sits away from the middle of its generation (so order matters).
+    _, _, _, orders, _ = neat_run(pop, None, pop * (generation + 1))
+    previous = set().union(*orders[:generation]) if generation else set()
+    fresh = [i for i, key in enumerate(orders[generation]) if key not in previous]
+    index = fresh[0] if fresh[0] != (pop - 1) / 2 else fresh[1]
+    target = (generation, orders[generation][index])
+    counted, performed, best, orders2, sim = neat_run(pop, target, 10_000)
+    assert best == GOAL and orders2 == orders[: generation + 1]
+    assert counted == pop * generation + index + 1  # NEAT 1.2's pop_size * (generation - 1) + index, 1-based
+    # elites: genomes of an earlier generation carried over unchanged (same key) are counted, not simulated
+    elites = sum(1 for g in range(1, generation + 1) for key in orders[g] if key in set().union(*orders[:g]))
+    elites_before_goal = elites - sum(1 for key in orders[generation][index:] if key in previous)
+    assert performed == sim.simulated == counted - elites_before_goal
+    if generation:
+        assert elites_before_goal >= 1  # neat-python keeps each species' champion (elitism = 1)
