@@ -4,6 +4,7 @@ import json
 
 import numpy as np
 import pytest
+from independent import generalization_successes
 
 from cgpann.baselines import FixedNetwork, WeightsESConfig, run_weights_es
 from cgpann.experiment import RunConfig, run_evolution
@@ -82,7 +83,7 @@ def test_same_random_start_as_cgpann_for_the_same_seed():
 def test_generalization_accepts_the_champion(analytic):
     r = run_weights_es(WeightsESConfig(task=make_task(init="canonical", goal=100), max_evals=50), 1)
     g = generalization(r.champion, analytic)
-    assert g["total"] == 625 and 0 <= g["successes"] <= 625
+    assert g["total"] == 625 and g["successes"] == generalization_successes(r.champion)
 
 
 # A fixed-network champion with a value of the wrong type, or inconsistent sizes, is rejected

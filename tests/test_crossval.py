@@ -30,7 +30,12 @@ def test_quick_run_writes_report(tmp_path):
     rk4 = loaded["trajectories"]["cases"]["rk4, friction off"]
     assert rk4["at_decision"]["10"]["max"] < 1e-9
     assert len(rk4["p50_curve"]) == loaded["config"]["n_traj_decisions"] + 1
-    assert loaded["energy"]["cases"]["analytic rk4"]["max_abs_rel_drift"] < 1e-5
+    # RK4 energy drift over 400 decisions (seed 1): measured 3.6246e-7 on both backends (9 digits), 1.376e-8 with
+    # 4 substeps (ratio 26.3: order 4-5); one 0.02 s step per decision would give >= 16x the bound below.
+    energy_cases = loaded["energy"]["cases"]
+    drift = energy_cases["analytic rk4"]["max_abs_rel_drift"]
+    assert drift < 1e-6 and drift == pytest.approx(energy_cases["mujoco rk4"]["max_abs_rel_drift"], rel=1e-6)
+    assert 16 < drift / energy_cases["analytic rk4 (4 substeps)"]["max_abs_rel_drift"] < 34
 
 
 def test_cli_main(tmp_path, monkeypatch, capsys):

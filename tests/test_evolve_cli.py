@@ -6,6 +6,7 @@ import sys
 
 import numpy as np
 import pytest
+from independent import generalization_successes
 
 from cgpann import evolve, generalize
 from cgpann.genome import Genome, GenomeSpec
@@ -24,7 +25,8 @@ def test_evolve_writes_summary_and_champions(tmp_path):
     assert len(summary["runs"]) == 3 and all("evaluations" in r for r in summary["runs"])
     for seed in (1, 2, 3):
         champ = Genome.load(out / "champions" / f"seed-{seed}.json")
-        assert champ.meta["seed"] == seed and 0 <= champ.meta["generalization"]["successes"] <= 625
+        assert champ.meta["seed"] == seed
+        assert champ.meta["generalization"]["successes"] == generalization_successes(champ)
     assert "generalization" in summary
 
 
@@ -67,7 +69,7 @@ def test_generalize_command(tmp_path, capsys, analytic):
     g.save(path)
     assert generalize.main([str(path), "--json"]) == 0
     res = json.loads(capsys.readouterr().out)
-    expect = int(np.sum(analytic.evaluate(g.network(), gruau_starts(), 1000) >= 1000))
+    expect = generalization_successes(g)  # counted by an independent closed loop
     assert res["successes"] == expect and res["total"] == 625
 
 

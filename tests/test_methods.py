@@ -1,5 +1,6 @@
 """The methods of cgpann/methods: registry, counting loop, NEAT's translation, CMA-ES and CoSyNE ask/tell."""
 
+import importlib.util
 import json
 import os
 import random
@@ -7,6 +8,7 @@ import random
 import numba
 import numpy as np
 import pytest
+from independent import generalization_successes
 
 from cgpann import evolve, generalize
 from cgpann.champion import ChampionError, NetworkChampion, load_champion
@@ -24,8 +26,15 @@ from cgpann.network import network_force
 from cgpann.physics import PhysicsError, make_backend
 from cgpann.task import CANONICAL, PAPER, make_task
 
-neat = pytest.importorskip("neat")
-pytest.importorskip("cma")
+# Only the tests that run neat-python or pycma (the optional extra "baselines") skip without them.
+needs_neat = pytest.mark.skipif(importlib.util.find_spec("neat") is None, reason="needs neat-python (extra baselines)")
+needs_cma = pytest.mark.skipif(importlib.util.find_spec("cma") is None, reason="needs pycma (extra baselines)")
+NEAT_OR_CMA = {"neat": needs_neat, "cma-es": needs_cma}
+
+
+def methods(*names: str) -> list:
+    """Method names as parameters, each marked with the optional package it needs."""
+    return [pytest.param(n, marks=NEAT_OR_CMA[n]) if n in NEAT_OR_CMA else n for n in names]
 
 
 # --- the registry ------------------------------------------------------------------
@@ -154,9 +163,12 @@ def _force(state, net, ctrl, n_slots):
     return network_force(state, np.empty(n_slots), net, ctrl)
 
 
+@needs_neat
 @pytest.mark.parametrize("n_inputs", [6, 7])
 def test_neat_translation_equals_neat_python_activate(n_inputs):
     """Our compiled network gives neat-python 2.0.0's outputs (and NEAT 1.2's force) to round-off."""
+    import neat
+
     from cgpann.methods.neat import to_network
 
     config, genomes = _random_neat_genomes(n_inputs, seed=n_inputs)
@@ -181,6 +193,7 @@ def test_neat_translation_equals_neat_python_activate(n_inputs):
     assert worst_out <= 1e-12 and worst_force <= 1e-11, (worst_out, worst_force)
 
 
+@needs_neat
 def test_neat_ask_tell_counts_elites_without_resimulating_them(analytic):
     from cgpann.methods.neat import NEAT, NEATConfig, run_neat
 
@@ -206,6 +219,7 @@ def test_neat_ask_tell_counts_elites_without_resimulating_them(analytic):
 # --- CMA-ES --------------------------------------------------------------------------
 
 
+@needs_cma
 def test_cmaes_ask_tell_restarts_and_writes_nothing(tmp_path, monkeypatch):
     from cgpann.methods.cmaes import CMAES
 
@@ -273,7 +287,7 @@ def test_cosyne_generation_keeps_the_best_network_and_replaces_the_worst():
 # --- the canonical task's 7-input networks; champion files -----------------------------
 
 
-@pytest.mark.parametrize("method", ["weights-es", "neat", "cma-es", "cosyne", "cgpann"])
+@pytest.mark.parametrize("method", methods("weights-es", "neat", "cma-es", "cosyne", "cgpann"))
 def test_every_method_runs_seven_input_networks_on_the_canonical_task(method):
     r = get_method(method).run(make_config(method, task=make_task("canonical", goal=50), max_evals=60), 0)
     net = r.champion.network()
@@ -305,7 +319,7 @@ def test_network_champion_round_trip_and_bad_files(tmp_path):
         load_champion(path)
 
 
-@pytest.mark.parametrize("method", ["neat", "cma-es", "cosyne"])
+@pytest.mark.parametrize("method", methods("neat", "cma-es", "cosyne"))
 def test_evolve_and_generalize_every_new_method(tmp_path, method, capsys):
     out = tmp_path / method
     rc = evolve.main(["--method", method, "--task", "canonical", "--runs", "1", "--workers", "1", "--goal", "200",
@@ -317,9 +331,10 @@ def test_evolve_and_generalize_every_new_method(tmp_path, method, capsys):
     assert json.loads(champ.read_text())["format"] == "cgpann-network/1"
     capsys.readouterr()
     assert generalize.main([str(champ), "--json"]) == 0
-    assert 0 <= json.loads(capsys.readouterr().out)["successes"] <= 625
+    assert json.loads(capsys.readouterr().out)["successes"] == generalization_successes(load_champion(champ))
 
 
+@needs_neat
 def test_review_records_a_network_champion(tmp_path, capsys):
     from analysis import review
     from cgpann.methods.neat import run_neat
@@ -337,6 +352,8 @@ def test_review_records_a_network_champion(tmp_path, capsys):
     assert (tmp_path / "r.rrd").stat().st_size > 0 and "analytic" in capsys.readouterr().out
 
 
+@needs_neat
+@needs_cma
 def test_quick_study_with_the_table4_cells(tmp_path):
     from analysis import study
 
@@ -352,7 +369,9 @@ def test_quick_study_with_the_table4_cells(tmp_path):
     assert "Table IV on equal terms" in report and "### Paper task" in report and "### Canonical task" in report
     assert "| CNE (published) |" in report and "NEAT 3,600" in report
     doc = json.loads((out / "runs" / "T4-canonical-neat" / "seed-1.json").read_text())
-    assert doc["config"]["method"] == "neat" and 0 <= doc["generalization"]["successes"] <= 625
+    assert doc["config"]["method"] == "neat"
+    champion = load_champion(out / "runs" / "T4-canonical-neat" / "seed-1.champion.json")
+    assert doc["generalization"]["successes"] == generalization_successes(champion)
     assert json.loads((out / "runs" / "T4-canonical-neat" / "seed-1.champion.json").read_text())["format"] == (
         "cgpann-network/1")  # fmt: skip
     assert study.main([*args, "--no-figures"]) == 0  # again: every run file and champion is recognised, none re-run

@@ -91,8 +91,9 @@ def test_es_selection_ties_go_to_the_offspring():
 def test_evaluation_counting_and_skipping():
     cfg = RunConfig(task=make_task(goal=100), rows=5, cols=5, outputs=1, max_evals=3000)
     r = run_evolution(cfg, 2)
-    assert r.evaluations >= 5  # the five initial genotypes count
-    assert r.evaluations_performed <= r.evaluations
+    # the goal in generation G (the initial one is 1) counts 5 + 4 (G - 2) + k, k = 1..4
+    assert 5 + 4 * (r.generations - 2) < r.evaluations <= 5 + 4 * (r.generations - 1)
+    assert r.evaluations_performed < r.evaluations  # the skip fires on this cell (measured: 452 of 1,870)
     assert r.success == (r.best_fitness >= 100)
     # skipping identical networks never changes the outcome, only the work done
     r2 = run_evolution(

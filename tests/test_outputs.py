@@ -1,6 +1,7 @@
 """Results are never overwritten by accident, bad output locations are clear errors before any work,
 and every command says which files it wrote (crossval --quick: tests/test_crossval.py::test_cli_main)."""
 
+import errno
 import json
 import os
 import subprocess
@@ -141,15 +142,25 @@ def test_unwritable_study_out(a_file, monkeypatch, capsys):
     assert f"cannot write to study folder {a_file / 'study'}: Not a directory" in capsys.readouterr().err
 
 
-@pytest.mark.skipif(os.geteuid() == 0, reason="root writes into read-only folders")
-def test_read_only_study_out(tmp_path, capsys):
+def test_read_only_study_out(tmp_path, capsys, monkeypatch):
     ro = tmp_path / "ro"
     ro.mkdir()
     ro.chmod(0o500)
+    if os.access(ro, os.W_OK):  # root (CI): the kernel grants root every write, so answer as it does for others
+        real = Path.write_text
+
+        def denied(self, *args, **kwargs):
+            if self.parent == ro:
+                raise PermissionError(errno.EACCES, os.strerror(errno.EACCES), str(self))
+            return real(self, *args, **kwargs)
+
+        monkeypatch.setattr(Path, "write_text", denied)
     try:
-        with pytest.raises(SystemExit):
+        with pytest.raises(SystemExit) as exc:
             study.main(["--quick", "--out", str(ro)])
-        assert "Permission denied" in capsys.readouterr().err
+        assert exc.value.code == 2
+        assert f"cannot write to study folder {ro}: Permission denied" in capsys.readouterr().err
+        assert list(ro.iterdir()) == []  # nothing written, nothing left behind
     finally:
         ro.chmod(0o700)
 

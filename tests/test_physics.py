@@ -136,17 +136,19 @@ def _energy_drift(sim, n: int = 1000) -> float:
 def test_energy_rk4_bounded_by_order():
     d2 = _energy_drift(make_backend("analytic", task=Task(cart_friction="off"), params=FRICTIONLESS))
     d4 = _energy_drift(make_backend("analytic", substeps=4, task=Task(cart_friction="off"), params=FRICTIONLESS))
-    # h = 0.01, omega ~ 12 /s: (omega h)^4 ~ 2e-4 per unit time at most; measured ~1e-6 over 20 s.
-    assert d2 < 1e-5
-    # O(h^4) global error (O(h^5) for near-harmonic motion): halving h gives 16x-32x.
-    assert 12 < d2 / d4 < 40
+    # Measured 7.779e-7 (h = 0.01) and 2.43e-8 (h = 0.005) over 20 s; MuJoCo's RK4 gives 7.779e-7 to 8 digits
+    # with its own round-off, so the value is set by truncation, not round-off: 1e-3 relative is ample.
+    # One RK4 step of 0.02 s per decision gives 2.42e-5 (32x more).
+    assert d2 == pytest.approx(7.779e-7, rel=1e-3)
+    # O(h^4) global error, O(h^5) for this near-harmonic motion: halving h gives 32x (measured 32.0).
+    assert 30 < d2 / d4 < 34
 
 
 def test_energy_mujoco_rk4_matches_analytic():
     sim = make_backend("mujoco", task=Task(cart_friction="off"))
     sim.model.dof_damping[1:] = 0.0
     d = _energy_drift(sim)
-    assert d < 1e-5
+    assert d == pytest.approx(7.779e-7, rel=1e-3)  # the analytic backend's figure (test above): the same scheme
 
 
 def test_energy_semi_implicit_bounded_euler_grows():
@@ -156,7 +158,10 @@ def test_energy_semi_implicit_bounded_euler_grows():
     eul = make_backend("analytic", integrator="euler", task=Task(cart_friction="off"), params=FRICTIONLESS)
     traj = eul.rollout(np.array([0.0, 0.0, 0.3, 0.0, -0.2, 0.0]), np.zeros(1000))
     e = energy(traj, FRICTIONLESS)
-    assert semi < 0.2  # symplectic: bounded O(h) oscillation
+    off = Task(cart_friction="off")
+    semi4 = _energy_drift(make_backend("analytic", integrator="semi-implicit", substeps=4, task=off, params=FRICTIONLESS))
+    # symplectic: a bounded O(h) oscillation of the energy, measured 0.0523 at h = 0.01 and 0.0252 at h = 0.005
+    assert 0.04 < semi < 0.065 and 1.8 < semi / semi4 < 2.3
     assert e[-1] - e[0] > 0.1  # explicit Euler pumps energy in
 
 
@@ -260,7 +265,8 @@ def test_constant_push_fails_fast_and_backends_agree(analytic, mujoco_backend):
         assert net.force(np.zeros(6)) == sign * TASK.force
         n_a = analytic.evaluate(net, np.zeros(6), 1000)
         n_m = mujoco_backend.evaluate(net, np.zeros(6), 1000)
-        assert 1 <= n_a[0] <= 10
+        # theta2 ~ -73 t^2: -0.47 rad after decision 4 (t = 0.08 s), -0.73 after decision 5: 4 survive
+        assert n_a[0] == 4
         assert n_a[0] == n_m[0]
         # the short pole is what fails
         states, _ = analytic.trajectory(net, np.zeros(6), 1000)

@@ -134,8 +134,16 @@ def test_default_decision_is_two_rk4_steps_of_ten_ms(backend, forces):
     sim = make_backend(backend)
     rng = np.random.default_rng(5)
     for _ in range(5):
-        s = np.array([rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(-0.3, 0.3), rng.uniform(-1, 1),
-                      rng.uniform(-0.3, 0.3), rng.uniform(-1, 1)])  # fmt: skip
+        s = np.array(
+            [
+                rng.uniform(-1, 1),
+                rng.uniform(-1, 1),
+                rng.uniform(-0.3, 0.3),
+                rng.uniform(-1, 1),
+                rng.uniform(-0.3, 0.3),
+                rng.uniform(-1, 1),
+            ]
+        )
         f = float(forces[0])
         got = sim.rollout(s, np.array([f]))[1]
         assert np.abs(got - rk4_decision(sim, s, f, 2)).max() < 1e-13

@@ -16,11 +16,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from independent import champion_task, survivors
 
 from cgpann.champion import load_champion
-from cgpann.functions import apply_numpy
 from cgpann.generalize import generalization
-from cgpann.params import TASK
 from cgpann.physics import make_backend
 from cgpann.starts import CANONICAL, RANDOM_THETA, RANDOM_X, ZERO, fixed_start, gruau_starts, random_start
 
@@ -66,68 +65,6 @@ def test_fixed_and_random_starts_are_the_papers():
 # ---------------------------------------------------------------- generalization, counted independently
 
 
-def survivors(net, sim, starts: np.ndarray, steps: int) -> np.ndarray:
-    """Decisions survived by each start, stepped here: a vectorised network, RK4 on the backend's accelerations.
-
-    The force rule (paper Section VI: +F if u >= 0 else -F, raw inputs in the paper's order), the
-    integrator (two RK4 steps of 0.01 s, in the compiled code's order of operations, so the same
-    arithmetic) and the failure rule (|x| > 2.4 or |theta_i| > 0.628329) are written out here.
-    """
-    n = len(starts)
-    s = starts.astype(np.float64).copy()
-    alive = np.ones(n, bool)
-    count = np.zeros(n, np.int64)
-    h = TASK.decision_interval / 2
-    order = [0, 1, 2, 4, 3, 5]  # network inputs (paper order): x, x_dot, theta1, theta2, theta1_dot, theta2_dot
-
-    def failed(y):
-        return (
-            (np.abs(y[:, 0]) > TASK.track_limit)
-            | (np.abs(y[:, 2]) > TASK.angle_limit)
-            | (np.abs(y[:, 4]) > TASK.angle_limit)
-        )
-
-    alive &= ~failed(s)
-    for _ in range(steps):
-        buf = np.empty((n, net.n_inputs + net.n_nodes))
-        buf[:, : net.n_inputs] = s[:, order]
-        for j in range(net.n_nodes):
-            k = net.fan_in[j]
-            z = np.zeros(n)
-            for c in range(k):
-                z = z + net.weights[j, c] * buf[:, net.sources[j, c]]
-            buf[:, net.n_inputs + j] = apply_numpy(int(net.functions[j]), net.biases[j] + net.responses[j] * z)
-        u = buf[:, net.outputs].sum(axis=1) / len(net.outputs)
-        f = np.where(u >= 0.0, TASK.force, -TASK.force)
-        for _ in range(2):
-            x, xd, t1, t1d, t2, t2d = s.T
-            a1 = sim.accelerations(s, f)
-            hh = 0.5 * h
-            xd2, t1d2, t2d2 = xd + hh * a1[:, 0], t1d + hh * a1[:, 1], t2d + hh * a1[:, 2]
-            a2 = sim.accelerations(np.stack([x, xd2, t1 + hh * t1d, t1d2, t2 + hh * t2d, t2d2], 1), f)
-            xd3, t1d3, t2d3 = xd + hh * a2[:, 0], t1d + hh * a2[:, 1], t2d + hh * a2[:, 2]
-            a3 = sim.accelerations(np.stack([x, xd3, t1 + hh * t1d2, t1d3, t2 + hh * t2d2, t2d3], 1), f)
-            xd4, t1d4, t2d4 = xd + h * a3[:, 0], t1d + h * a3[:, 1], t2d + h * a3[:, 2]
-            a4 = sim.accelerations(np.stack([x, xd4, t1 + h * t1d3, t1d4, t2 + h * t2d3, t2d4], 1), f)
-            h6 = h / 6.0
-            s = np.stack(
-                [
-                    x + h6 * (xd + 2.0 * xd2 + 2.0 * xd3 + xd4),
-                    xd + h6 * (a1[:, 0] + 2.0 * a2[:, 0] + 2.0 * a3[:, 0] + a4[:, 0]),
-                    t1 + h6 * (t1d + 2.0 * t1d2 + 2.0 * t1d3 + t1d4),
-                    t1d + h6 * (a1[:, 1] + 2.0 * a2[:, 1] + 2.0 * a3[:, 1] + a4[:, 1]),
-                    t2 + h6 * (t2d + 2.0 * t2d2 + 2.0 * t2d3 + t2d4),
-                    t2d + h6 * (a1[:, 2] + 2.0 * a2[:, 2] + 2.0 * a3[:, 2] + a4[:, 2]),
-                ],
-                1,
-            )
-        alive &= ~failed(s)
-        count += alive
-        if not alive.any():
-            break
-    return count
-
-
 CHAMPION = "results/study-analytic/runs/II-5x5-r0.1-o1/seed-0.champion.json"  # 188 of 625 in the study
 
 
@@ -136,7 +73,7 @@ def test_generalization_count_matches_an_independent_count(path=CHAMPION):
     champion = load_champion(REPO / path)
     sim = make_backend("analytic")
     net = champion.network()
-    own = survivors(net, sim, gruau_starts(), 1000)
+    own = survivors(net, champion_task(champion), sim, gruau_starts(), 1000)
     got = generalization(champion, sim)
     assert got["total"] == 625 and got["steps"] == 1000
     assert got["successes"] == int(np.sum(own >= 1000))
