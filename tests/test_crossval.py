@@ -5,6 +5,8 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import pytest
+
 from analysis import crossval
 
 SECTIONS = ("accelerations", "trajectories", "euler_vs_rk4", "energy", "friction")

@@ -159,7 +159,9 @@ def test_energy_semi_implicit_bounded_euler_grows():
     traj = eul.rollout(np.array([0.0, 0.0, 0.3, 0.0, -0.2, 0.0]), np.zeros(1000))
     e = energy(traj, FRICTIONLESS)
     off = Task(cart_friction="off")
-    semi4 = _energy_drift(make_backend("analytic", integrator="semi-implicit", substeps=4, task=off, params=FRICTIONLESS))
+    semi4 = _energy_drift(
+        make_backend("analytic", integrator="semi-implicit", substeps=4, task=off, params=FRICTIONLESS)
+    )
     # symplectic: a bounded O(h) oscillation of the energy, measured 0.0523 at h = 0.01 and 0.0252 at h = 0.005
     assert 0.04 < semi < 0.065 and 1.8 < semi / semi4 < 2.3
     assert e[-1] - e[0] > 0.1  # explicit Euler pumps energy in
