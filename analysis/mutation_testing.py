@@ -1,0 +1,291 @@
+"""Mutation testing of the modules results depend on, with cosmic-ray, in pieces that fit a session.
+
+    python -m analysis.mutation_testing [--targets NAME ...] [--sample N] [--seed S]
+                                        [--work DIR] [--out results/mutation] [--list]
+
+Not in CI: it is slow (each mutant reruns its tests; a mutant in a numba module also
+recompiles). Needs the extra ``mutation`` (``pip install -e ".[mutation]"``: cosmic-ray).
+
+Why cosmic-ray and not mutmut: mutmut 3 does not mutate decorated functions (its
+trampolines replace the function object), and every function of the physics and the
+loop is ``@numba.njit``. cosmic-ray writes each mutant into the source file, runs a
+test command, and restores the file, so numba compiles the mutant like any edit.
+
+Where the mutants are made: a fresh copy of the committed tree (``git archive HEAD``)
+under ``--work`` (default ``runs/mutation``), never the checkout itself. The package's
+numba cache is keyed by a digest of its sources (cgpann/__init__.py), so a mutant of a
+numba module recompiles what its tests use (tens of seconds). Mutants of pure-Python
+modules run with one fixed ``NUMBA_CACHE_DIR``: numba revalidates a cached function
+against its own file, and those files do not change. Targets whose tests only need the
+analytic backend run with ``NUMBA_DISABLE_JIT=1`` (the same arithmetic, no compile).
+
+Each target names a module, the functions to mutate in it, and the fast rule tests that
+should kill its mutants. Operators: cosmic-ray's core set less the replacements that
+only make noise here (binary operators by bit operations, shifts, modulo, floor division
+and powers; ``is`` comparisons; decorator removal, which leaves a numba function the same
+function in Python). ``--sample N`` runs N mutants per target drawn with ``--seed`` and
+marks the rest skipped (the report says how many). Results accumulate in
+``OUT/results.json`` (one entry per target, replaced when the target is run again) and
+``OUT/report.md`` is rewritten from it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import ast
+import json
+import os
+import platform
+import random
+import re
+import shutil
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from cgpann.jsonio import write_json
+from cgpann.provenance import versions
+
+REPO = Path(__file__).resolve().parent.parent
+EXCLUDED_OPERATORS = (
+    r"core/ReplaceBinaryOperator_\w+_(BitOr|BitAnd|BitXor|LShift|RShift|Mod|FloorDiv|Pow)$",
+    r"core/ReplaceComparisonOperator_\w+_(Is|IsNot)$",
+    r"core/RemoveDecorator$",
+)
+# Committed files the targets' tests read besides the sources (results/ is otherwise not copied).
+DATA = (
+    "results/study-analytic/runs/II-5x5-r0.1-o1/seed-0.json",
+    "results/study-analytic/runs/II-5x5-r0.1-o1/seed-0.champion.json",
+)
+
+
+@dataclass(frozen=True)
+class Target:
+    """One piece: a module, the functions mutated in it, the tests that should kill them, how numba runs."""
+
+    name: str
+    module: str
+    functions: tuple[str, ...]
+    tests: tuple[str, ...]
+    numba: str  # "digest" (recompile per mutant), "fixed" (one cache folder), "off" (NUMBA_DISABLE_JIT=1)
+    select: str = ""  # a pytest -k expression
+
+
+TARGETS = {
+    t.name: t
+    for t in (
+        Target("physics-equations", "cgpann/physics/equations.py",
+               ("pack_params", "_sgn", "accelerations", "_rk4_step", "_euler_step", "_semi_implicit_step", "advance",
+                "rollout_open_loop"),
+               ("tests/test_rules_physics.py", "tests/test_physics.py"), "off",
+               "not mujoco and not agree and not MUJOCO and not frictionloss and not closed and not lqr"),
+        Target("physics-base", "cgpann/physics/base.py",
+               ("check_states", "check_forces", "check_steps", "check_network", "step_size"),
+               ("tests/test_rules_physics.py", "tests/test_physics.py"), "fixed"),
+        Target("network-failure", "cgpann/network.py", ("failed", "network_force", "key"),
+               ("tests/test_rules_physics.py", "tests/test_rules_env.py", "tests/test_rules_counting.py"), "digest"),
+        Target("loop", "cgpann/loop.py", ("generation", "run_chunk", "same_network", "run_search"),
+               ("tests/test_rules_counting.py",), "off"),
+        Target("mutation", "cgpann/mutation.py", (), ("tests/test_mutation_es.py", "tests/test_rules_counting.py"),
+               "digest"),
+        Target("experiment-search", "cgpann/experiment.py", ("search", "seeded_start", "run_evolution_reference"),
+               ("tests/test_rules_counting.py", "tests/test_mutation_es.py"), "fixed"),
+        Target("methods-counting", "cgpann/methods/base.py", ("search",),
+               ("tests/test_rules_counting.py", "tests/test_methods.py"), "fixed", "neat or search"),
+        Target("methods-neat", "cgpann/methods/neat.py", ("ask", "tell"),
+               ("tests/test_rules_counting.py", "tests/test_methods.py"), "fixed", "neat"),
+        Target("env", "cgpann/envs.py", ("step", "reset"), ("tests/test_rules_env.py", "tests/test_envs.py"), "fixed"),
+        Target("starts", "cgpann/starts.py", (), ("tests/test_rules_starts.py",), "fixed"),
+        Target("study-resume", "analysis/study.py", ("load_run", "champion_problem", "scan"),
+               ("tests/test_rules_study.py", "tests/test_study.py"), "fixed", "resume or corrupt or champion"),
+    )
+}  # fmt: skip
+
+
+def function_lines(path: Path, names: tuple[str, ...]) -> list[tuple[int, int]]:
+    """(first, last) line of each named function or method in a module (all of it when names is empty)."""
+    if not names:
+        return [(1, len(path.read_text().splitlines()))]
+    tree = ast.parse(path.read_text())
+    spans = [(n.lineno, n.end_lineno) for n in ast.walk(tree)
+             if isinstance(n, ast.FunctionDef | ast.AsyncFunctionDef) and n.name in names]  # fmt: skip
+    missing = set(names) - {n.name for n in ast.walk(tree) if isinstance(n, ast.FunctionDef | ast.AsyncFunctionDef)}
+    if missing:
+        raise SystemExit(f"{path}: no function(s) {sorted(missing)}")
+    return spans
+
+
+def make_copy(work: Path) -> Path:
+    """A fresh copy of the committed tree (plus the data files the tests read) at work/src."""
+    src = work / "src"
+    if src.exists():
+        shutil.rmtree(src)
+    src.mkdir(parents=True)
+    archive = subprocess.run(["git", "-C", str(REPO), "archive", "HEAD", "--", ".", ":!results"], check=True,
+                             capture_output=True).stdout  # fmt: skip
+    subprocess.run(["tar", "-x", "-C", str(src)], input=archive, check=True)
+    for f in DATA:
+        (src / f).parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(REPO / f, src / f)
+    return src
+
+
+def test_command(t: Target) -> str:
+    """The shell command cosmic-ray runs for each mutant of the target."""
+    k = f" -k '{t.select}'" if t.select else ""
+    return f"nice -n 10 {sys.executable} -m pytest -x -q -p no:cacheprovider {' '.join(t.tests)}{k}"
+
+
+def run_target(t: Target, work: Path, sample: int | None, seed: int) -> dict:
+    """Init, filter, sample and execute one target with cosmic-ray; return its summary."""
+    from cosmic_ray.work_db import WorkDB, use_db
+    from cosmic_ray.work_item import TestOutcome, WorkerOutcome, WorkResult
+
+    twork = work / t.name
+    twork.mkdir(parents=True, exist_ok=True)
+    src = make_copy(twork)
+    env = dict(os.environ)
+    env.pop("NUMBA_CACHE_DIR", None)
+    if t.numba == "off":
+        env["NUMBA_DISABLE_JIT"] = "1"
+    elif t.numba == "fixed":
+        env["NUMBA_CACHE_DIR"] = str(twork / "numba-cache")
+    config = twork / "cosmic-ray.toml"
+    config.write_text(
+        "[cosmic-ray]\n"
+        f'module-path = "{t.module}"\n'
+        "timeout = 900.0\n"
+        "excluded-modules = []\n"
+        f'test-command = "{test_command(t)}"\n\n'
+        '[cosmic-ray.distributor]\nname = "local"\n'
+    )
+    session = twork / "session.sqlite"
+    session.unlink(missing_ok=True)
+    cr = [str(Path(sys.executable).parent / "cosmic-ray")]
+    subprocess.run([*cr, "init", str(config), str(session)], cwd=src, env=env, check=True)
+    spans = function_lines(src / t.module, t.functions)
+    excluded = re.compile("|".join(EXCLUDED_OPERATORS))
+    with use_db(str(session), WorkDB.Mode.open) as db:
+        items = list(db.pending_work_items)
+        kept = []
+        for item in items:
+            m = item.mutations[0]
+            inside = any(a <= m.start_pos[0] <= b for a, b in spans)
+            if not inside or excluded.match(m.operator_name):
+                db.set_result(item.job_id, WorkResult(worker_outcome=WorkerOutcome.SKIPPED, output="filtered"))
+            else:
+                kept.append(item)
+        chosen = kept if sample is None or sample >= len(kept) else random.Random(seed).sample(kept, sample)
+        chosen_ids = {i.job_id for i in chosen}
+        for item in kept:
+            if item.job_id not in chosen_ids:
+                db.set_result(item.job_id, WorkResult(worker_outcome=WorkerOutcome.SKIPPED, output="not sampled"))
+    print(f"{t.name}: {len(items)} mutants, {len(kept)} after filters, running {len(chosen)}", file=sys.stderr)
+    t0 = time.perf_counter()
+    subprocess.run([*cr, "exec", str(config), str(session)], cwd=src, env=env, check=True)
+    seconds = time.perf_counter() - t0
+    counts = {"killed": 0, "survived": 0, "incompetent": 0, "other": 0}
+    survivors = []
+    with use_db(str(session), WorkDB.Mode.open) as db:
+        for item, result in db.completed_work_items:
+            if item.job_id not in chosen_ids:
+                continue
+            if result.worker_outcome != WorkerOutcome.NORMAL:
+                counts["other"] += 1
+            elif result.test_outcome == TestOutcome.SURVIVED:
+                counts["survived"] += 1
+                m = item.mutations[0]
+                survivors.append({"job": item.job_id, "operator": m.operator_name, "line": m.start_pos[0],
+                                  "diff": result.diff})  # fmt: skip
+            elif result.test_outcome == TestOutcome.INCOMPETENT:
+                counts["incompetent"] += 1
+            else:
+                counts["killed"] += 1
+    survivors.sort(key=lambda s: s["line"])
+    return {
+        "target": t.name, "module": t.module, "functions": list(t.functions), "test_command": test_command(t),
+        "numba": t.numba, "mutants": len(items), "after_filters": len(kept), "run": len(chosen), "sample_seed": seed,
+        **counts, "seconds": round(seconds, 1), "seconds_per_mutant": round(seconds / max(len(chosen), 1), 1),
+        "survivors": survivors, "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
+    }  # fmt: skip
+
+
+def report(results: dict, reasons: dict) -> str:
+    """The survivors report as markdown."""
+    v = results.get("versions", {})
+    lines = [
+        "# Mutation testing: survivors report",
+        "",
+        "Written by `python -m analysis.mutation_testing` (cosmic-ray; see the module docstring). "
+        f"cosmic-ray {v.get('cosmic-ray')}, python {v.get('python')}, numpy {v.get('numpy')}, "
+        f"numba {v.get('numba')}, mujoco {v.get('mujoco')}; tree `{v.get('git_commit')}`.",
+        "",
+        "| target | module (functions) | mutants | after filters | run | killed | survived | incompetent | other | s / mutant | date |",
+        "| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- |",
+    ]
+    for name in TARGETS:
+        r = results["targets"].get(name)
+        t = TARGETS[name]
+        fns = ", ".join(t.functions) or "all"
+        if r is None:
+            lines.append(f"| {name} | `{t.module}` ({fns}) | not run | | | | | | | | |")
+            continue
+        lines.append(f"| {name} | `{t.module}` ({fns}) | {r['mutants']} | {r['after_filters']} | {r['run']} | "
+                     f"{r['killed']} | {r['survived']} | {r['incompetent']} | {r['other']} | "
+                     f"{r['seconds_per_mutant']} | {r['date']} |")  # fmt: skip
+    lines += ["", "Commands (each target's tests, run in a copy of the tree for every mutant):", ""]
+    for name, r in results["targets"].items():
+        lines.append(f"- {name} (numba {r['numba']}): `{r['test_command']}`")
+    lines += ["", "## Survivors", ""]
+    for name, r in results["targets"].items():
+        if not r["survivors"]:
+            continue
+        lines += [f"### {name}", ""]
+        for s in r["survivors"]:
+            why = reasons.get(f"{name}:{s['job']}", "not yet examined")
+            diff = "\n".join(
+                ln for ln in (s["diff"] or "").splitlines() if ln[:1] in "+-" and ln[:3] not in ("+++", "---")
+            )
+            lines += [f"- line {s['line']}, {s['operator'].split('/')[-1]} (job {s['job'][:8]}): {why}", "",
+                      "  ```diff", *[f"  {ln}" for ln in diff.splitlines()], "  ```", ""]  # fmt: skip
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the chosen targets and rewrite the report."""
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--targets", nargs="+", choices=list(TARGETS), help="default: all")
+    ap.add_argument("--sample", type=int, help="mutants per target (default: all after filters)")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--work", type=Path, default=Path("runs/mutation"), help="scratch folder (copies, sessions)")
+    ap.add_argument("--out", type=Path, default=Path("results/mutation"), help="results.json and report.md")
+    ap.add_argument("--list", action="store_true", help="list the targets and their test commands")
+    ap.add_argument("--report-only", action="store_true", help="rewrite report.md from results.json")
+    args = ap.parse_args(argv)
+    if args.list:
+        for t in TARGETS.values():
+            print(f"{t.name}: {t.module} ({', '.join(t.functions) or 'all'}) <- {test_command(t)}")
+        return 0
+    args.out.mkdir(parents=True, exist_ok=True)
+    store = args.out / "results.json"
+    results = json.loads(store.read_text()) if store.exists() else {"targets": {}}
+    reasons_file = args.out / "reasons.json"
+    reasons = json.loads(reasons_file.read_text()) if reasons_file.exists() else {}
+    if not args.report_only:
+        import importlib.metadata
+
+        results["versions"] = {**versions(), "cosmic-ray": importlib.metadata.version("cosmic-ray"),
+                               "python": platform.python_version()}  # fmt: skip
+        for name in args.targets or list(TARGETS):
+            results["targets"][name] = run_target(TARGETS[name], args.work.resolve(), args.sample, args.seed)
+            write_json(store, results)
+            (args.out / "report.md").write_text(report(results, reasons))
+    (args.out / "report.md").write_text(report(results, reasons))
+    print(f"wrote {store} and {args.out / 'report.md'}", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
