@@ -96,7 +96,7 @@ TARGETS = {
                ("tests/test_rules_counting.py", "tests/test_methods.py"), "fixed", "neat or search"),
         Target("methods-neat", "cgpann/methods/neat.py", ("ask", "tell"),
                ("tests/test_rules_counting.py", "tests/test_methods.py"), "fixed", "neat"),
-        Target("env", "cgpann/envs.py", ("step", "reset"), ("tests/test_rules_env.py", "tests/test_envs.py"), "fixed"),
+        Target("env", "cgpann/envs.py", ("step", "reset"), ("tests/test_rules_env.py",), "fixed"),
         Target("starts", "cgpann/starts.py", (), ("tests/test_rules_starts.py",), "fixed"),
         Target("study-resume", "analysis/study.py", ("load_run", "champion_problem", "scan"),
                ("tests/test_rules_study.py", "tests/test_study.py"), "fixed", "resume or corrupt or champion"),

@@ -58,8 +58,10 @@ def test_fixed_and_random_starts_are_the_papers():
     for axis, half in ((0, 2.4), (2, 0.6), (4, 0.6)):
         assert np.all(np.abs(draws[:, axis]) < half) and np.abs(draws[:, axis]).max() > 0.99 * half
         assert abs(draws[:, axis].mean()) < 4 * half / math.sqrt(3 * 4000)  # uniform: sd a / sqrt(3)
-    with pytest.raises(ValueError, match="no fixed start"):
-        fixed_start("random")
+    assert random_start(rng).shape == (6,)
+    for bad in ("random", "bogus", "zz", ""):  # names on either side of "zero" and "canonical" in string order
+        with pytest.raises(ValueError, match="no fixed start"):
+            fixed_start(bad)
 
 
 # ---------------------------------------------------------------- generalization, counted independently
