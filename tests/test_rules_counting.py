@@ -25,7 +25,7 @@ from cgpann.experiment import RunConfig, run_evolution, run_evolution_reference,
 from cgpann.genome import Genome, GenomeSpec
 from cgpann.loop import Genotypes, run_search
 from cgpann.mutation import Mutation
-from cgpann.starts import ZERO
+from cgpann.starts import ZERO, random_start
 from cgpann.task import make_task
 
 GOAL = 1000
@@ -33,10 +33,13 @@ GOAL = 1000
 
 @numba.njit
 def scripted_episode(phys, ctrl, net, start, max_steps):
-    """The next scripted fitness: phys[0] counts the simulations, phys[1:] holds the script."""
-    i = int(phys[0])
-    phys[0] = i + 1
-    return min(int(phys[1 + i]), max_steps)
+    """The next scripted fitness: script[0] counts the simulations, script[1:] holds the script; starts logged."""
+    script, starts = phys
+    i = int(script[0])
+    script[0] = i + 1
+    if i < starts.shape[0]:
+        starts[i, :] = start
+    return min(int(script[1 + i]), max_steps)
 
 
 class ScriptedSim:
@@ -44,13 +47,19 @@ class ScriptedSim:
 
     def __init__(self, script, goal: int = GOAL, init: str = "zero", init_draw: str = "run") -> None:
         self.task = make_task("paper", goal=goal, init=init, init_draw=init_draw)
-        self.phys = np.concatenate([[0.0], np.asarray(script, dtype=np.float64), np.zeros(1000)])
-        self.starts: list[np.ndarray] = []
+        self.script = np.concatenate([[0.0], np.asarray(script, dtype=np.float64), np.zeros(1000)])
+        self.log = np.full((len(self.script), 6), np.nan)
+        self.phys = (self.script, self.log)
 
     @property
     def simulated(self) -> int:
         """Evaluations simulated so far."""
-        return int(self.phys[0])
+        return int(self.script[0])
+
+    @property
+    def starts(self) -> np.ndarray:
+        """The start state of every simulated evaluation, in order."""
+        return self.log[: self.simulated]
 
     def kernel(self):
         """(episode, phys) as Backend.kernel."""
@@ -58,8 +67,7 @@ class ScriptedSim:
 
     def evaluate(self, network, starts, max_steps=None):
         """The next scripted fitness, as Backend.evaluate for one start."""
-        self.starts.append(np.array(starts[0]))
-        return np.array([scripted_episode(self.phys, None, None, None, GOAL if max_steps is None else max_steps)])
+        return np.array([scripted_episode(self.phys, None, None, starts[0], GOAL if max_steps is None else max_steps)])
 
 
 SPEC = GenomeSpec(rows=5, cols=5, outputs=1)
@@ -132,9 +140,9 @@ def test_history_records_each_parent_change_at_its_count(loop):
 
 
 @pytest.mark.parametrize("loop", LOOPS)
-def test_a_later_equal_child_replaces_the_parent(loop):
-    # Ties go to the newest: after gen 1 the parent is child 4 (fitness 5, equal to the old parent). Its
-    # children are mutants of it, so with the skip off nothing is observable but the counts, which stay exact.
+def test_equal_fitness_is_no_parent_change_in_the_history(loop):
+    # Ties go to the newest genotype (tests/test_mutation_es.py), but the parent's fitness stays: the history
+    # (parent changes of fitness) holds only the first generation's record; counts stay exact.
     sim = ScriptedSim([5, 5, 5, 5, 5, 5, 5, 5, 5] + [0] * 50)
     counted, performed, best, history = LOOPS[loop](sim, max_evals=21)
     assert (counted, performed, best, history) == (21, 21, 5, [[5, 5]])
@@ -183,6 +191,20 @@ def test_compiled_skip_never_fires_with_a_start_drawn_per_evaluation():
     sim = ScriptedSim([1, 2, 3, 4, 5] + [0] * 400, init="random", init_draw="evaluation")
     counted, performed, _, _ = compiled(sim, max_evals=305, skip=True, start=None)
     assert (counted, performed, sim.simulated) == (305, 305, 305)
+    # each evaluation's start: the paper's range (x, theta1, theta2 uniform in +-2.4 m, +-0.6 rad, at rest),
+    # drawn from the start stream (seed + 1 in compiled()) in that order, as starts.random_start draws it
+    start_rng = np.random.default_rng(1)
+    assert np.array_equal(sim.starts, np.array([random_start(start_rng) for _ in range(305)]))
+    assert np.all(np.abs(sim.starts[:, 0]) < 2.4) and np.all(np.abs(sim.starts[:, [2, 4]]) < 0.6)
+    assert np.all(sim.starts[:, [1, 3, 5]] == 0.0) and sim.starts[:, 4].min() < -0.5 < 0.5 < sim.starts[:, 4].max()
+
+
+@pytest.mark.parametrize("loop", LOOPS)
+def test_a_fixed_start_is_the_start_of_every_evaluation(loop):
+    start = np.array([0.1, -0.2, 0.03, 0.0, -0.04, 0.5])
+    sim = ScriptedSim([1, 2, 3, 4, 5] + [0] * 50)
+    LOOPS[loop](sim, max_evals=17, start=start)
+    assert np.array_equal(sim.starts, np.tile(start, (17, 1)))
 
 
 @pytest.mark.parametrize("run", [run_evolution, run_evolution_reference], ids=["compiled", "python"])
