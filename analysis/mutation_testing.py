@@ -156,7 +156,7 @@ def run_target(t: Target, work: Path, sample: int | None, seed: int) -> dict:
     config.write_text(
         "[cosmic-ray]\n"
         f'module-path = "{t.module}"\n'
-        "timeout = 900.0\n"
+        f"timeout = {600.0 if t.numba == 'digest' else 180.0}\n"  # a hanging mutant counts as killed
         "excluded-modules = []\n"
         f'test-command = "{test_command(t)}"\n\n'
         '[cosmic-ray.distributor]\nname = "local"\n'

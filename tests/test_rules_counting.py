@@ -32,14 +32,35 @@ GOAL = 1000
 
 
 @numba.njit
+def fingerprint(fan_in, weights, omap, out):
+    """out = (nodes, sum over nodes j of (j + 1) * sum of its used weights, output map): which network it was."""
+    total = 0.0
+    for j in range(fan_in.shape[0]):
+        for c in range(fan_in[j]):
+            total += (j + 1) * weights[j, c]
+    out[0], out[1], out[2], out[3] = fan_in.shape[0], total, omap[0], omap[1]
+
+
+@numba.njit
 def scripted_episode(phys, ctrl, net, start, max_steps):
-    """The next scripted fitness: script[0] counts the simulations, script[1:] holds the script; starts logged."""
-    script, starts = phys
+    """The next scripted fitness: script[0] counts the simulations, script[1:] holds the script.
+
+    Logs each simulated evaluation: its start state (columns 0-5) and its network's fingerprint (6-9).
+    """
+    script, log = phys
     i = int(script[0])
     script[0] = i + 1
-    if i < starts.shape[0]:
-        starts[i, :] = start
+    if i < log.shape[0]:
+        log[i, :6] = start
+        fingerprint(net[1], net[3], net[7], log[i, 6:])
     return min(int(script[1 + i]), max_steps)
+
+
+def network_fingerprint(network) -> np.ndarray:
+    """fingerprint() of a Network."""
+    out = np.zeros(4)
+    fingerprint(network.fan_in, network.weights, np.asarray(network.output_map, dtype=np.float64), out)
+    return out
 
 
 class ScriptedSim:
@@ -48,7 +69,7 @@ class ScriptedSim:
     def __init__(self, script, goal: int = GOAL, init: str = "zero", init_draw: str = "run") -> None:
         self.task = make_task("paper", goal=goal, init=init, init_draw=init_draw)
         self.script = np.concatenate([[0.0], np.asarray(script, dtype=np.float64), np.zeros(1000)])
-        self.log = np.full((len(self.script), 6), np.nan)
+        self.log = np.full((len(self.script), 10), np.nan)
         self.phys = (self.script, self.log)
 
     @property
@@ -59,7 +80,12 @@ class ScriptedSim:
     @property
     def starts(self) -> np.ndarray:
         """The start state of every simulated evaluation, in order."""
-        return self.log[: self.simulated]
+        return self.log[: self.simulated, :6]
+
+    @property
+    def networks(self) -> np.ndarray:
+        """The fingerprint of every simulated network, in order."""
+        return self.log[: self.simulated, 6:]
 
     def kernel(self):
         """(episode, phys) as Backend.kernel."""
@@ -67,7 +93,8 @@ class ScriptedSim:
 
     def evaluate(self, network, starts, max_steps=None):
         """The next scripted fitness, as Backend.evaluate for one start."""
-        return np.array([scripted_episode(self.phys, None, None, starts[0], GOAL if max_steps is None else max_steps)])
+        net = network.arrays()
+        return np.array([scripted_episode(self.phys, None, net, starts[0], GOAL if max_steps is None else max_steps)])
 
 
 SPEC = GenomeSpec(rows=5, cols=5, outputs=1)
@@ -197,6 +224,25 @@ def test_compiled_skip_never_fires_with_a_start_drawn_per_evaluation():
     assert np.array_equal(sim.starts, np.array([random_start(start_rng) for _ in range(305)]))
     assert np.all(np.abs(sim.starts[:, 0]) < 2.4) and np.all(np.abs(sim.starts[:, [2, 4]]) < 0.6)
     assert np.all(sim.starts[:, [1, 3, 5]] == 0.0) and sim.starts[:, 4].min() < -0.5 < 0.5 < sim.starts[:, 4].max()
+
+
+def test_the_champion_is_the_first_genotype_with_the_best_fitness():
+    # fitness 5 first at the 2nd evaluation, again at the 5th and 7th: the best genotype is the 2nd's, in both
+    # loops, and the network the compiled loop simulates is the genotype's decoded network (output map 1, 0)
+    script = [1, 5, 2, 3, 5, 0, 5, 0, 0]
+    for loop in ("compiled", "python"):
+        sim = ScriptedSim(script)
+        rng, start_rng = np.random.default_rng(0), np.random.default_rng(1)
+        if loop == "compiled":
+            out = run_search(Genotypes(SPEC, MUTATION), sim, GOAL, 9, ZERO, rng, start_rng, False)
+            best = out.best
+        else:
+            es = OnePlusLambda(lambda r: Genome.random(SPEC, r), MUTATION, rng)
+            best = search(es, sim, GOAL, 9, ZERO, start_rng, False)[3]
+        prints = sim.networks
+        assert not np.array_equal(prints[1], prints[4]) and not np.array_equal(prints[1], prints[6])
+        assert np.array_equal(network_fingerprint(best.network()), prints[1]), loop
+        assert np.all(prints[:, 2:] == [1.0, 0.0])
 
 
 @pytest.mark.parametrize("loop", LOOPS)
