@@ -26,7 +26,9 @@ and powers; ``is`` comparisons; decorator removal, which leaves a numba function
 function in Python). ``--sample N`` runs N mutants per target drawn with ``--seed`` and
 marks the rest skipped (the report says how many). Results accumulate in
 ``OUT/results.json`` (one entry per target, replaced when the target is run again) and
-``OUT/report.md`` is rewritten from it.
+``OUT/report.md`` is rewritten from it. ``OUT/reasons.json`` maps ``"target:job"`` (the first
+8 characters of the job id) to what became of a survivor: the test that kills it since, or why
+it is left (an equivalent mutant, or one only a reproduction can see).
 """
 
 from __future__ import annotations
@@ -244,7 +246,7 @@ def report(results: dict, reasons: dict) -> str:
             continue
         lines += [f"### {name}", ""]
         for s in r["survivors"]:
-            why = reasons.get(f"{name}:{s['job']}", "not yet examined")
+            why = reasons.get(f"{name}:{s['job'][:8]}", "not yet examined")
             diff = "\n".join(
                 ln for ln in (s["diff"] or "").splitlines() if ln[:1] in "+-" and ln[:3] not in ("+++", "---")
             )
