@@ -3,14 +3,17 @@
     python -m analysis.review CHAMPION.json [--backend analytic|mujoco|both] [--init champion|zero|canonical|random]
                               [--steps N] [--rrd PATH | --spawn | --connect URL]
 
-Simulates the champion (file format ``cgpann-genome/1``) closed loop for up to N
-decisions (default: the champion's goal) and records its trajectory, the moving 3D
-scene and its network (see cgpann/recording.py). With ``--backend both`` the analytic
-and MuJoCo runs share the ``step``/``sim_time`` timelines, stand side by side in the
-3D scene, and ``difference/{x,theta1,theta2,force}`` plots MuJoCo minus analytic: a
-visual cross-validation of the two physics; the network is drawn once (one genome).
-Without ``--rrd``/``--spawn``/``--connect`` the recording goes to CHAMPION.rrd next to
-the champion file. Every option is checked before the file is touched, and the file is
+Simulates the champion (any champion file: ``cgpann-genome/1``, ``cgpann-network/1``
+from NEAT, CMA-ES or CoSyNE, ``cgpann-fixed-network/1``; read by
+cgpann.champion.load_champion) closed loop for up to N decisions (default: the
+champion's goal) and records its trajectory, the moving 3D scene and its network (see
+cgpann/recording.py). With ``--backend both`` the analytic and MuJoCo runs share the
+``step``/``sim_time`` timelines, stand side by side in the 3D scene, and
+``difference/{x,theta1,theta2,force}`` holds MuJoCo minus analytic: a visual
+cross-validation of the two physics; the network is drawn once (one genome). Without
+``--rrd``/``--spawn``/``--connect`` the recording goes to runs/review/CHAMPION.rrd under
+the current folder (never beside the champion: committed champions live in results/),
+and the closing line names the file. Every option is checked before the file is touched, and the file is
 written under a temporary name and renamed into place when complete, so a failed
 review never truncates an earlier recording. An unwritable path exits with status 2
 and one line naming it; ``--spawn`` where no viewer can start (no display), or
@@ -38,12 +41,22 @@ from cgpann.task import Task, task_of_champion
 
 SIDE_BY_SIDE = 0.6  # m between the two backends' tracks in the 3D scene
 DIVERGENCE = 1e-3  # |state difference| that counts as the trajectories parting
+DEFAULT_DIR = Path("runs") / "review"  # where a recording goes without --rrd (relative to the current folder)
+# the wide, translucent analytic line stays visible under MuJoCo's where the two agree
+LINE_WIDTHS = {"analytic": 4.0, "mujoco": 1.5}
+LINE_ALPHA = {"analytic": 150, "mujoco": 255}
+
+
+def default_rrd(champion: Path) -> Path:
+    """Where a review recording goes without --rrd: runs/review/STEM.rrd under the current folder."""
+    return DEFAULT_DIR / champion.with_suffix(".rrd").name
 
 
 def build_parser() -> argparse.ArgumentParser:
     """The command-line interface."""
     ap = argparse.ArgumentParser(prog="python -m analysis.review", description=__doc__.strip().splitlines()[0])
-    ap.add_argument("champion", type=Path, help="champion file (cgpann-genome/1 JSON)")
+    ap.add_argument("champion", type=Path,
+                    help="champion file of any method (cgpann-genome/1, cgpann-network/1 or cgpann-fixed-network/1)")
     ap.add_argument("--backend", choices=("analytic", "mujoco", "both"), default=None,
                     help="default: the backend the champion was evolved on")  # fmt: skip
     ap.add_argument("--integrator", choices=("rk4", "euler", "semi-implicit"), default=None,
@@ -55,7 +68,8 @@ def build_parser() -> argparse.ArgumentParser:
     add_task_arguments(ap, with_start=False, preset=None)  # default: the task recorded in the champion file
     ap.add_argument("--steps", type=positive_int, default=None, help="decisions to simulate (default: its goal)")
     sink = ap.add_mutually_exclusive_group()
-    sink.add_argument("--rrd", type=Path, default=None, help="save the recording here (default: CHAMPION.rrd)")
+    sink.add_argument("--rrd", type=Path, default=None,
+                      help=f"save the recording here (default: {DEFAULT_DIR}/CHAMPION.rrd under the current folder)")
     sink.add_argument("--spawn", action="store_true", help="open a local Rerun viewer")
     sink.add_argument("--connect", default=None, metavar="URL", help="stream to a running viewer")
     return ap
@@ -112,6 +126,24 @@ def divergence_step(a: np.ndarray, b: np.ndarray, threshold: float = DIVERGENCE)
     return int(over[0]) if len(over) else None
 
 
+def difference_lines(d: dict) -> str:
+    """What the review prints about MuJoCo - analytic (a summary's "difference" entry), in words."""
+    div = d["divergence_step"]
+    parts = (f"the states never part by more than {DIVERGENCE:g}" if div is None
+             else f"the states first part by more than {DIVERGENCE:g} at decision {div}")  # fmt: skip
+    sign, value = d["first_force_sign"], d["first_force_value"]
+    if sign is None and value is None:
+        forces = (f"the forces never differ in {d['forces_compared']} decisions "
+                  f"(none in sign, none by more than {recording.FORCE_TOLERANCE:g} N)")  # fmt: skip
+    else:
+        first = f"in sign at decision {sign}" if sign is not None else "never in sign"
+        by = (f"by more than {recording.FORCE_TOLERANCE:g} N (same sign) first at decision {value}" if value is not None
+              else f"never by more than {recording.FORCE_TOLERANCE:g} N with the same sign")  # fmt: skip
+        forces = f"the forces differ in {d['forces_differ']} of {d['forces_compared']} decisions: {first}, {by}"
+    return (f"MuJoCo - analytic over {d['rows']} states: max |dx| {d['max_abs']['x']:.3g} m, "
+            f"|dtheta1| {d['max_abs']['theta1']:.3g}, |dtheta2| {d['max_abs']['theta2']:.3g} rad; {parts}; {forces}")
+
+
 def review(
     genome: Genome, rec, backend: str | None = None, init: str = "champion", steps: int | None = None,
     integrator: str | None = None, seed: int = 0, sims: dict | None = None, model: str | None = None,
@@ -132,11 +164,15 @@ def review(
     labels, ranges = {}, {}
     for i, (name, sim) in enumerate(sims.items()):
         color = recording.BACKEND_COLORS.get(name)
-        colors = dict.fromkeys(("x", "theta1", "theta2", "force", "share"), color) if together else None
+        colors = None
+        if together:
+            line = (*color, LINE_ALPHA.get(name, 255)) if color else None
+            colors = dict.fromkeys(("x", "theta1", "theta2", "force", "share"), line)
         short = recording.BACKEND_NAMES.get(name, name)
         states, forces = recording.log_champion(rec, name, genome, sim, start=start, max_steps=steps,
                                                 offset=(0.0, i * SIDE_BY_SIDE, 0.0), label=short,
-                                                network=not together, colors=colors, cart_color=color)  # fmt: skip
+                                                network=not together, colors=colors, cart_color=color,
+                                                width=LINE_WIDTHS.get(name) if together else None)  # fmt: skip
         runs[name] = (states, forces)
         labels[name] = recording.backend_label(sim)
         ranges.update(recording.trajectory_ranges(name, states))
@@ -145,21 +181,30 @@ def review(
     task = next(iter(sims.values())).task
     if together:
         recording.log_network(rec, "", genome, task)
+    key = ""
     if len(runs) == 2:
         a, b = runs["analytic"], runs["mujoco"]
-        rows = recording.log_difference(rec, "difference", a, b, names=("mujoco", "analytic"))
+        div = divergence_step(a[0], b[0])
+        rows = recording.log_difference(rec, "difference", a, b, names=("MuJoCo", "analytic"),
+                                        marks=dict.fromkeys(recording.STATE_COLUMN, div))  # fmt: skip
         ranges.update(recording.difference_ranges("difference", a, b))
         n = rows
+        differ = recording.force_differences(a[1], b[1])
         summary["difference"] = {
             "rows": rows,
             "max_abs": {k: float(np.max(np.abs(b[0][:n, c] - a[0][:n, c]))) for k, c in recording.STATE_COLUMN.items()},
-            "divergence_step": divergence_step(a[0], b[0]),
-            "first_force_change": next((int(t) for t in np.flatnonzero(a[1][: n - 1] != b[1][: n - 1])[:1]), None),
+            "divergence_step": div,
+            "first_force_sign": recording.first_index(differ["sign"]),
+            "first_force_value": recording.first_index(differ["value"]),
+            "forces_differ": int(np.count_nonzero(differ["any"])),
+            "forces_compared": len(differ["any"]),
         }  # fmt: skip
+        key = " (lines: analytic wide blue, MuJoCo pink)"
     blueprint = recording.build_blueprint(
         list(runs), together=together, difference="difference" if len(runs) == 2 else None,
         genomes={"": genome} if together else dict.fromkeys(runs, genome), labels=labels,
-        network="" if together else None, task=task, ranges=ranges,
+        network="" if together else None, task=task, ranges=ranges, key=key, threshold=DIVERGENCE,
+        network_tab=not together,
     )  # fmt: skip
     recording.send_blueprint(rec, blueprint)
     return summary
@@ -177,7 +222,7 @@ def main(argv: list[str] | None = None) -> int:
         ap.error(str(err))
     rrd = args.rrd
     if rrd is None and not args.spawn and args.connect is None:
-        rrd = args.champion.with_suffix(".rrd")
+        rrd = default_rrd(args.champion)
     try:
         rec = recording.open_recording(rrd, spawn=args.spawn, connect=args.connect, app_id="cgpann-review")
     except recording.ViewerUnavailable as err:
@@ -186,6 +231,8 @@ def main(argv: list[str] | None = None) -> int:
     except OSError as err:  # one line: the path and why
         print(f"{ap.prog}: error: {err}", file=sys.stderr)
         return 2
+    if args.rrd is None and rrd is not None:
+        print(f"no --rrd: writing the recording to {rrd} (under the current folder)")
     t0 = time.perf_counter()
     try:
         summary = review(genome, rec, args.backend, args.init, args.steps, args.integrator, args.seed, sims=sims)
@@ -205,11 +252,7 @@ def main(argv: list[str] | None = None) -> int:
         )
     d = summary.get("difference")
     if d:
-        div = d["divergence_step"]
-        print(f"mujoco - analytic over {d['rows']} rows: max |dx| {d['max_abs']['x']:.3g} m, "
-              f"|dtheta1| {d['max_abs']['theta1']:.3g}, |dtheta2| {d['max_abs']['theta2']:.3g} rad; "
-              f"states part by > {DIVERGENCE:g} at decision {div if div is not None else 'never'}, "
-              f"first different force at {d['first_force_change']}")  # fmt: skip
+        print(difference_lines(d))
     if rrd is not None:
         print(f"logged to {rrd} in {wall:.2f} s ({Path(rrd).stat().st_size} bytes); open it with: rerun {rrd}")
     elif viewer_ok:

@@ -49,6 +49,8 @@ APP_ID = "cgpann"
 DEFAULT_PORT = 9876
 CONNECT_TIMEOUT = 5.0  # s a --connect viewer has to accept the stream
 SHARE_WINDOW = 50  # decisions (1 s) of the sliding push share / mean force
+LONG_WINDOW = 500  # decisions (10 s) of the whole-run push share / mean force
+FORCE_TOLERANCE = 1e-6  # N: two forces of the same sign closer than this are the same force (round-off)
 
 
 @functools.cache
@@ -268,11 +270,11 @@ def log_progress(
     rec: rr.RecordingStream, run_label: str, history: Sequence[Sequence[float]], end: int | None = None,
     color: Sequence[int] | None = None,
 ) -> None:  # fmt: skip
-    """Parent fitness against evaluations for one run, at ``progress/RUN_LABEL``.
+    """Parent fitness against evaluations for one run, as a step series at ``progress/RUN_LABEL``.
 
-    Logged twice: as a step series on the ``evaluations`` timeline, and as a static
-    bar chart (one bar per parent, from the evaluation that found it to the next one,
-    the last to ``end``) that shows whatever timeline the viewer is on.
+    The series is on the ``evaluations`` timeline (for tools and the timeline view); the
+    progress tab draws the same history as a chart on fixed axes (:func:`log_progress_charts`).
+    ``end`` is accepted for symmetry with the chart and otherwise unused.
     """
     h = np.asarray(history, dtype=np.float64).reshape(-1, 2)
     if len(h) == 0:
@@ -282,11 +284,89 @@ def log_progress(
     rec.log(path, rr.SeriesLines(names=str(run_label), colors=[color], interpolation_mode="StepAfter"), static=True)
     rec.send_columns(path, indexes=[rr.TimeColumn("evaluations", sequence=h[:, 0].astype(np.int64))],
                      columns=rr.Scalars.columns(scalars=h[:, 1]))  # fmt: skip
-    ev = h[:, 0]
-    stop = max(float(end) if end is not None else ev[-1] + 1.0, ev[-1] + 1.0)
-    widths = np.diff(np.append(ev, stop))
-    widths[-1] = max(widths[-1], 0.004 * stop)  # the run's last parent stays visible at any zoom
-    rec.log(path, rr.BarChart(h[:, 1], abscissa=ev, widths=widths, color=(*color, 170)), static=True)
+
+
+def nice_ticks(top: float, count: int = 4) -> list[float]:
+    """Round tick values 0, s, 2s, ... up to ``top`` (s = 1, 2, 2.5 or 5 times a power of ten, about ``count`` steps)."""
+    if top <= 0:
+        return [0.0]
+    raw = top / count
+    k = 10.0 ** np.floor(np.log10(raw))
+    step = next(c * k for c in (1.0, 2.0, 2.5, 5.0, 10.0) if c * k >= raw * 0.999)
+    return [float(v) for v in np.arange(0.0, top + 1e-9 * top, step)]
+
+
+def tick_text(v: float) -> str:
+    """A tick label: 20000 -> "20k", 2500 -> "2.5k", 500 -> "500"."""
+    if abs(v) >= 1000:
+        return f"{v / 1000:g}k"
+    return f"{v:g}"
+
+
+CHART_W, CHART_H = 16.0, 9.0  # the drawn progress chart's plot area, in its own units
+PROGRESS_ENTITY = "progress_chart"
+
+
+def progress_bounds() -> tuple[tuple[float, float], tuple[float, float]]:
+    """(x range, y range) of a drawn progress chart with its tick labels and axis titles."""
+    return (-2.6, CHART_W + 4.0), (-CHART_H - 1.6, 2.2)
+
+
+def progress_chart_lines(history: Sequence[Sequence[float]], end: float, x_max: float, goal: float) -> np.ndarray:
+    """The chart points of a parent-fitness step curve: each parent from the evaluation that found it to the next."""
+    h = np.asarray(history, dtype=np.float64).reshape(-1, 2)
+    pts = []
+    for i, (ev, fit) in enumerate(h):
+        nxt = h[i + 1, 0] if i + 1 < len(h) else max(float(end), ev)
+        pts += [(ev, fit), (nxt, fit)]
+    pts = np.asarray(pts, dtype=np.float64)
+    return np.column_stack((pts[:, 0] / x_max * CHART_W, -pts[:, 1] / goal * CHART_H))
+
+
+def log_progress_charts(rec: rr.RecordingStream, runs: Sequence[Mapping], goal: float, one_chart: bool = False) -> None:
+    """Every run's parent fitness against evaluations, drawn on shared fixed axes (static, any timeline shows it).
+
+    ``runs``: dicts with label, history ([[evaluations, parent fitness], ...]), end (the
+    run's evaluations), success and color. Each run gets a chart at
+    ``progress_chart/LABEL`` (``one_chart``: all runs in ``progress_chart/all``), all
+    with the same axes (0 to the longest run's evaluations, 0 to the goal), tick labels,
+    axis titles and the run's end marked: a green dot "goal at N" or a red cross "failed".
+    Drawn, not plotted: Rerun 0.41's bar and time-series charts have no axis titles and
+    cannot share a fixed x range on a timeline that is not the one the viewer is on.
+    """
+    if not runs:
+        return
+    x_max = float(max(max(r["end"], r["history"][-1][0] if len(r["history"]) else 0) for r in runs)) or 1.0
+    xt, yt = nice_ticks(x_max), nice_ticks(float(goal))
+    groups = [("all", list(runs))] if one_chart else [(str(r["label"]), [r]) for r in runs]
+    for name, members in groups:
+        base = f"{PROGRESS_ENTITY}/{rr.escape_entity_path_part(name)}"
+        grid = [[(x / x_max * CHART_W, 0.0), (x / x_max * CHART_W, -CHART_H)] for x in xt[1:]]
+        grid += [[(0.0, -y / goal * CHART_H), (CHART_W, -y / goal * CHART_H)] for y in yt[1:]]
+        rec.log(f"{base}/grid", rr.LineStrips2D(grid, colors=[(60, 60, 60)], radii=[-0.5], draw_order=0.1), static=True)
+        rec.log(f"{base}/axes", rr.LineStrips2D([[(0.0, -CHART_H), (0.0, 0.0), (CHART_W, 0.0)]], colors=[(180, 180, 180)],
+                                               radii=[-1.0], draw_order=0.2), static=True)  # fmt: skip
+        ticks = [(x / x_max * CHART_W, 0.55) for x in xt] + [(-1.2, -y / goal * CHART_H) for y in yt]
+        rec.log(f"{base}/ticks", rr.Points2D(ticks, radii=[-0.1], colors=[(200, 200, 200)],
+                                             labels=[tick_text(x) for x in xt] + [tick_text(y) for y in yt],
+                                             show_labels=True, draw_order=0.3), static=True)  # fmt: skip
+        rec.log(f"{base}/titles", rr.Points2D([(CHART_W / 2.0, 1.5), (3.0, -CHART_H - 0.9)], radii=[-0.1],
+                                              colors=[(220, 220, 220)],
+                                              labels=["evaluations", f"parent fitness (decisions balanced, goal {goal:g})"],
+                                              show_labels=True, draw_order=0.3), static=True)  # fmt: skip
+        for r in members:
+            part = rr.escape_entity_path_part(str(r["label"])) if one_chart else "run"
+            color = tuple(r["color"])
+            line = progress_chart_lines(r["history"], r["end"], x_max, goal)
+            rec.log(f"{base}/{part}/curve", rr.LineStrips2D([line], colors=[color], radii=[-1.6], labels=[str(r["label"])],
+                                                            show_labels=False, draw_order=1.0), static=True)  # fmt: skip
+            last = line[-1]
+            best = r["history"][-1][1] if len(r["history"]) else 0
+            text = f"goal at {r['end']:,}" if r["success"] else f"failed: best {best:g} after {r['end']:,}"
+            mark = (90, 220, 110) if r["success"] else FAILURE_COLOR
+            rec.log(f"{base}/{part}/end", rr.Points2D([tuple(last)], radii=[-5.0], colors=[mark],
+                                                      labels=[f"{r['label']}: {text}" if one_chart else text],
+                                                      show_labels=True, draw_order=2.0), static=True)  # fmt: skip
 
 
 def sliding_mean(values: np.ndarray, window: int) -> np.ndarray:
@@ -308,8 +388,9 @@ def log_trajectory(
     rec: rr.RecordingStream, prefix: str, states: np.ndarray, forces: np.ndarray,
     dt: float = TASK.decision_interval, label: str | None = None, colors: Mapping[str, Sequence[int]] | None = None,
     force_mode: str | None = None, window: int = SHARE_WINDOW, force_magnitude: float = TASK.force,
+    width: float | None = None,
 ) -> None:  # fmt: skip
-    """Cart position, both pole angles (T+1 rows), the force and its sliding summary (T rows) as columns.
+    """Cart position, both pole angles (T+1 rows), the force and its sliding summaries (T rows) as columns.
 
     Row t of ``PREFIX/trajectory/{x,theta1,theta2}`` is the state after t decisions;
     row t of ``PREFIX/trajectory/force`` is the force held during decision t. Every
@@ -317,9 +398,11 @@ def log_trajectory(
     a pixel still shows their full range (Rerun's default averages a +-10 N bang-bang
     force to a flat 0). Row t of ``push_share`` (bang-bang) is the percentage of +F
     decisions among decisions t-window+1..t; of ``mean_force`` (continuous) their
-    mean force. ``colors`` maps series names (x, theta1, theta2, force, share) to RGB;
-    ``force_mode`` (the task's "bang-bang" or "continuous"; default: read from the
-    forces, bang-bang if all are +-``force_magnitude``) picks the summary.
+    mean force. ``push_share_long`` / ``mean_force_long`` are the same over LONG_WINDOW
+    decisions (10 s), which stay readable when a plot shows 100,000 decisions. ``colors``
+    maps series names (x, theta1, theta2, force, share) to RGB; ``force_mode`` (the
+    task's "bang-bang" or "continuous"; default: read from the forces, bang-bang if all
+    are +-``force_magnitude``) picks the summary; ``width`` is the line width in UI points.
     """
     states = np.asarray(states, dtype=np.float64)
     forces = np.asarray(forces, dtype=np.float64).reshape(-1)
@@ -328,26 +411,28 @@ def log_trajectory(
     label = label or prefix
     col = {"x": COLORS["x"], "theta1": COLORS["pole1"], "theta2": COLORS["pole2"], "force": COLORS["force"],
            "share": COLORS["share"], **(colors or {})}  # fmt: skip
+    widths = [float(width)] if width is not None else None
     for name, c in STATE_COLUMN.items():
         path = f"{prefix}/trajectory/{name}"
-        rec.log(path, rr.SeriesLines(names=f"{label}: {name}", colors=[col[name]], aggregation_policy="MinMax"),
-                static=True)  # fmt: skip
+        rec.log(path, rr.SeriesLines(names=f"{label}: {name}", colors=[col[name]], aggregation_policy="MinMax",
+                                     widths=widths), static=True)  # fmt: skip
         rec.send_columns(path, indexes=_times(len(states), dt), columns=rr.Scalars.columns(scalars=states[:, c]))
     if not len(forces):
         return
     path = f"{prefix}/trajectory/force"
     rec.log(path, rr.SeriesLines(names=f"{label}: force", colors=[col["force"]], interpolation_mode="StepAfter",
-                                 aggregation_policy="MinMax"), static=True)  # fmt: skip
+                                 aggregation_policy="MinMax", widths=widths), static=True)  # fmt: skip
     rec.send_columns(path, indexes=_times(len(forces), dt), columns=rr.Scalars.columns(scalars=forces))
     mode = force_mode or force_mode_of(forces, force_magnitude)
-    if mode == "bang-bang":
-        path, name = f"{prefix}/trajectory/push_share", "% +F"
-        summary = 100.0 * sliding_mean(forces > 0, window)
-    else:
-        path, name, summary = f"{prefix}/trajectory/mean_force", "mean force", sliding_mean(forces, window)
-    rec.log(path, rr.SeriesLines(names=f"{label}: {name}", colors=[col["share"]], aggregation_policy="MinMax"),
-            static=True)  # fmt: skip
-    rec.send_columns(path, indexes=_times(len(forces), dt), columns=rr.Scalars.columns(scalars=summary))
+    for win, tail in ((window, ""), (LONG_WINDOW, "_long")):
+        if mode == "bang-bang":
+            path, name = f"{prefix}/trajectory/push_share{tail}", "% +F"
+            summary = 100.0 * sliding_mean(forces > 0, win)
+        else:
+            path, name, summary = f"{prefix}/trajectory/mean_force{tail}", "mean force", sliding_mean(forces, win)
+        rec.log(path, rr.SeriesLines(names=f"{label}: {name}, {win * dt:g} s", colors=[col["share"]],
+                                     aggregation_policy="MinMax", widths=widths), static=True)  # fmt: skip
+        rec.send_columns(path, indexes=_times(len(forces), dt), columns=rr.Scalars.columns(scalars=summary))
 
 
 def _pole_quaternions(theta: np.ndarray) -> np.ndarray:
@@ -369,7 +454,8 @@ def log_scene(
     ``cart_color`` and ``label`` (shown on the cart) tell two rigs apart.
     Entities: ``scene/track``, ``scene/cart`` (translation per step), ``scene/cart/poleI``
     (hinge position, static) and ``scene/cart/poleI/rod`` (rotation per step), and
-    ``scene/cart/force`` (an arrow, 0.3 m long at ``force_magnitude``).
+    ``scene/cart/force`` (an arrow, 0.3 m long at ``force_magnitude``), ``scene/marks``
+    (a line across the track every 0.5 m, the centre brighter) and ``scene/cart/label``.
     """
     states = np.asarray(states, dtype=np.float64)
     n = len(states)
@@ -380,10 +466,20 @@ def log_scene(
         centers=geo["track_centers"], half_sizes=geo["track_half_sizes"],
         colors=[COLORS["track"], COLORS["stop"], COLORS["stop"]], fill_mode="solid",
     ), static=True)  # fmt: skip
+    # a mark every 0.5 m along the track, so the track is seen sliding by under the followed cart
+    top = geo["track_centers"][0][2] + geo["track_half_sizes"][0][2]
+    half = geo["track_half_sizes"][0]
+    marks = np.arange(-np.floor(half[0] / 0.5) * 0.5, half[0] + 1e-9, 0.5)
+    rec.log(f"{root}/marks", rr.LineStrips3D(
+        [[(m, -half[1], top + 0.002), (m, half[1], top + 0.002)] for m in marks],
+        colors=[(235, 235, 235) if abs(m) < 1e-9 else (170, 170, 170) for m in marks], radii=[0.006],
+    ), static=True)  # fmt: skip
     cart = f"{root}/cart"
-    box = {"labels": [label], "show_labels": True} if label else {}
     rec.log(cart, rr.Boxes3D(half_sizes=[geo["cart_half_size"]], colors=[tuple(cart_color or COLORS["cart"])],
-                             fill_mode="solid", **box), static=True)  # fmt: skip
+                             fill_mode="solid"), static=True)  # fmt: skip
+    if label:  # above the rig, in light text (on the cart, its own colour made it unreadable)
+        rec.log(f"{cart}/label", rr.Points3D([(0.0, 0.0, 1.25)], radii=[0.001], colors=[(230, 230, 230)],
+                                             labels=[label], show_labels=True), static=True)  # fmt: skip
     translation = np.zeros((n, 3))
     translation[:, 0] = states[:, 0]
     rec.send_columns(cart, indexes=_times(n, dt), columns=rr.Transform3D.columns(translation=translation))
@@ -403,6 +499,58 @@ def log_scene(
         rec.log(arrow, rr.Arrows3D.from_fields(origins=[(0.0, 0.0, 0.0)], colors=[COLORS["force"]],
                                                radii=[0.012]), static=True)  # fmt: skip
         rec.send_columns(arrow, indexes=_times(len(f), dt), columns=rr.Arrows3D.columns(vectors=vec))
+
+
+def failure_of(states: np.ndarray, task: Task, asked: int) -> dict | None:
+    """How a run of fewer than ``asked`` decisions failed: {"step", "variable", "value", "limit"}, or None.
+
+    The last state is the one past a limit: the cart beyond +-track_limit, or a pole
+    beyond +-angle_limit (the first such, in the order x, theta1, theta2).
+    """
+    states = np.asarray(states, dtype=np.float64)
+    if len(states) - 1 >= asked:
+        return None
+    last = states[-1]
+    limits = {"x": task.track_limit, "theta1": task.angle_limit, "theta2": task.angle_limit}
+    for name, c in STATE_COLUMN.items():
+        lim = limits[name]
+        if lim is not None and abs(last[c]) > lim:
+            return {"step": len(states) - 1, "variable": name, "value": float(last[c]), "limit": float(lim)}
+    return {"step": len(states) - 1, "variable": None, "value": None, "limit": None}
+
+
+FAILURE_COLOR = (255, 60, 60)
+UNITS = {"x": "m", "theta1": "rad", "theta2": "rad"}
+
+
+def failure_text(failure: dict) -> str:
+    """One line saying where and why a run failed, e.g. "failed at decision 1127: theta1 -0.63 rad, limit +-0.628"."""
+    head = f"failed at decision {failure['step']}"
+    name = failure["variable"]
+    if name is None:
+        return head
+    return f"{head}: {name} {failure['value']:+.3g} {UNITS[name]}, limit +-{failure['limit']:.3g}"
+
+
+def log_failure(rec: rr.RecordingStream, prefix: str, failure: dict, dt: float = TASK.decision_interval) -> None:
+    """Mark where a run failed: a red cross on the plot of the variable past its limit, a red line in the scene.
+
+    ``PREFIX/trajectory/failure/NAME`` (a point at the failing decision) and
+    ``PREFIX/scene/cart/failure`` (a label above the rig from that decision on).
+    """
+    step, name = int(failure["step"]), failure["variable"]
+    text = failure_text(failure)
+    times = _times(1, dt, start=step)
+    if name is not None:
+        path = f"{prefix}/trajectory/failure/{name}"
+        rec.log(path, rr.SeriesPoints(names=text, colors=[FAILURE_COLOR], markers="cross", marker_sizes=[9.0]),
+                static=True)  # fmt: skip
+        rec.send_columns(path, indexes=times, columns=rr.Scalars.columns(scalars=[failure["value"]]))
+    rec.set_time("step", sequence=step)
+    rec.set_time("sim_time", duration=step * float(dt))
+    rec.log(f"{prefix}/scene/cart/failure", rr.Points3D([(0.0, 0.0, 1.4)], radii=[0.001], colors=[FAILURE_COLOR],
+                                                        labels=[text.upper()], show_labels=True))  # fmt: skip
+    rec.reset_time()
 
 
 def _graph_of(champion) -> tuple:
@@ -499,9 +647,32 @@ def _node_color(node: dict) -> tuple[int, int, int]:
     return COLORS.get(fn) or COLORS["sigmoid" if "sigmoid" in fn else "tanh"]
 
 
+EDGE_MAX = 6.0  # UI points: the widest connection
+
+
 def edge_radius(weight: float) -> float:
-    """Line radius of a connection in UI points (negative, as Rerun takes them): wider for larger |w|."""
-    return -(0.4 + 1.8 * min(abs(weight), 1.0))
+    """Line radius of a connection in UI points (negative, as Rerun takes them): 0.4 + 1.2 log2(1 + |w|), at most 6.
+
+    Logarithmic, so it keeps growing past |w| = 1 (NEAT weights reach |w| = 30):
+    |w| = 0.1: 0.57, 1: 1.6, 2.4: 2.5, 28: 6 (capped).
+    """
+    return -min(0.4 + 1.2 * float(np.log2(1.0 + abs(weight))), EDGE_MAX)
+
+
+def edge_offsets(edges: Sequence[dict], spacing: float = 0.09) -> list[float]:
+    """Sideways offset of each edge: connections repeated between the same two nodes are drawn side by side.
+
+    The k edges of one (source, target) pair get offsets spacing * (i - (k - 1) / 2); a
+    single edge gets 0. (Overlaid, a positive and a negative one blended to purple.)
+    """
+    groups: dict[tuple, list[int]] = {}
+    for i, e in enumerate(edges):
+        groups.setdefault((e["source"], e["target"]), []).append(i)
+    out = [0.0] * len(edges)
+    for idx in groups.values():
+        for j, i in enumerate(idx):
+            out[i] = spacing * (j - (len(idx) - 1) / 2.0)
+    return out
 
 
 def network_bounds(nodes: Sequence[dict]) -> tuple[tuple[float, float], tuple[float, float]]:
@@ -537,9 +708,12 @@ def log_network(rec: rr.RecordingStream, prefix: str, genome: Genome, task: Task
         a = np.array([pos[e["source"]] for e in conn])
         b = np.array([pos[e["target"]] for e in conn])
         d = b - a
-        gap = 0.18 / np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-9)  # stop short of the node
+        length = np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-9)
+        normal = np.column_stack((-d[:, 1], d[:, 0])) / length
+        side = np.asarray(edge_offsets(conn))[:, None] * normal
+        gap = 0.2 / length  # start and stop short of the nodes (and their labels)
         rec.log(f"{base}/weights/edges", rr.Arrows2D(
-            origins=a, vectors=d * (1.0 - gap),
+            origins=a + d * gap + side, vectors=d * (1.0 - 2.0 * gap),
             colors=[(*COLORS["positive" if e["weight"] >= 0 else "negative"], 210) for e in conn],
             radii=[edge_radius(e["weight"]) for e in conn],
             labels=[f"{e['weight']:+.3f}" for e in conn], show_labels=False, draw_order=1.0,
@@ -573,8 +747,10 @@ def log_network(rec: rr.RecordingStream, prefix: str, genome: Genome, task: Task
     lines = [*head[:-1], head[-1] + f"fitness {meta.get('fitness', '?')}, "
              f"seed {meta.get('seed', '?')}, evolved on {meta.get('physics', {}).get('backend', '?')}", "",
              f"Task: {task.describe()}; {u}; {task.decision_rule()}", "",
-             "Arrows: blue = positive weight, red = negative, width = |weight|; "
-             "inputs on the left, neurons by depth, outputs and the force on the right.", "",
+             "Arrows: blue = positive weight, red = negative, width grows with log(1 + |weight|) "
+             "(|w| = 1: 1.6 pt, 2.4: 2.5 pt, 28 and more: 6 pt); two connections between the same "
+             "two nodes are drawn side by side. Inputs on the left, neurons by depth, outputs and the "
+             "force on the right.", "",
              "| from | to | weight |", "|---|---|---|"]  # fmt: skip
     lines += [f"| {label[e['source']]} | {label[e['target']]} | {e['weight']:+.4f} |" for e in conn]
     lines += [
@@ -588,7 +764,8 @@ def backend_label(backend) -> str:
     d = backend.describe()
     name = BACKEND_NAMES.get(d.get("backend"), str(d.get("backend")))
     task = getattr(backend, "task", None) or Task()
-    extra = [f"{d.get('cart_friction', task.cart_friction)} cart friction", f"{task.force} force"]
+    friction = d.get("cart_friction", task.cart_friction)
+    extra = ["no cart friction" if friction == "off" else f"{friction} cart friction", f"{task.force} force"]
     if d.get("equations", task.equations) != "correct":
         extra.append(f"{task.equations} equations: gravity reversed")
     return f"{name} ({', '.join([str(d.get('integrator')), *extra])})"
@@ -598,10 +775,12 @@ def log_champion(
     rec: rr.RecordingStream, prefix: str, genome: Genome, backend, start: np.ndarray | None = None,
     max_steps: int | None = None, offset: Sequence[float] = (0.0, 0.0, 0.0), label: str | None = None,
     network: bool = True, colors: Mapping[str, Sequence[int]] | None = None, cart_color: Sequence[int] | None = None,
+    width: float | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
     """Simulate a champion (start: ``meta["start_state"]`` or zeros) and log trajectory, scene and network.
 
-    The backend's task sets the force rule the recording shows.
+    The backend's task sets the force rule the recording shows; a run that stops before
+    ``max_steps`` gets its failure marked (:func:`log_failure`). ``width``: line width of its series.
 
     ``network=False`` leaves the network out (log it once with :func:`log_network`
     when several backends run the same genome).
@@ -613,33 +792,82 @@ def log_champion(
     task = getattr(backend, "task", None) or Task()
     states, forces = backend.trajectory(genome.network(), np.asarray(start, dtype=np.float64), max_steps)
     log_trajectory(rec, prefix, states, forces, label=label, colors=colors, force_mode=task.force,
-                   force_magnitude=task.force_magnitude)  # fmt: skip
+                   force_magnitude=task.force_magnitude, width=width)  # fmt: skip
     log_scene(rec, prefix, states, forces, offset=offset, cart_color=cart_color, label=label,
               force_magnitude=task.force_magnitude)  # fmt: skip
+    failure = failure_of(states, task, max_steps)
+    if failure is not None:
+        log_failure(rec, prefix, failure)
     if network:
         log_network(rec, prefix, genome, task)
     return states, forces
 
 
+def force_differences(fa: np.ndarray, fb: np.ndarray, tolerance: float = FORCE_TOLERANCE) -> dict[str, np.ndarray]:
+    """Where two force sequences differ over their common length: {"sign": mask, "value": mask, "any": mask}.
+
+    "sign": the forces push opposite ways (or one is zero and the other not); "value":
+    the same sign but more than ``tolerance`` N apart (round-off, e.g. 1e-12 N between two
+    continuous forces from states 1e-13 apart, does not count).
+    """
+    m = min(len(fa), len(fb))
+    a, b = np.asarray(fa[:m], dtype=np.float64), np.asarray(fb[:m], dtype=np.float64)
+    sign = np.sign(a) != np.sign(b)
+    value = ~sign & (np.abs(a - b) > tolerance)
+    return {"sign": sign, "value": value, "any": sign | value}
+
+
+def first_index(mask: np.ndarray) -> int | None:
+    """The first index where mask is True, or None."""
+    idx = np.flatnonzero(mask)
+    return int(idx[0]) if len(idx) else None
+
+
 def log_difference(
     rec: rr.RecordingStream, path: str, a: tuple[np.ndarray, np.ndarray], b: tuple[np.ndarray, np.ndarray],
-    names: tuple[str, str] = ("b", "a"), dt: float = TASK.decision_interval,
+    names: tuple[str, str] = ("b", "a"), dt: float = TASK.decision_interval, window: int = SHARE_WINDOW,
+    marks: Mapping[str, int | None] | None = None,
 ) -> int:  # fmt: skip
-    """Log b - a (states and forces) over the common length at ``PATH/{x,theta1,theta2,force}``; return rows."""
+    """Log b - a over the common length at ``PATH/{x,theta1,theta2,force}`` and where the forces differ; return rows.
+
+    ``PATH/force_differs`` is the percentage of decisions among the last ``window`` whose
+    forces differ (:func:`force_differences`: in sign, or by more than round-off) and
+    ``PATH/force_differs/first`` a point at the first such decision. ``marks`` ({state
+    name: decision}) puts a point on a state difference's plot (e.g. where the states part).
+    """
     (sa, fa), (sb, fb) = a, b
     n = min(len(sa), len(sb))
     colors = {"x": COLORS["x"], "theta1": COLORS["pole1"], "theta2": COLORS["pole2"]}
     for name, col in STATE_COLUMN.items():
         p = f"{path}/{name}"
+        diff = sb[:n, col] - sa[:n, col]
         rec.log(p, rr.SeriesLines(names=f"{name}: {names[0]} - {names[1]}", colors=[colors[name]],
                                   aggregation_policy="MinMax"), static=True)  # fmt: skip
-        rec.send_columns(p, indexes=_times(n, dt), columns=rr.Scalars.columns(scalars=sb[:n, col] - sa[:n, col]))
+        rec.send_columns(p, indexes=_times(n, dt), columns=rr.Scalars.columns(scalars=diff))
+        step = (marks or {}).get(name)
+        if step is not None and step < n:
+            rec.log(f"{p}/mark", rr.SeriesPoints(names=f"states part at decision {step}", colors=[(255, 255, 255)],
+                                                 markers="cross", marker_sizes=[8.0]), static=True)  # fmt: skip
+            rec.send_columns(f"{p}/mark", indexes=_times(1, dt, start=step),
+                             columns=rr.Scalars.columns(scalars=[diff[step]]))  # fmt: skip
     m = min(len(fa), len(fb))
     if m:
         p = f"{path}/force"
         rec.log(p, rr.SeriesLines(names=f"force: {names[0]} - {names[1]}", colors=[COLORS["force"]],
                                   interpolation_mode="StepAfter", aggregation_policy="MinMax"), static=True)  # fmt: skip
         rec.send_columns(p, indexes=_times(m, dt), columns=rr.Scalars.columns(scalars=fb[:m] - fa[:m]))
+        differs = force_differences(fa, fb)["any"]
+        p = f"{path}/force_differs"
+        rec.log(p, rr.SeriesLines(names=f"% of decisions whose forces differ, last {window * dt:g} s",
+                                  colors=[COLORS["force"]], aggregation_policy="MinMax"), static=True)  # fmt: skip
+        rec.send_columns(p, indexes=_times(m, dt), columns=rr.Scalars.columns(scalars=100.0 * sliding_mean(differs, window)))
+        first = first_index(differs)
+        if first is not None:
+            rec.log(f"{p}/first", rr.SeriesPoints(names=f"first different force: decision {first}",
+                                                  colors=[(255, 255, 255)], markers="cross", marker_sizes=[8.0]),
+                    static=True)  # fmt: skip
+            rec.send_columns(f"{p}/first", indexes=_times(1, dt, start=first),
+                             columns=rr.Scalars.columns(scalars=[100.0 * sliding_mean(differs, window)[first]]))  # fmt: skip
     return n
 
 
@@ -647,21 +875,23 @@ def log_difference(
 
 
 WINDOW = 250  # decisions (5 s) either side of the time cursor in the replay plots
+NICE = (1.15, 1.6, 2.3, 3.45, 4.6, 11.5)  # half ranges (times a power of ten) whose power-of-ten ticks get labels
 
 
 def nice_half_range(*arrays: np.ndarray, floor: float = 1e-6) -> float:
-    """A plot's +-range covering 110% of the 99.9th percentile of |values|, chosen so the plot shows tick labels.
+    """A plot's +-range covering every finite |value| with room above, chosen so the plot labels its ticks.
 
-    The viewer labels ticks only at powers of ten, and only where they are about 17 px
-    apart; a plot some 120 px high labels its ticks when the range is 1.08, 1.6, 2.16
-    or 3 times a power of ten (+-0.54, say, shows nothing but "0").
+    The viewer (Rerun 0.41) labels ticks only at powers of ten, and only where they are
+    more than about 20 px apart (seen: 18 px apart unlabelled, 26 px labelled): the plots,
+    two to a row, some 270 px high, label the ticks of a +-(1.15 .. 4.6) x 10^k range at
+    10^k. The top tick sits at least 13% below the edge, so its label is not cut.
     """
     vals = [np.abs(np.asarray(a, dtype=np.float64).ravel()) for a in arrays if np.size(a)]
     v = np.concatenate(vals) if vals else np.zeros(1)
     v = v[np.isfinite(v)]
-    m = max(float(np.percentile(v, 99.9)) if len(v) else 0.0, floor) * 1.1
-    k = 10.0 ** np.floor(np.log10(m))
-    return float(next(c * k for c in (1.08, 1.6, 2.16, 3.0, 10.8) if c * k >= m))
+    m = max(float(np.max(v)) if len(v) else 0.0, floor) * 1.02
+    k = 10.0 ** np.floor(np.log10(m / NICE[0]))
+    return float(next((c * k for c in NICE if c * k >= m), NICE[-1] * k))
 
 
 def trajectory_ranges(prefix: str, states: np.ndarray) -> dict[str, float]:
@@ -687,11 +917,12 @@ def _time_axis(window: int | None):
 
 
 class _Layout:
-    """What the views need to know beyond entity paths: the task (limits, force rule) and data ranges."""
+    """What the views need to know beyond entity paths: the task (limits, force rule), data ranges, colour keys."""
 
-    def __init__(self, task: Task | None, ranges: Mapping[str, float] | None) -> None:
+    def __init__(self, task: Task | None, ranges: Mapping[str, float] | None, key: str = "") -> None:
         self.task = task or Task()
         self.ranges = dict(ranges or {})
+        self.key = key  # which colour is which backend, for the replay tab's name (legends would cover data)
 
     def series(
         self, name: str, paths: Sequence[str], y_range: tuple[float, float] | None = None, window: int | None = WINDOW
@@ -699,73 +930,74 @@ class _Layout:
         """A time-series view of ``paths``; without ``y_range``, +- the widest known range of its series.
 
         Every plot gets an explicit y range: the viewer sizes a plot's tick labels to the
-        first frame it draws, so a plot that opens on zeros keeps a lone "0" tick.
+        first frame it draws, so a plot that opens on zeros keeps a lone "0" tick. No
+        legend: the title says what each colour is (a legend covers the data under it).
         """
         if y_range is None:
             half = max((self.ranges[p] for p in paths if p in self.ranges), default=None)
             y_range = (-half, half) if half else None
         axis = rrb.ScalarAxis(range=y_range) if y_range else None
-        return rrb.TimeSeriesView(name=name, origin="/", contents=list(paths), axis_y=axis, axis_x=_time_axis(window),
-                                  plot_legend=rrb.PlotLegend(corner="LeftTop"))  # fmt: skip
+        return rrb.TimeSeriesView(name=name, origin="/", contents=list(paths), axis_y=axis,
+                                  axis_x=_time_axis(window), plot_legend=rrb.PlotLegend(visible=False))  # fmt: skip
 
-    def trajectories(self, prefixes: Sequence[str], separate_angles: bool = False, window: int | None = WINDOW) -> list:
-        """x, the pole angles (one plot, or one per pole), the force and its sliding summary."""
+    def trajectories(self, prefixes: Sequence[str], window: int | None = WINDOW) -> list:
+        """x and each pole angle in its own plot, then (around the cursor) the force and its 1 s summary, or
+        (whole run) its 10 s summary: a +-F force over 100,000 decisions is a solid band."""
 
         def paths(*names: str) -> list[str]:
             return [f"{p}/trajectory/{n}" for p in prefixes for n in names]
 
         t = self.task
-        f, dt, w = t.force_magnitude, TASK.decision_interval, SHARE_WINDOW
-        span = f"{window * dt:g} s either side of the cursor" if window else "whole run"
-        views = [self.series(f"cart position x (m), {span}; the track ends at +-{t.track_limit:g} m", paths("x"),
-                             (-t.track_limit, t.track_limit), window)]  # fmt: skip
-        limit = f"; failure beyond +-{t.angle_limit:.3g} rad" if t.angle_limit is not None else "; no angle limit"
+        f, dt = t.force_magnitude, TASK.decision_interval
+        # (a red cross on a plot marks where a run failed: log_failure)
+        x_half = nice_half_range(np.array([t.track_limit]))
+        views = [self.series(f"cart position x (m); track ends at +-{t.track_limit:g}",
+                             [*paths("x"), *paths("failure/x")], (-x_half, x_half), window)]  # fmt: skip
+        limit = f"; fails beyond +-{t.angle_limit:.3g}" if t.angle_limit is not None else "; no angle limit"
         if t.equations != "correct":
-            limit += f" ({t.equations} equations: gravity reversed, the poles balance hanging)"
-        if separate_angles:
-            views += [self.series(f"long pole angle theta1 (rad){limit}", paths("theta1"), window=window),
-                      self.series("short pole angle theta2 (rad)", paths("theta2"), window=window)]  # fmt: skip
-        else:
-            views.append(self.series(f"pole angles (rad): theta1 long pole, theta2 short pole{limit}",
-                                     paths("theta1", "theta2"), window=window))  # fmt: skip
+            limit += f" ({t.equations} equations: hanging)"
+        views += [self.series(f"long pole theta1 (rad){limit}", [*paths("theta1"), *paths("failure/theta1")],
+                              window=window),
+                  self.series(f"short pole theta2 (rad){limit}", [*paths("theta2"), *paths("failure/theta2")],
+                              window=window)]  # fmt: skip
+        long = "" if window else "_long"
+        w = SHARE_WINDOW if window else LONG_WINDOW
         if t.force == "bang-bang":
-            views += [
-                self.series(f"force (N): bang-bang +-{f:g} N", paths("force"), (-1.2 * f, 1.2 * f), window),
-                self.series(
-                    f"% of decisions pushing +{f:g} N, last {w} decisions ({w * dt:g} s)",
-                    paths("push_share"),
-                    (-5.0, 105.0),
-                    window,
-                ),
-            ]  # fmt: skip  (0 and 100 stay inside)
+            if window:
+                views.append(self.series(f"force (N): bang-bang +-{f:g} N", paths("force"), (-1.2 * f, 1.2 * f), window))
+            views.append(self.series(f"% of decisions pushing +{f:g} N, last {w * dt:g} s",
+                                     paths(f"push_share{long}"), (-5.0, 115.0), window))  # fmt: skip
         else:
-            views += [self.series(f"force (N): continuous, {f:g} N x clip(u, -1, 1)", paths("force"),
-                                  (-1.2 * f, 1.2 * f), window),
-                      self.series(f"mean force (N), last {w} decisions ({w * dt:g} s)", paths("mean_force"),
-                                  (-1.2 * f, 1.2 * f), window)]  # fmt: skip
+            if window:
+                views.append(self.series(f"force (N): {f:g} N x clip(u, -1, 1)", paths("force"),
+                                         (-1.2 * f, 1.2 * f), window))  # fmt: skip
+            views.append(self.series(f"mean force (N), last {w * dt:g} s", paths(f"mean_force{long}"),
+                                     (-1.2 * f, 1.2 * f), window))  # fmt: skip
         return views
 
-    def differences(self, path: str) -> rrb.Container:
-        """MuJoCo - analytic over the whole run: x, both angles, the force."""
-        f = self.task.force_magnitude
-        return rrb.Vertical(
-            self.series("MuJoCo - analytic: cart position x (m), whole run", [f"{path}/x"], window=None),
-            self.series("MuJoCo - analytic: pole angles (rad), whole run", [f"{path}/theta1", f"{path}/theta2"],
-                        window=None),
-            self.series("MuJoCo - analytic: force (N), whole run", [f"{path}/force"], (-2.4 * f, 2.4 * f),
-                        window=None),
-            name="MuJoCo - analytic",
+    def differences(self, path: str, threshold: float | None = None) -> rrb.Container:
+        """MuJoCo - analytic over the whole run: x and each angle on its own scale, and how often the forces differ."""
+        part = f" (x: states part by > {threshold:g})" if threshold is not None else ""
+        return rrb.Grid(
+            self.series(f"x (m){part}", [f"{path}/x", f"{path}/x/mark"], window=None),
+            self.series("long pole theta1 (rad)", [f"{path}/theta1", f"{path}/theta1/mark"], window=None),
+            self.series("short pole theta2 (rad)", [f"{path}/theta2", f"{path}/theta2/mark"], window=None),
+            self.series(f"% of forces differing, last {SHARE_WINDOW * TASK.decision_interval:g} s (x: first)",
+                        [f"{path}/force_differs", f"{path}/force_differs/first"], (-5.0, 115.0), window=None),
+            grid_columns=2, name="MuJoCo - analytic, whole run",
         )  # fmt: skip
 
 
-# camera in the rig's own frame, following the cart: in front, a little to the left and above,
-# so the short pole (hinged behind the long one) shows beside it and the rig fills the view
-CAMERA = {"position": (-0.95, -2.25, 0.85), "look_target": (0.0, 0.0, 0.5), "eye_up": (0.0, 0.0, 1.0)}
+# camera in the cart's own frame (the view's origin is the cart, so it follows it): in front, a little to the
+# left and above, so the short pole (hinged behind the long one) shows beside it and the rig fills the view.
+# Not a tracking camera: Rerun 0.41 places the tracking eye of a view in a tab that is hidden when the file
+# opens against the tracked entity (a face-filling close-up), so every champion tab but the first was useless.
+CAMERA = {"position": (-0.8, -1.9, 0.8), "look_target": (0.0, 0.0, 0.45), "eye_up": (0.0, 0.0, 1.0)}
 
 
 def _scene_view(prefix: str, name: str) -> rrb.Spatial3DView:
-    return rrb.Spatial3DView(name=name, origin=f"{prefix}/scene", contents="$origin/**",
-                             eye_controls=rrb.EyeControls3D(**CAMERA, tracking_entity=f"{prefix}/scene/cart"))  # fmt: skip
+    return rrb.Spatial3DView(name=name, origin=f"{prefix}/scene/cart", contents=f"{prefix}/scene/**",
+                             eye_controls=rrb.EyeControls3D(**CAMERA))  # fmt: skip
 
 
 def _network_view(prefix: str, name: str, bounds) -> rrb.Spatial2DView:
@@ -797,33 +1029,43 @@ def _network_pair(prefix: str, genome: Genome, name: str, horizontal: bool) -> r
     return rrb.Horizontal(*views, column_shares=[3, 1], name=name) if horizontal else rrb.Tabs(*views, name=name)
 
 
-def champion_tab(prefix: str, genome: Genome | None, title: str, scene_name: str, layout: _Layout | None = None):
-    """One champion: its scene and network (left), its time series around the cursor and over the whole run (right)."""
+def _series_tabs(layout: _Layout, prefixes: Sequence[str], difference: rrb.Container | None = None) -> rrb.Tabs:
+    # two plots to a row: a plot twice as high labels its ticks over twice the range
+    tabs = [rrb.Grid(*layout.trajectories(prefixes), grid_columns=2,
+                     name=f"around the cursor (+-{WINDOW * TASK.decision_interval:g} s)"),
+            rrb.Grid(*layout.trajectories(prefixes, window=None), grid_columns=2, name="whole run")]  # fmt: skip
+    if difference is not None:
+        tabs.append(difference)
+    return rrb.Tabs(*tabs, name="time series")
+
+
+def champion_tab(
+    prefix: str, genome: Genome | None, title: str, scene_name: str, layout: _Layout | None = None,
+    network_below: bool = True,
+):  # fmt: skip
+    """One champion: its scene (and, ``network_below``, its network under it) left, its time series right.
+
+    With ``network_below=False`` the network is left to a tab of its own (:func:`champion_tabs`).
+    """
     layout = layout or _Layout(None, None)
     left = [_scene_view(prefix, scene_name)]
-    if genome is not None:
+    if genome is not None and network_below:
         left.append(_network_pair(prefix, genome, "network", horizontal=False))
-    right = rrb.Tabs(rrb.Vertical(*layout.trajectories([prefix]), name="around the cursor"),
-                     rrb.Vertical(*layout.trajectories([prefix], window=None), name="whole run"),
-                     name="time series")  # fmt: skip
-    return rrb.Horizontal(rrb.Vertical(*left, row_shares=[1, 1][: len(left)], name="scene and network"), right,
-                          column_shares=[3, 2], name=title)  # fmt: skip
+    return rrb.Horizontal(rrb.Vertical(*left, row_shares=[1, 1][: len(left)], name="scene and network"),
+                          _series_tabs(layout, [prefix]), column_shares=[1, 1], name=title)  # fmt: skip
 
 
 def comparison_tabs(
     prefixes: Sequence[str], genome: Genome | None, labels: Mapping[str, str], difference: str | None = None,
-    network: str = "network", layout: _Layout | None = None,
+    network: str = "network", layout: _Layout | None = None, threshold: float | None = None,
 ) -> list:  # fmt: skip
     """Several backends running one genome: their scenes stacked, overlaid series, the difference; one network."""
     layout = layout or _Layout(None, None)
     scenes = rrb.Vertical(*[_scene_view(p, f"cart and poles: {labels.get(p, p)}") for p in prefixes],
                           name="scenes")  # fmt: skip
-    series = [rrb.Vertical(*layout.trajectories(prefixes, True), name="around the cursor"),
-              rrb.Vertical(*layout.trajectories(prefixes, True, window=None), name="whole run")]  # fmt: skip
-    if difference:
-        series.append(layout.differences(difference))
-    names = " and ".join(labels.get(p, p).split(" (")[0] for p in prefixes)
-    tabs = [rrb.Horizontal(scenes, rrb.Tabs(*series, name="time series"), column_shares=[5, 4],
+    diff = layout.differences(difference, threshold) if difference else None
+    names = " and ".join(labels.get(p, p).split(" (")[0] for p in prefixes) + layout.key
+    tabs = [rrb.Horizontal(scenes, _series_tabs(layout, prefixes, diff), column_shares=[1, 1],
                            name=f"replay: {names}")]  # fmt: skip
     if genome is not None:
         tabs.append(_network_pair(network, genome, "network", horizontal=True))
@@ -834,18 +1076,22 @@ MAX_PROGRESS_PANELS = 12  # runs up to which each gets its own progress chart; m
 
 
 def progress_tab(runs: Sequence[str] = ()) -> rrb.Container:
-    """Parent fitness against evaluations (static charts: they show on any timeline) and a table of the runs.
+    """Parent fitness against evaluations (drawn charts, same axes: they show on any timeline) and a table of the runs.
 
-    One chart per run (``runs``: their labels) up to MAX_PROGRESS_PANELS, else one chart of all.
+    One chart per run (``runs``: their labels) up to MAX_PROGRESS_PANELS, else one chart of all
+    (as :func:`log_progress_charts` draws them).
     """
-    title = "parent fitness (decisions balanced) against evaluations"
+    (x0, x1), (y0, y1) = progress_bounds()
+
+    def chart(name: str, title: str) -> rrb.Spatial2DView:
+        return rrb.Spatial2DView(name=title, origin=f"{PROGRESS_ENTITY}/{rr.escape_entity_path_part(name)}",
+                                 background=(18, 18, 18),
+                                 visual_bounds=rrb.VisualBounds2D(x_range=(x0, x1), y_range=(y0, y1)))  # fmt: skip
+
     if runs and len(runs) <= MAX_PROGRESS_PANELS:
-        charts = rrb.Grid(*[rrb.BarChartView(name=f"{r}: {title}", origin=f"progress/{rr.escape_entity_path_part(r)}",
-                                             plot_legend=rrb.PlotLegend(visible=False)) for r in runs],
-                          name="every run")  # fmt: skip
+        charts = rrb.Grid(*[chart(r, f"{r}: parent fitness against evaluations") for r in runs], name="every run")
     else:
-        charts = rrb.BarChartView(name=f"{title}, every run", origin="progress",
-                                  plot_legend=rrb.PlotLegend(corner="LeftTop"))  # fmt: skip
+        charts = chart("all", "parent fitness against evaluations, every run")
     return rrb.Horizontal(charts, rrb.TextDocumentView(name="runs", origin="progress_summary"), column_shares=[3, 1],
                           name="evolution progress")  # fmt: skip
 
@@ -854,31 +1100,36 @@ def build_blueprint(
     champions: Sequence[str], *, progress: bool = False, together: bool = False, difference: str | None = None,
     genomes: Mapping[str, Genome] | None = None, labels: Mapping[str, str] | None = None,
     network: str | None = None, runs: Sequence[str] = (), task: Task | None = None,
-    ranges: Mapping[str, float] | None = None,
+    ranges: Mapping[str, float] | None = None, key: str = "", threshold: float | None = None,
+    network_tab: bool = False,
 ) -> rrb.Blueprint:  # fmt: skip
     """A layout on the ``step`` timeline, every view showing its data when its tab opens.
 
     Per champion a tab: its 3D scene (a camera following the cart), its network
-    (``genomes[prefix]``) and its time series (around the time cursor, and over the whole
-    run). ``together``: the champions are one genome on several backends: their scenes
+    (``genomes[prefix]``; in a tab of its own with ``network_tab``, for one large
+    network) and its time series (around the time cursor, and over the whole run).
+    ``together``: the champions are one genome on several backends: their scenes
     stacked (one camera each), their series overlaid, the ``difference`` subtree in its
-    own tab, and one network tab (logged at ``network``/network). ``progress`` adds the
-    evolution-progress tab (``runs``: the run labels log_progress wrote). ``labels``
-    names each champion; ``task`` gives the limits and force rule the plots show;
-    ``ranges`` ({series path: +-range}, from trajectory_ranges / difference_ranges)
-    the y ranges of plots whose scale depends on the data.
+    own tab (``threshold``: the state difference its marks stand for), and one network
+    tab (logged at ``network``/network). ``progress`` adds the evolution-progress tab
+    (``runs``: the run labels log_progress_charts drew). ``labels`` names each champion;
+    ``task`` gives the limits and force rule the plots show; ``ranges`` ({series path:
+    +-range}, from trajectory_ranges / difference_ranges) the y ranges of plots whose
+    scale depends on the data; ``key`` is added to every plot title (which colour is what).
     """
     genomes, labels = genomes or {}, labels or {}
-    layout = _Layout(task, ranges)
+    layout = _Layout(task, ranges, key)
     tabs: list = []
     if together and champions:
         net = champions[0] if network is None else network
         first = genomes.get(net) or next(iter(genomes.values()), None)
-        tabs += comparison_tabs(champions, first, labels, difference, net, layout)
+        tabs += comparison_tabs(champions, first, labels, difference, net, layout, threshold)
     else:
         for p in champions:
             lab = labels.get(p, p)
-            tabs.append(champion_tab(p, genomes.get(p), lab, f"cart and poles: {lab}", layout))
+            tabs.append(champion_tab(p, genomes.get(p), lab, f"cart and poles: {lab}", layout, not network_tab))
+            if network_tab and genomes.get(p) is not None:
+                tabs.append(_network_pair(p, genomes[p], "network", horizontal=True))
     if progress:
         tabs.append(progress_tab(runs))
     root = tabs[0] if len(tabs) == 1 else rrb.Tabs(*tabs, name="cgpann")
@@ -1126,6 +1377,7 @@ class EvolutionLogger:
         self.labels: dict[str, str] = {}
         self.rows: dict[str, str] = {}
         self.run_labels: list[str] = []
+        self.progress: list[dict] = []
         self.ranges: dict[str, float] = {}
         self.runs = 0
         self.viewer_ok: bool | None = None
@@ -1141,12 +1393,19 @@ class EvolutionLogger:
         t0 = time.perf_counter()
         label = f"seed-{result.seed}"
         log_progress(self.rec, label, result.history, end=result.evaluations)
+        self.progress.append({"label": label, "history": [list(h) for h in result.history] or [[0, 0]],
+                              "end": int(result.evaluations), "success": bool(result.success),
+                              "color": run_color(label)})  # fmt: skip
+        self.progress.sort(key=lambda r: _by_seed(r["label"]))
+        goal = getattr(getattr(self.backend, "task", None), "goal", None) or TASK.goal
+        log_progress_charts(self.rec, self.progress, goal, one_chart=len(self.progress) > MAX_PROGRESS_PANELS)
         status = "success" if result.success else f"failed, best {result.best_fitness}"
         self.rows[label] = f"| {label} | {status} | {result.evaluations} | {result.best_fitness} |"
         self.run_labels.append(label)
         text = ["### Runs finished", "", "| run | result | evaluations | best fitness |", "|---|---|---|---|",
-                *(self.rows[k] for k in sorted(self.rows, key=_by_seed)), "", "Bars: the parent's fitness (decisions balanced) from the evaluation that found "
-                "it until the next improvement; hover for values."]  # fmt: skip
+                *(self.rows[k] for k in sorted(self.rows, key=_by_seed)), "", "Charts: the parent's fitness (decisions balanced) from the evaluation that found "
+                "it until the next improvement, every run on the same axes; green dot: the goal reached, "
+                "red: the run stopped at --max-evals."]  # fmt: skip
         self.rec.log("progress_summary", rr.TextDocument("\n".join(text), media_type=rr.MediaType.MARKDOWN),
                      static=True)  # fmt: skip
         if result.champion is not None:
