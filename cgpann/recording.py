@@ -969,7 +969,7 @@ class _Layout:
                                      paths(f"push_share{long}"), (-5.0, 115.0), window))  # fmt: skip
         else:
             if window:
-                views.append(self.series(f"force (N): {f:g} N x clip(u, -1, 1)", paths("force"),
+                views.append(self.series(f"force (N): continuous, {f:g} N x clip(u, -1, 1)", paths("force"),
                                          (-1.2 * f, 1.2 * f), window))  # fmt: skip
             views.append(self.series(f"mean force (N), last {w * dt:g} s", paths(f"mean_force{long}"),
                                      (-1.2 * f, 1.2 * f), window))  # fmt: skip

@@ -218,8 +218,19 @@ def test_network_drawing_in_file(tmp_path, genome):
     order = np.argsort(np.abs(weights))
     assert np.all(np.diff(-radii[order]) >= -1e-6)
     assert static_value(ch, "Arrows2D:labels")[0] == f"{conn[0]['weight']:+.3f}"
-    pos = {n["id"]: n["position"] for n in nodes}
-    np.testing.assert_allclose(static_value(ch, "Arrows2D:origins"), [pos[e["source"]] for e in conn], rtol=1e-6)
+    pos = {n["id"]: np.asarray(n["position"]) for n in nodes}
+    origins = np.asarray(static_value(ch, "Arrows2D:origins"))
+    vectors = np.asarray(static_value(ch, "Arrows2D:vectors"))
+    offsets = recording.edge_offsets(conn)
+    for o, v, e, off in zip(origins, vectors, conn, offsets, strict=True):
+        a, b = pos[e["source"]], pos[e["target"]]
+        d = b - a
+        cross = lambda p, q: p[0] * q[1] - p[1] * q[0]  # noqa: E731
+        # each arrow runs along its connection (shifted sideways by its offset), starting and ending short of the nodes
+        assert abs(cross(v, d)) < 1e-5 * np.linalg.norm(d) ** 2
+        assert abs(cross(o - a, d) / np.linalg.norm(d)) == pytest.approx(abs(off), abs=1e-5)
+        t0, t1 = np.dot(o - a, d) / np.dot(d, d), np.dot(o + v - a, d) / np.dot(d, d)
+        assert 0.0 < t0 < t1 < 1.0
     labels = static_value(data["/c/network/weights/nodes"], "Points2D:labels")
     assert labels == [n["label"] for n in nodes]
     assert "force = +10 N if u >= 0" in static_value(data["/c/network/summary"], "TextDocument:text")[0]
@@ -238,10 +249,6 @@ def test_progress_and_blueprint(tmp_path):
     ev, fit = recording.read_scalars(data["/progress/seed-7"], index="evaluations")
     np.testing.assert_array_equal(ev, [5, 40, 400])
     np.testing.assert_array_equal(fit, [3, 120, 2000])
-    # a static bar chart of the same curve: each parent from the evaluation that found it to the next
-    bars = data["/progress/seed-8"]
-    assert static_value(bars, "BarChart:abscissa")[0]["buffer"] == [5.0, 90.0]
-    np.testing.assert_allclose(static_value(bars, "BarChart:widths"), [85.0, 910.0])
     # each run is named once (no second series on the same entity) and has its own colour
     assert static_value(data["/progress/seed-7"], "SeriesLines:names") == ["seed-7"]
     assert static_value(data["/progress/seed-7"], "SeriesPoints:marker_sizes") is None
@@ -251,11 +258,35 @@ def test_progress_and_blueprint(tmp_path):
     bp = recording.read_blueprint(path)
     assert bp["timeline"] == "step"
     views = recording.blueprint_views(bp)
-    charts = [v for v in views if "evolution progress" in v["tabs"] and v["class"] == "BarChart"]
-    assert [v["origin"].strip("/") for v in charts] == ["progress/seed-7", "progress/seed-8"]
-    for v in charts:  # static: they show whatever timeline the viewer is on
-        (ent,) = recording.view_entities(v, data)
-        assert static_value(data[ent], "BarChart:values") is not None
+    charts = [v for v in views if "evolution progress" in v["tabs"] and v["class"] == "2D"]
+    assert [v["origin"].strip("/") for v in charts] == ["progress_chart/seed-7", "progress_chart/seed-8"]
+    # every chart has the same fixed bounds, so the runs compare at a glance
+    assert len({str(v["properties"]["VisualBounds2D"]) for v in charts}) == 1
+
+
+def test_progress_charts_share_axes_and_mark_the_end(tmp_path):
+    path = tmp_path / "charts.rrd"
+    rec = recording.open_recording(path)
+    runs = [{"label": "seed-0", "history": [[1, 10], [500, 300]], "end": 4000, "success": False, "color": (1, 2, 3)},
+            {"label": "seed-1", "history": [[1, 5], [900, 700], [1500, 2000]], "end": 1500, "success": True,
+             "color": (4, 5, 6)}]  # fmt: skip
+    recording.log_progress_charts(rec, runs, goal=2000)
+    recording.close(rec)
+    data = recording.read_rrd(path)
+    w, h = recording.CHART_W, recording.CHART_H
+    # the curves are step functions on the same axes: x = evaluations / longest run (4000), y = -fitness / goal
+    c1 = np.asarray(static_value(data["/progress_chart/seed-1/run/curve"], "LineStrips2D:strips")[0])
+    np.testing.assert_allclose(c1, [[1 / 4000 * w, -5 / 2000 * h], [900 / 4000 * w, -5 / 2000 * h],
+                                    [900 / 4000 * w, -700 / 2000 * h], [1500 / 4000 * w, -700 / 2000 * h],
+                                    [1500 / 4000 * w, -h], [1500 / 4000 * w, -h]], rtol=1e-6)  # fmt: skip
+    c0 = np.asarray(static_value(data["/progress_chart/seed-0/run/curve"], "LineStrips2D:strips")[0])
+    assert c0[-1][0] == pytest.approx(w)  # the failed run's last parent held to its last evaluation
+    assert static_value(data["/progress_chart/seed-1/run/end"], "Points2D:labels") == ["goal at 1,500"]
+    assert static_value(data["/progress_chart/seed-0/run/end"], "Points2D:labels") == ["failed: best 300 after 4,000"]
+    ticks = static_value(data["/progress_chart/seed-0/ticks"], "Points2D:labels")
+    assert ticks == ["0", "1k", "2k", "3k", "4k", "0", "500", "1k", "1.5k", "2k"]
+    titles = static_value(data["/progress_chart/seed-0/titles"], "Points2D:labels")
+    assert titles[0] == "evaluations" and "parent fitness" in titles[1]
 
 
 def test_crossval_generic_walk(tmp_path):
@@ -431,9 +462,21 @@ def test_quaternion_sign_convention():
     assert tip_x == pytest.approx(math.sin(0.3))
 
 
-def test_nice_ranges_keep_a_tick_inside():
-    assert recording.nice_half_range(np.array([0.0, 0.3, -0.29])) == pytest.approx(1.08)  # not 0.54: no ticks
-    assert recording.nice_half_range(np.array([0.0, 0.15])) == pytest.approx(0.216)
+def test_nice_ranges_keep_every_value_and_a_labelled_tick_inside():
+    # the rule (as seen in the viewer): ticks are labelled at powers of ten, when a plot 270 px high puts them
+    # more than ~24 px apart (range <= 4.6 x the tick), and the top tick's label needs 13% headroom
+    rng = np.random.default_rng(3)
+    for m in np.concatenate((10.0 ** rng.uniform(-4, 2, 300), [0.295, 0.3, 0.352, 0.2, 2.4, 1.0, 0.1])):
+        data = np.array([0.0, -0.5 * m, m, -m * 0.99])
+        r = recording.nice_half_range(data)
+        assert r >= m, (m, r)  # nothing clipped (the 15x15 review cut theta2 peaks at 0.2 of 0.35)
+        tick = 10.0 ** np.floor(np.log10(r / 1.15))
+        assert tick * 1.15 <= r * (1 + 1e-9) and r <= 11.5 * tick * (1 + 1e-9)
+        if r <= 4.6 * tick * (1 + 1e-9):
+            assert tick <= r / 1.15 * (1 + 1e-9)  # the tick below the edge has room for its label
+    # a failed champion's pole within +-0.3 gets about +-0.35, not +-1 (the old candidates jumped from 0.3 to 1.08)
+    assert recording.nice_half_range(np.array([0.0, 0.295, -0.29])) == pytest.approx(0.345)
+    assert recording.nice_half_range(np.array([0.0, 0.352])) == pytest.approx(0.46)
     assert recording.nice_half_range(np.zeros(5)) > 0.0
 
 

@@ -1,5 +1,7 @@
 """analysis.review: replay a champion file on one or both backends into a Rerun recording."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from rerun.chunk import RrdReader
@@ -8,8 +10,8 @@ from analysis import review
 from cgpann import recording
 from cgpann.genome import Genome, GenomeSpec
 from cgpann.starts import CANONICAL
-from cgpann.task import make_task
-from tests.test_recording import check_every_view_shows_data, rgb, static_value
+from cgpann.task import make_task, task_of_champion
+from tests.test_recording import REPO, check_every_view_shows_data, rgb, static_value
 
 
 def _balancing_genome(analytic) -> Genome:
@@ -32,7 +34,7 @@ def champion_file(tmp_path_factory, analytic):
     return path
 
 
-def test_both_backends_side_by_side(tmp_path, champion_file, analytic, mujoco_backend):
+def test_both_backends_side_by_side(tmp_path, champion_file, analytic, mujoco_backend, capsys):
     rrd = tmp_path / "both.rrd"
     assert review.main([str(champion_file), "--backend", "both", "--steps", "300", "--rrd", str(rrd)]) == 0
     g = Genome.load(champion_file)
@@ -61,30 +63,58 @@ def test_both_backends_side_by_side(tmp_path, champion_file, analytic, mujoco_ba
         offsets[name] = rb.column("Transform3D:translation").to_pylist()[0][0]
         cart = data[f"/{name}/scene/cart"]
         assert rgb(static_value(cart, "Boxes3D:colors")[0]) == recording.BACKEND_COLORS[name]
-        assert static_value(cart, "Boxes3D:labels") == [recording.BACKEND_NAMES[name]]
+        # the name floats above the rig in light text (on the cart, in the cart's colour, it was unreadable)
+        assert static_value(data[f"/{name}/scene/cart/label"], "Points3D:labels") == [recording.BACKEND_NAMES[name]]
+        assert static_value(cart, "Boxes3D:labels") is None
     assert offsets["analytic"][1] == 0.0 and offsets["mujoco"][1] == pytest.approx(review.SIDE_BY_SIDE)
     assert len(RrdReader(rrd).blueprints()) == 1
     bp = recording.read_blueprint(rrd)
     check_every_view_shows_data(bp, data)
     views = recording.blueprint_views(bp)
-    # one network view; one 3D view per backend, each camera following its own cart
+    # one network view; one 3D view per backend, each in its own cart's frame (so its camera follows the cart)
     assert [v["origin"].strip("/") for v in views if v["class"] == "2D"] == ["network/weights"]
     scenes = [v for v in views if v["class"] == "3D"]
-    assert [v["origin"] for v in scenes] == ["analytic/scene", "mujoco/scene"]
+    assert [v["origin"] for v in scenes] == ["analytic/scene/cart", "mujoco/scene/cart"]
     for v in scenes:
-        assert v["properties"]["EyeControls3D"]["tracking_entity"] == f"{v['origin']}/cart"
+        # no tracking camera: Rerun 0.41 puts the tracking eye of a tab hidden at load against the cart
+        assert "tracking_entity" not in v["properties"]["EyeControls3D"]
+        assert v["contents"] == [v["origin"].removesuffix("/cart") + "/**"]  # the track too, seen sliding by
         assert "MuJoCo" in v["name"] or "analytic" in v["name"]
     # every plot: distinct colours for its series; the force plots keep +-F in range
     for v in views:
         if v["class"] != "TimeSeries":
             continue
-        colors = [static_value(data[e], "SeriesLines:colors")[0] for e in recording.view_entities(v, data)]
+        lines = [e for e in recording.view_entities(v, data) if static_value(data[e], "SeriesLines:colors")]
+        colors = [static_value(data[e], "SeriesLines:colors")[0] for e in lines]
         assert len(set(colors)) == len(colors), v["name"]
-        if "force" in v["contents"][0]:
+        if v["contents"][0].endswith("/force"):
             lo, hi = v["properties"]["ScalarAxis"]["range"]
             assert lo < -10.0 and hi > 10.0
-    x_views = [v for v in views if v["contents"] == ["analytic/trajectory/x", "mujoco/trajectory/x"]]
+    x_views = [v for v in views if v["contents"][:2] == ["analytic/trajectory/x", "mujoco/trajectory/x"]]
     assert {v["properties"]["TimeAxis"]["view_range"]["start"] for v in x_views} == {-recording.WINDOW, None}
+    # the champion fails after 43 decisions: a red cross where the variable past its limit left it, on both backends
+    task = task_of_champion(Genome.load(champion_file).meta)
+    for name, s in (("analytic", sa), ("mujoco", sm)):
+        fail = [e for e in data if e.startswith(f"/{name}/trajectory/failure/")]
+        assert len(fail) == 1
+        var = fail[0].rsplit("/", 1)[1]
+        steps, vals = recording.read_scalars(data[fail[0]])
+        assert list(steps) == [len(s) - 1]
+        col = recording.STATE_COLUMN[var]
+        assert vals[0] == s[-1, col]
+        assert abs(vals[0]) > (task.track_limit if var == "x" else task.angle_limit)
+        label = recording.read_column(data[f"/{name}/scene/cart/failure"], "Points3D:labels")
+        assert list(label[0]) == [len(s) - 1] and "FAILED AT DECISION" in label[1][0][0]
+    # the whole-run tab shows the 10 s push share, not the +-F force (a solid band over many decisions)
+    whole = [v for v in views if any("whole run" in t for t in v["tabs"]) and v["class"] == "TimeSeries"]
+    assert not any(c.endswith("/force") for v in whole for c in v["contents"])
+    assert any(c.endswith("/push_share_long") for v in whole for c in v["contents"])
+    # the difference tab: x, theta1, theta2 each on its own scale, and the share of decisions whose forces differ
+    diff = [v for v in views if any("MuJoCo - analytic" in t for t in v["tabs"])]
+    assert [v["contents"][0] for v in diff] == ["difference/x", "difference/theta1", "difference/theta2",
+                                                 "difference/force_differs"]  # fmt: skip
+    out = capsys.readouterr().out
+    assert "the forces never differ in 43 decisions" in out and "None" not in out and "never," not in out
 
 
 def test_rejected_option_leaves_an_existing_recording_alone(tmp_path, champion_file, capsys):
@@ -142,13 +172,60 @@ def test_continuous_force_task_is_shown(tmp_path, analytic):
     assert not any("bang-bang" in n for n in names)
 
 
-def test_default_backend_and_path(champion_file, capsys):
+def test_default_backend_and_path(champion_file, capsys, tmp_path, monkeypatch):
+    work = tmp_path / "work"
+    work.mkdir()
+    monkeypatch.chdir(work)
     assert review.main([str(champion_file), "--steps", "50"]) == 0
-    rrd = champion_file.with_suffix(".rrd")
-    assert rrd.exists()
-    data = recording.read_rrd(rrd)
+    # never beside the champion (committed champions live in results/): runs/review/NAME.rrd here, said in a line
+    assert not champion_file.with_suffix(".rrd").exists()
+    rrd = Path("runs") / "review" / champion_file.with_suffix(".rrd").name
+    assert (work / rrd).exists()
+    data = recording.read_rrd(work / rrd)
     assert "/analytic/trajectory/x" in data and "/mujoco/trajectory/x" not in data
-    assert f"rerun {rrd}" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert f"no --rrd: writing the recording to {rrd}" in out and f"rerun {rrd}" in out
+
+
+def test_gitignore_keeps_recordings_out_of_results():
+    lines = [ln.strip() for ln in (REPO / ".gitignore").read_text().splitlines()]
+    assert "*.rrd" in lines
+    assert not any(ln.startswith("!") and "rrd" in ln for ln in lines)  # no folder re-includes recordings
+
+
+def test_help_names_every_champion_format(capsys):
+    from cgpann.baselines import FORMAT as FIXED
+    from cgpann.champion import FORMAT as NETWORK
+    from cgpann.genome import FORMAT as GENOME
+
+    with pytest.raises(SystemExit):
+        review.main(["--help"])
+    text = " ".join(capsys.readouterr().out.replace("-\n", "-").split()).replace("- ", "-")  # argparse wraps at "-"
+    for fmt in (GENOME, NETWORK, FIXED):
+        assert fmt in text
+
+
+def test_difference_message_names_the_first_different_force():
+    base = {"rows": 11, "max_abs": {"x": 0.0, "theta1": 0.0, "theta2": 1e-13}, "forces_compared": 10}
+    never = review.difference_lines({**base, "divergence_step": None, "first_force_sign": None,
+                                     "first_force_value": None, "forces_differ": 0})  # fmt: skip
+    assert "the states never part by more than 0.001" in never and "the forces never differ in 10 decisions" in never
+    assert "None" not in never and "decision never" not in never
+    some = review.difference_lines({**base, "divergence_step": 7, "first_force_sign": 8, "first_force_value": None,
+                                    "forces_differ": 2})  # fmt: skip
+    assert "first part by more than 0.001 at decision 7" in some and "in sign at decision 8" in some
+
+
+def test_force_differences_ignore_round_off():
+    # a CMA-ES champion's continuous forces from states 1e-13 apart differ by ~1e-12 N: not a different force
+    fa = np.array([3.0, -2.0, 5.0, 0.0, 4.0])
+    fb = fa + np.array([1e-12, -1e-12, 0.0, 0.0, 0.0])
+    d = recording.force_differences(fa, fb)
+    assert not d["any"].any()
+    fb[2], fb[4] = -5.0, 4.001  # one flips sign, one moves by 1e-3 N with the same sign
+    d = recording.force_differences(fa, fb)
+    assert list(np.flatnonzero(d["sign"])) == [2] and list(np.flatnonzero(d["value"])) == [4]
+    assert recording.first_index(d["any"]) == 2
 
 
 def test_init_choices(champion_file):
