@@ -55,8 +55,11 @@ def default_rrd(champion: Path) -> Path:
 def build_parser() -> argparse.ArgumentParser:
     """The command-line interface."""
     ap = argparse.ArgumentParser(prog="python -m analysis.review", description=__doc__.strip().splitlines()[0])
-    ap.add_argument("champion", type=Path,
-                    help="champion file of any method (cgpann-genome/1, cgpann-network/1 or cgpann-fixed-network/1)")
+    ap.add_argument(
+        "champion",
+        type=Path,
+        help="champion file of any method (cgpann-genome/1, cgpann-network/1 or cgpann-fixed-network/1)",
+    )
     ap.add_argument("--backend", choices=("analytic", "mujoco", "both"), default=None,
                     help="default: the backend the champion was evolved on")  # fmt: skip
     ap.add_argument("--integrator", choices=("rk4", "euler", "semi-implicit"), default=None,
@@ -68,8 +71,12 @@ def build_parser() -> argparse.ArgumentParser:
     add_task_arguments(ap, with_start=False, preset=None)  # default: the task recorded in the champion file
     ap.add_argument("--steps", type=positive_int, default=None, help="decisions to simulate (default: its goal)")
     sink = ap.add_mutually_exclusive_group()
-    sink.add_argument("--rrd", type=Path, default=None,
-                      help=f"save the recording here (default: {DEFAULT_DIR}/CHAMPION.rrd under the current folder)")
+    sink.add_argument(
+        "--rrd",
+        type=Path,
+        default=None,
+        help=f"save the recording here (default: {DEFAULT_DIR}/CHAMPION.rrd under the current folder)",
+    )
     sink.add_argument("--spawn", action="store_true", help="open a local Rerun viewer")
     sink.add_argument("--connect", default=None, metavar="URL", help="stream to a running viewer")
     return ap
@@ -129,19 +136,29 @@ def divergence_step(a: np.ndarray, b: np.ndarray, threshold: float = DIVERGENCE)
 def difference_lines(d: dict) -> str:
     """What the review prints about MuJoCo - analytic (a summary's "difference" entry), in words."""
     div = d["divergence_step"]
-    parts = (f"the states never part by more than {DIVERGENCE:g}" if div is None
-             else f"the states first part by more than {DIVERGENCE:g} at decision {div}")  # fmt: skip
+    parts = (
+        f"the states never part by more than {DIVERGENCE:g}"
+        if div is None
+        else f"the states first part by more than {DIVERGENCE:g} at decision {div}"
+    )
     sign, value = d["first_force_sign"], d["first_force_value"]
     if sign is None and value is None:
-        forces = (f"the forces never differ in {d['forces_compared']} decisions "
-                  f"(none in sign, none by more than {recording.FORCE_TOLERANCE:g} N)")  # fmt: skip
+        forces = (
+            f"the forces never differ in {d['forces_compared']} decisions "
+            f"(none in sign, none by more than {recording.FORCE_TOLERANCE:g} N)"
+        )
     else:
         first = f"in sign at decision {sign}" if sign is not None else "never in sign"
-        by = (f"by more than {recording.FORCE_TOLERANCE:g} N (same sign) first at decision {value}" if value is not None
-              else f"never by more than {recording.FORCE_TOLERANCE:g} N with the same sign")  # fmt: skip
+        by = (
+            f"by more than {recording.FORCE_TOLERANCE:g} N (same sign) first at decision {value}"
+            if value is not None
+            else f"never by more than {recording.FORCE_TOLERANCE:g} N with the same sign"
+        )
         forces = f"the forces differ in {d['forces_differ']} of {d['forces_compared']} decisions: {first}, {by}"
-    return (f"MuJoCo - analytic over {d['rows']} states: max |dx| {d['max_abs']['x']:.3g} m, "
-            f"|dtheta1| {d['max_abs']['theta1']:.3g}, |dtheta2| {d['max_abs']['theta2']:.3g} rad; {parts}; {forces}")
+    return (
+        f"MuJoCo - analytic over {d['rows']} states: max |dx| {d['max_abs']['x']:.3g} m, "
+        f"|dtheta1| {d['max_abs']['theta1']:.3g}, |dtheta2| {d['max_abs']['theta2']:.3g} rad; {parts}; {forces}"
+    )
 
 
 def review(
@@ -169,10 +186,20 @@ def review(
             line = (*color, LINE_ALPHA.get(name, 255)) if color else None
             colors = dict.fromkeys(("x", "theta1", "theta2", "force", "share"), line)
         short = recording.BACKEND_NAMES.get(name, name)
-        states, forces = recording.log_champion(rec, name, genome, sim, start=start, max_steps=steps,
-                                                offset=(0.0, i * SIDE_BY_SIDE, 0.0), label=short,
-                                                network=not together, colors=colors, cart_color=color,
-                                                width=LINE_WIDTHS.get(name) if together else None)  # fmt: skip
+        states, forces = recording.log_champion(
+            rec,
+            name,
+            genome,
+            sim,
+            start=start,
+            max_steps=steps,
+            offset=(0.0, i * SIDE_BY_SIDE, 0.0),
+            label=short,
+            network=not together,
+            colors=colors,
+            cart_color=color,
+            width=LINE_WIDTHS.get(name) if together else None,
+        )
         runs[name] = (states, forces)
         labels[name] = recording.backend_label(sim)
         ranges.update(recording.trajectory_ranges(name, states))
@@ -185,8 +212,9 @@ def review(
     if len(runs) == 2:
         a, b = runs["analytic"], runs["mujoco"]
         div = divergence_step(a[0], b[0])
-        rows = recording.log_difference(rec, "difference", a, b, names=("MuJoCo", "analytic"),
-                                        marks=dict.fromkeys(recording.STATE_COLUMN, div))  # fmt: skip
+        rows = recording.log_difference(
+            rec, "difference", a, b, names=("MuJoCo", "analytic"), marks=dict.fromkeys(recording.STATE_COLUMN, div)
+        )
         ranges.update(recording.difference_ranges("difference", a, b))
         n = rows
         differ = recording.force_differences(a[1], b[1])

@@ -344,29 +344,65 @@ def log_progress_charts(rec: rr.RecordingStream, runs: Sequence[Mapping], goal: 
         grid = [[(x / x_max * CHART_W, 0.0), (x / x_max * CHART_W, -CHART_H)] for x in xt[1:]]
         grid += [[(0.0, -y / goal * CHART_H), (CHART_W, -y / goal * CHART_H)] for y in yt[1:]]
         rec.log(f"{base}/grid", rr.LineStrips2D(grid, colors=[(60, 60, 60)], radii=[-0.5], draw_order=0.1), static=True)
-        rec.log(f"{base}/axes", rr.LineStrips2D([[(0.0, -CHART_H), (0.0, 0.0), (CHART_W, 0.0)]], colors=[(180, 180, 180)],
-                                               radii=[-1.0], draw_order=0.2), static=True)  # fmt: skip
+        rec.log(
+            f"{base}/axes",
+            rr.LineStrips2D(
+                [[(0.0, -CHART_H), (0.0, 0.0), (CHART_W, 0.0)]], colors=[(180, 180, 180)], radii=[-1.0], draw_order=0.2
+            ),
+            static=True,
+        )
         ticks = [(x / x_max * CHART_W, 0.55) for x in xt] + [(-1.2, -y / goal * CHART_H) for y in yt]
-        rec.log(f"{base}/ticks", rr.Points2D(ticks, radii=[-0.1], colors=[(200, 200, 200)],
-                                             labels=[tick_text(x) for x in xt] + [tick_text(y) for y in yt],
-                                             show_labels=True, draw_order=0.3), static=True)  # fmt: skip
-        rec.log(f"{base}/titles", rr.Points2D([(CHART_W / 2.0, 1.5), (3.0, -CHART_H - 0.9)], radii=[-0.1],
-                                              colors=[(220, 220, 220)],
-                                              labels=["evaluations", f"parent fitness (decisions balanced, goal {goal:g})"],
-                                              show_labels=True, draw_order=0.3), static=True)  # fmt: skip
+        rec.log(
+            f"{base}/ticks",
+            rr.Points2D(
+                ticks,
+                radii=[-0.1],
+                colors=[(200, 200, 200)],
+                labels=[tick_text(x) for x in xt] + [tick_text(y) for y in yt],
+                show_labels=True,
+                draw_order=0.3,
+            ),
+            static=True,
+        )
+        rec.log(
+            f"{base}/titles",
+            rr.Points2D(
+                [(CHART_W / 2.0, 1.5), (3.0, -CHART_H - 0.9)],
+                radii=[-0.1],
+                colors=[(220, 220, 220)],
+                labels=["evaluations", f"parent fitness (decisions balanced, goal {goal:g})"],
+                show_labels=True,
+                draw_order=0.3,
+            ),
+            static=True,
+        )
         for r in members:
             part = rr.escape_entity_path_part(str(r["label"])) if one_chart else "run"
             color = tuple(r["color"])
             line = progress_chart_lines(r["history"], r["end"], x_max, goal)
-            rec.log(f"{base}/{part}/curve", rr.LineStrips2D([line], colors=[color], radii=[-1.6], labels=[str(r["label"])],
-                                                            show_labels=False, draw_order=1.0), static=True)  # fmt: skip
+            rec.log(
+                f"{base}/{part}/curve",
+                rr.LineStrips2D(
+                    [line], colors=[color], radii=[-1.6], labels=[str(r["label"])], show_labels=False, draw_order=1.0
+                ),
+                static=True,
+            )
             last = line[-1]
             best = r["history"][-1][1] if len(r["history"]) else 0
             text = f"goal at {r['end']:,}" if r["success"] else f"failed: best {best:g} after {r['end']:,}"
             mark = (90, 220, 110) if r["success"] else FAILURE_COLOR
-            rec.log(f"{base}/{part}/end", rr.Points2D([tuple(last)], radii=[-5.0], colors=[mark],
-                                                      labels=[f"{r['label']}: {text}" if one_chart else text],
-                                                      show_labels=True, draw_order=2.0), static=True)  # fmt: skip
+            rec.log(
+                f"{base}/{part}/end",
+                rr.Points2D(
+                    [tuple(last)],
+                    radii=[-5.0],
+                    colors=[mark],
+                    labels=[f"{r['label']}: {text}" if one_chart else text],
+                    show_labels=True,
+                    draw_order=2.0,
+                ),
+                static=True,
+            )
 
 
 def sliding_mean(values: np.ndarray, window: int) -> np.ndarray:
@@ -414,14 +450,26 @@ def log_trajectory(
     widths = [float(width)] if width is not None else None
     for name, c in STATE_COLUMN.items():
         path = f"{prefix}/trajectory/{name}"
-        rec.log(path, rr.SeriesLines(names=f"{label}: {name}", colors=[col[name]], aggregation_policy="MinMax",
-                                     widths=widths), static=True)  # fmt: skip
+        rec.log(
+            path,
+            rr.SeriesLines(names=f"{label}: {name}", colors=[col[name]], aggregation_policy="MinMax", widths=widths),
+            static=True,
+        )
         rec.send_columns(path, indexes=_times(len(states), dt), columns=rr.Scalars.columns(scalars=states[:, c]))
     if not len(forces):
         return
     path = f"{prefix}/trajectory/force"
-    rec.log(path, rr.SeriesLines(names=f"{label}: force", colors=[col["force"]], interpolation_mode="StepAfter",
-                                 aggregation_policy="MinMax", widths=widths), static=True)  # fmt: skip
+    rec.log(
+        path,
+        rr.SeriesLines(
+            names=f"{label}: force",
+            colors=[col["force"]],
+            interpolation_mode="StepAfter",
+            aggregation_policy="MinMax",
+            widths=widths,
+        ),
+        static=True,
+    )
     rec.send_columns(path, indexes=_times(len(forces), dt), columns=rr.Scalars.columns(scalars=forces))
     mode = force_mode or force_mode_of(forces, force_magnitude)
     for win, tail in ((window, ""), (LONG_WINDOW, "_long")):
@@ -430,8 +478,16 @@ def log_trajectory(
             summary = 100.0 * sliding_mean(forces > 0, win)
         else:
             path, name, summary = f"{prefix}/trajectory/mean_force{tail}", "mean force", sliding_mean(forces, win)
-        rec.log(path, rr.SeriesLines(names=f"{label}: {name}, {win * dt:g} s", colors=[col["share"]],
-                                     aggregation_policy="MinMax", widths=widths), static=True)  # fmt: skip
+        rec.log(
+            path,
+            rr.SeriesLines(
+                names=f"{label}: {name}, {win * dt:g} s",
+                colors=[col["share"]],
+                aggregation_policy="MinMax",
+                widths=widths,
+            ),
+            static=True,
+        )
         rec.send_columns(path, indexes=_times(len(forces), dt), columns=rr.Scalars.columns(scalars=summary))
 
 
@@ -462,24 +518,41 @@ def log_scene(
     root = f"{prefix}/scene"
     rec.log(root, rr.Transform3D(translation=[float(v) for v in offset]), static=True)
     geo = scene_geometry()
-    rec.log(f"{root}/track", rr.Boxes3D(
-        centers=geo["track_centers"], half_sizes=geo["track_half_sizes"],
-        colors=[COLORS["track"], COLORS["stop"], COLORS["stop"]], fill_mode="solid",
-    ), static=True)  # fmt: skip
+    rec.log(
+        f"{root}/track",
+        rr.Boxes3D(
+            centers=geo["track_centers"],
+            half_sizes=geo["track_half_sizes"],
+            colors=[COLORS["track"], COLORS["stop"], COLORS["stop"]],
+            fill_mode="solid",
+        ),
+        static=True,
+    )
     # a mark every 0.5 m along the track, so the track is seen sliding by under the followed cart
     top = geo["track_centers"][0][2] + geo["track_half_sizes"][0][2]
     half = geo["track_half_sizes"][0]
     marks = np.arange(-np.floor(half[0] / 0.5) * 0.5, half[0] + 1e-9, 0.5)
-    rec.log(f"{root}/marks", rr.LineStrips3D(
-        [[(m, -half[1], top + 0.002), (m, half[1], top + 0.002)] for m in marks],
-        colors=[(235, 235, 235) if abs(m) < 1e-9 else (170, 170, 170) for m in marks], radii=[0.006],
-    ), static=True)  # fmt: skip
+    rec.log(
+        f"{root}/marks",
+        rr.LineStrips3D(
+            [[(m, -half[1], top + 0.002), (m, half[1], top + 0.002)] for m in marks],
+            colors=[(235, 235, 235) if abs(m) < 1e-9 else (170, 170, 170) for m in marks],
+            radii=[0.006],
+        ),
+        static=True,
+    )
     cart = f"{root}/cart"
-    rec.log(cart, rr.Boxes3D(half_sizes=[geo["cart_half_size"]], colors=[tuple(cart_color or COLORS["cart"])],
-                             fill_mode="solid"), static=True)  # fmt: skip
+    rec.log(
+        cart,
+        rr.Boxes3D(half_sizes=[geo["cart_half_size"]], colors=[tuple(cart_color or COLORS["cart"])], fill_mode="solid"),
+        static=True,
+    )
     if label:  # above the rig, in light text (on the cart, its own colour made it unreadable)
-        rec.log(f"{cart}/label", rr.Points3D([(0.0, 0.0, 1.25)], radii=[0.001], colors=[(230, 230, 230)],
-                                             labels=[label], show_labels=True), static=True)  # fmt: skip
+        rec.log(
+            f"{cart}/label",
+            rr.Points3D([(0.0, 0.0, 1.25)], radii=[0.001], colors=[(230, 230, 230)], labels=[label], show_labels=True),
+            static=True,
+        )
     translation = np.zeros((n, 3))
     translation[:, 0] = states[:, 0]
     rec.send_columns(cart, indexes=_times(n, dt), columns=rr.Transform3D.columns(translation=translation))
@@ -543,13 +616,22 @@ def log_failure(rec: rr.RecordingStream, prefix: str, failure: dict, dt: float =
     times = _times(1, dt, start=step)
     if name is not None:
         path = f"{prefix}/trajectory/failure/{name}"
-        rec.log(path, rr.SeriesPoints(names=text, colors=[FAILURE_COLOR], markers="cross", marker_sizes=[9.0]),
-                static=True)  # fmt: skip
+        rec.log(
+            path, rr.SeriesPoints(names=text, colors=[FAILURE_COLOR], markers="cross", marker_sizes=[9.0]), static=True
+        )
         rec.send_columns(path, indexes=times, columns=rr.Scalars.columns(scalars=[failure["value"]]))
     rec.set_time("step", sequence=step)
     rec.set_time("sim_time", duration=step * float(dt))
-    rec.log(f"{prefix}/scene/cart/failure", rr.Points3D([(0.0, 0.0, 1.4)], radii=[0.001], colors=[FAILURE_COLOR],
-                                                        labels=[text.upper()], show_labels=True))  # fmt: skip
+    rec.log(
+        f"{prefix}/scene/cart/failure",
+        rr.Points3D(
+            [(0.0, 0.0, 1.4)],
+            radii=[0.001],
+            colors=[FAILURE_COLOR],
+            labels=["FAILED" + text[len("failed") :]],
+            show_labels=True,
+        ),
+    )
     rec.reset_time()
 
 
@@ -697,10 +779,18 @@ def log_network(rec: rr.RecordingStream, prefix: str, genome: Genome, task: Task
     nodes, edges = network_layout(genome)
     base = f"{prefix}/network"
     pos = {n["id"]: np.asarray(n["position"], dtype=np.float64) for n in nodes}
-    rec.log(f"{base}/graph", rr.GraphNodes(
-        [n["id"] for n in nodes], positions=[tuple(100.0 * pos[n["id"]]) for n in nodes],
-        labels=[n["label"] for n in nodes], colors=[_node_color(n) for n in nodes], show_labels=True, radii=12.0,
-    ), static=True)  # fmt: skip
+    rec.log(
+        f"{base}/graph",
+        rr.GraphNodes(
+            [n["id"] for n in nodes],
+            positions=[tuple(100.0 * pos[n["id"]]) for n in nodes],
+            labels=[n["label"] for n in nodes],
+            colors=[_node_color(n) for n in nodes],
+            show_labels=True,
+            radii=12.0,
+        ),
+        static=True,
+    )
     rec.log(f"{base}/graph", rr.GraphEdges([(e["source"], e["target"]) for e in edges], graph_type="directed"),
             static=True)  # fmt: skip
     conn = [e for e in edges if e["kind"] == "connection"]
@@ -719,14 +809,28 @@ def log_network(rec: rr.RecordingStream, prefix: str, genome: Genome, task: Task
             labels=[f"{e['weight']:+.3f}" for e in conn], show_labels=False, draw_order=1.0,
         ), static=True)  # fmt: skip
     wires = [e for e in edges if e["kind"] != "connection"]
-    rec.log(f"{base}/weights/wires", rr.LineStrips2D(
-        [[tuple(pos[e["source"]]), tuple(pos[e["target"]])] for e in wires], colors=[COLORS["wire"]],
-        radii=[-0.8], draw_order=0.5,
-    ), static=True)  # fmt: skip
-    rec.log(f"{base}/weights/nodes", rr.Points2D(
-        [tuple(pos[n["id"]]) for n in nodes], radii=-6.0, colors=[_node_color(n) for n in nodes],
-        labels=[n["label"] for n in nodes], show_labels=True, draw_order=2.0,
-    ), static=True)  # fmt: skip
+    rec.log(
+        f"{base}/weights/wires",
+        rr.LineStrips2D(
+            [[tuple(pos[e["source"]]), tuple(pos[e["target"]])] for e in wires],
+            colors=[COLORS["wire"]],
+            radii=[-0.8],
+            draw_order=0.5,
+        ),
+        static=True,
+    )
+    rec.log(
+        f"{base}/weights/nodes",
+        rr.Points2D(
+            [tuple(pos[n["id"]]) for n in nodes],
+            radii=-6.0,
+            colors=[_node_color(n) for n in nodes],
+            labels=[n["label"] for n in nodes],
+            show_labels=True,
+            draw_order=2.0,
+        ),
+        static=True,
+    )
     meta = genome.meta
     label = {n["id"]: n["label"] for n in nodes}
     n_neurons = sum(n["kind"] == "neuron" for n in nodes)
@@ -791,8 +895,17 @@ def log_champion(
         max_steps = int(genome.meta.get("goal", TASK.goal))
     task = getattr(backend, "task", None) or Task()
     states, forces = backend.trajectory(genome.network(), np.asarray(start, dtype=np.float64), max_steps)
-    log_trajectory(rec, prefix, states, forces, label=label, colors=colors, force_mode=task.force,
-                   force_magnitude=task.force_magnitude, width=width)  # fmt: skip
+    log_trajectory(
+        rec,
+        prefix,
+        states,
+        forces,
+        label=label,
+        colors=colors,
+        force_mode=task.force,
+        force_magnitude=task.force_magnitude,
+        width=width,
+    )
     log_scene(rec, prefix, states, forces, offset=offset, cart_color=cart_color, label=label,
               force_magnitude=task.force_magnitude)  # fmt: skip
     failure = failure_of(states, task, max_steps)
@@ -846,10 +959,19 @@ def log_difference(
         rec.send_columns(p, indexes=_times(n, dt), columns=rr.Scalars.columns(scalars=diff))
         step = (marks or {}).get(name)
         if step is not None and step < n:
-            rec.log(f"{p}/mark", rr.SeriesPoints(names=f"states part at decision {step}", colors=[(255, 255, 255)],
-                                                 markers="cross", marker_sizes=[8.0]), static=True)  # fmt: skip
-            rec.send_columns(f"{p}/mark", indexes=_times(1, dt, start=step),
-                             columns=rr.Scalars.columns(scalars=[diff[step]]))  # fmt: skip
+            rec.log(
+                f"{p}/mark",
+                rr.SeriesPoints(
+                    names=f"states part at decision {step}",
+                    colors=[(255, 255, 255)],
+                    markers="cross",
+                    marker_sizes=[8.0],
+                ),
+                static=True,
+            )
+            rec.send_columns(
+                f"{p}/mark", indexes=_times(1, dt, start=step), columns=rr.Scalars.columns(scalars=[diff[step]])
+            )
     m = min(len(fa), len(fb))
     if m:
         p = f"{path}/force"
@@ -858,16 +980,35 @@ def log_difference(
         rec.send_columns(p, indexes=_times(m, dt), columns=rr.Scalars.columns(scalars=fb[:m] - fa[:m]))
         differs = force_differences(fa, fb)["any"]
         p = f"{path}/force_differs"
-        rec.log(p, rr.SeriesLines(names=f"% of decisions whose forces differ, last {window * dt:g} s",
-                                  colors=[COLORS["force"]], aggregation_policy="MinMax"), static=True)  # fmt: skip
-        rec.send_columns(p, indexes=_times(m, dt), columns=rr.Scalars.columns(scalars=100.0 * sliding_mean(differs, window)))
+        rec.log(
+            p,
+            rr.SeriesLines(
+                names=f"% of decisions whose forces differ, last {window * dt:g} s",
+                colors=[COLORS["force"]],
+                aggregation_policy="MinMax",
+            ),
+            static=True,
+        )
+        rec.send_columns(
+            p, indexes=_times(m, dt), columns=rr.Scalars.columns(scalars=100.0 * sliding_mean(differs, window))
+        )
         first = first_index(differs)
         if first is not None:
-            rec.log(f"{p}/first", rr.SeriesPoints(names=f"first different force: decision {first}",
-                                                  colors=[(255, 255, 255)], markers="cross", marker_sizes=[8.0]),
-                    static=True)  # fmt: skip
-            rec.send_columns(f"{p}/first", indexes=_times(1, dt, start=first),
-                             columns=rr.Scalars.columns(scalars=[100.0 * sliding_mean(differs, window)[first]]))  # fmt: skip
+            rec.log(
+                f"{p}/first",
+                rr.SeriesPoints(
+                    names=f"first different force: decision {first}",
+                    colors=[(255, 255, 255)],
+                    markers="cross",
+                    marker_sizes=[8.0],
+                ),
+                static=True,
+            )
+            rec.send_columns(
+                f"{p}/first",
+                indexes=_times(1, dt, start=first),
+                columns=rr.Scalars.columns(scalars=[100.0 * sliding_mean(differs, window)[first]]),
+            )
     return n
 
 
@@ -937,8 +1078,14 @@ class _Layout:
             half = max((self.ranges[p] for p in paths if p in self.ranges), default=None)
             y_range = (-half, half) if half else None
         axis = rrb.ScalarAxis(range=y_range) if y_range else None
-        return rrb.TimeSeriesView(name=name, origin="/", contents=list(paths), axis_y=axis,
-                                  axis_x=_time_axis(window), plot_legend=rrb.PlotLegend(visible=False))  # fmt: skip
+        return rrb.TimeSeriesView(
+            name=name,
+            origin="/",
+            contents=list(paths),
+            axis_y=axis,
+            axis_x=_time_axis(window),
+            plot_legend=rrb.PlotLegend(visible=False),
+        )
 
     def trajectories(self, prefixes: Sequence[str], window: int | None = WINDOW) -> list:
         """x and each pole angle in its own plot, then (around the cursor) the force and its 1 s summary, or
@@ -951,28 +1098,48 @@ class _Layout:
         f, dt = t.force_magnitude, TASK.decision_interval
         # (a red cross on a plot marks where a run failed: log_failure)
         x_half = nice_half_range(np.array([t.track_limit]))
-        views = [self.series(f"cart position x (m); track ends at +-{t.track_limit:g}",
-                             [*paths("x"), *paths("failure/x")], (-x_half, x_half), window)]  # fmt: skip
+        views = [
+            self.series(
+                f"cart position x (m); track ends at +-{t.track_limit:g}",
+                [*paths("x"), *paths("failure/x")],
+                (-x_half, x_half),
+                window,
+            )
+        ]
         limit = f"; fails beyond +-{t.angle_limit:.3g}" if t.angle_limit is not None else "; no angle limit"
         if t.equations != "correct":
             limit += f" ({t.equations} equations: hanging)"
-        views += [self.series(f"long pole theta1 (rad){limit}", [*paths("theta1"), *paths("failure/theta1")],
-                              window=window),
-                  self.series(f"short pole theta2 (rad){limit}", [*paths("theta2"), *paths("failure/theta2")],
-                              window=window)]  # fmt: skip
+        views += [
+            self.series(f"long pole theta1 (rad){limit}", [*paths("theta1"), *paths("failure/theta1")], window=window),
+            self.series(f"short pole theta2 (rad){limit}", [*paths("theta2"), *paths("failure/theta2")], window=window),
+        ]
         long = "" if window else "_long"
         w = SHARE_WINDOW if window else LONG_WINDOW
         if t.force == "bang-bang":
             if window:
-                views.append(self.series(f"force (N): bang-bang +-{f:g} N", paths("force"), (-1.2 * f, 1.2 * f), window))
-            views.append(self.series(f"% of decisions pushing +{f:g} N, last {w * dt:g} s",
-                                     paths(f"push_share{long}"), (-5.0, 115.0), window))  # fmt: skip
+                views.append(
+                    self.series(f"force (N): bang-bang +-{f:g} N", paths("force"), (-1.2 * f, 1.2 * f), window)
+                )
+            views.append(
+                self.series(
+                    f"% of decisions pushing +{f:g} N, last {w * dt:g} s",
+                    paths(f"push_share{long}"),
+                    (-5.0, 115.0),
+                    window,
+                )
+            )
         else:
             if window:
-                views.append(self.series(f"force (N): continuous, {f:g} N x clip(u, -1, 1)", paths("force"),
-                                         (-1.2 * f, 1.2 * f), window))  # fmt: skip
-            views.append(self.series(f"mean force (N), last {w * dt:g} s", paths(f"mean_force{long}"),
-                                     (-1.2 * f, 1.2 * f), window))  # fmt: skip
+                views.append(
+                    self.series(
+                        f"force (N): continuous, {f:g} N x clip(u, -1, 1)", paths("force"), (-1.2 * f, 1.2 * f), window
+                    )
+                )
+            views.append(
+                self.series(
+                    f"mean force (N), last {w * dt:g} s", paths(f"mean_force{long}"), (-1.2 * f, 1.2 * f), window
+                )
+            )
         return views
 
     def differences(self, path: str, threshold: float | None = None) -> rrb.Container:
@@ -996,8 +1163,12 @@ CAMERA = {"position": (-0.8, -1.9, 0.8), "look_target": (0.0, 0.0, 0.45), "eye_u
 
 
 def _scene_view(prefix: str, name: str) -> rrb.Spatial3DView:
-    return rrb.Spatial3DView(name=name, origin=f"{prefix}/scene/cart", contents=f"{prefix}/scene/**",
-                             eye_controls=rrb.EyeControls3D(**CAMERA))  # fmt: skip
+    return rrb.Spatial3DView(
+        name=name,
+        origin=f"{prefix}/scene/cart",
+        contents=f"{prefix}/scene/**",
+        eye_controls=rrb.EyeControls3D(**CAMERA),
+    )
 
 
 def _network_view(prefix: str, name: str, bounds) -> rrb.Spatial2DView:
@@ -1031,18 +1202,27 @@ def _network_pair(prefix: str, genome: Genome, name: str, horizontal: bool) -> r
 
 def _series_tabs(layout: _Layout, prefixes: Sequence[str], difference: rrb.Container | None = None) -> rrb.Tabs:
     # two plots to a row: a plot twice as high labels its ticks over twice the range
-    tabs = [rrb.Grid(*layout.trajectories(prefixes), grid_columns=2,
-                     name=f"around the cursor (+-{WINDOW * TASK.decision_interval:g} s)"),
-            rrb.Grid(*layout.trajectories(prefixes, window=None), grid_columns=2, name="whole run")]  # fmt: skip
+    tabs = [
+        rrb.Grid(
+            *layout.trajectories(prefixes),
+            grid_columns=2,
+            name=f"around the cursor (+-{WINDOW * TASK.decision_interval:g} s)",
+        ),
+        rrb.Grid(*layout.trajectories(prefixes, window=None), grid_columns=2, name="whole run"),
+    ]
     if difference is not None:
         tabs.append(difference)
     return rrb.Tabs(*tabs, name="time series")
 
 
 def champion_tab(
-    prefix: str, genome: Genome | None, title: str, scene_name: str, layout: _Layout | None = None,
+    prefix: str,
+    genome: Genome | None,
+    title: str,
+    scene_name: str,
+    layout: _Layout | None = None,
     network_below: bool = True,
-):  # fmt: skip
+):
     """One champion: its scene (and, ``network_below``, its network under it) left, its time series right.
 
     With ``network_below=False`` the network is left to a tab of its own (:func:`champion_tabs`).
@@ -1051,8 +1231,12 @@ def champion_tab(
     left = [_scene_view(prefix, scene_name)]
     if genome is not None and network_below:
         left.append(_network_pair(prefix, genome, "network", horizontal=False))
-    return rrb.Horizontal(rrb.Vertical(*left, row_shares=[1, 1][: len(left)], name="scene and network"),
-                          _series_tabs(layout, [prefix]), column_shares=[1, 1], name=title)  # fmt: skip
+    return rrb.Horizontal(
+        rrb.Vertical(*left, row_shares=[1, 1][: len(left)], name="scene and network"),
+        _series_tabs(layout, [prefix]),
+        column_shares=[1, 1],
+        name=title,
+    )
 
 
 def comparison_tabs(
@@ -1084,9 +1268,12 @@ def progress_tab(runs: Sequence[str] = ()) -> rrb.Container:
     (x0, x1), (y0, y1) = progress_bounds()
 
     def chart(name: str, title: str) -> rrb.Spatial2DView:
-        return rrb.Spatial2DView(name=title, origin=f"{PROGRESS_ENTITY}/{rr.escape_entity_path_part(name)}",
-                                 background=(18, 18, 18),
-                                 visual_bounds=rrb.VisualBounds2D(x_range=(x0, x1), y_range=(y0, y1)))  # fmt: skip
+        return rrb.Spatial2DView(
+            name=title,
+            origin=f"{PROGRESS_ENTITY}/{rr.escape_entity_path_part(name)}",
+            background=(18, 18, 18),
+            visual_bounds=rrb.VisualBounds2D(x_range=(x0, x1), y_range=(y0, y1)),
+        )
 
     if runs and len(runs) <= MAX_PROGRESS_PANELS:
         charts = rrb.Grid(*[chart(r, f"{r}: parent fitness against evaluations") for r in runs], name="every run")
@@ -1393,19 +1580,32 @@ class EvolutionLogger:
         t0 = time.perf_counter()
         label = f"seed-{result.seed}"
         log_progress(self.rec, label, result.history, end=result.evaluations)
-        self.progress.append({"label": label, "history": [list(h) for h in result.history] or [[0, 0]],
-                              "end": int(result.evaluations), "success": bool(result.success),
-                              "color": run_color(label)})  # fmt: skip
+        self.progress.append(
+            {
+                "label": label,
+                "history": [list(h) for h in result.history] or [[0, 0]],
+                "end": int(result.evaluations),
+                "success": bool(result.success),
+                "color": run_color(label),
+            }
+        )
         self.progress.sort(key=lambda r: _by_seed(r["label"]))
         goal = getattr(getattr(self.backend, "task", None), "goal", None) or TASK.goal
         log_progress_charts(self.rec, self.progress, goal, one_chart=len(self.progress) > MAX_PROGRESS_PANELS)
         status = "success" if result.success else f"failed, best {result.best_fitness}"
         self.rows[label] = f"| {label} | {status} | {result.evaluations} | {result.best_fitness} |"
         self.run_labels.append(label)
-        text = ["### Runs finished", "", "| run | result | evaluations | best fitness |", "|---|---|---|---|",
-                *(self.rows[k] for k in sorted(self.rows, key=_by_seed)), "", "Charts: the parent's fitness (decisions balanced) from the evaluation that found "
-                "it until the next improvement, every run on the same axes; green dot: the goal reached, "
-                "red: the run stopped at --max-evals."]  # fmt: skip
+        text = [
+            "### Runs finished",
+            "",
+            "| run | result | evaluations | best fitness |",
+            "|---|---|---|---|",
+            *(self.rows[k] for k in sorted(self.rows, key=_by_seed)),
+            "",
+            "Charts: the parent's fitness (decisions balanced) from the evaluation that found "
+            "it until the next improvement, every run on the same axes; green dot: the goal reached, "
+            "red: the run stopped at --max-evals.",
+        ]
         self.rec.log("progress_summary", rr.TextDocument("\n".join(text), media_type=rr.MediaType.MARKDOWN),
                      static=True)  # fmt: skip
         if result.champion is not None:

@@ -267,18 +267,34 @@ def test_progress_and_blueprint(tmp_path):
 def test_progress_charts_share_axes_and_mark_the_end(tmp_path):
     path = tmp_path / "charts.rrd"
     rec = recording.open_recording(path)
-    runs = [{"label": "seed-0", "history": [[1, 10], [500, 300]], "end": 4000, "success": False, "color": (1, 2, 3)},
-            {"label": "seed-1", "history": [[1, 5], [900, 700], [1500, 2000]], "end": 1500, "success": True,
-             "color": (4, 5, 6)}]  # fmt: skip
+    runs = [
+        {"label": "seed-0", "history": [[1, 10], [500, 300]], "end": 4000, "success": False, "color": (1, 2, 3)},
+        {
+            "label": "seed-1",
+            "history": [[1, 5], [900, 700], [1500, 2000]],
+            "end": 1500,
+            "success": True,
+            "color": (4, 5, 6),
+        },
+    ]
     recording.log_progress_charts(rec, runs, goal=2000)
     recording.close(rec)
     data = recording.read_rrd(path)
     w, h = recording.CHART_W, recording.CHART_H
     # the curves are step functions on the same axes: x = evaluations / longest run (4000), y = -fitness / goal
     c1 = np.asarray(static_value(data["/progress_chart/seed-1/run/curve"], "LineStrips2D:strips")[0])
-    np.testing.assert_allclose(c1, [[1 / 4000 * w, -5 / 2000 * h], [900 / 4000 * w, -5 / 2000 * h],
-                                    [900 / 4000 * w, -700 / 2000 * h], [1500 / 4000 * w, -700 / 2000 * h],
-                                    [1500 / 4000 * w, -h], [1500 / 4000 * w, -h]], rtol=1e-6)  # fmt: skip
+    np.testing.assert_allclose(
+        c1,
+        [
+            [1 / 4000 * w, -5 / 2000 * h],
+            [900 / 4000 * w, -5 / 2000 * h],
+            [900 / 4000 * w, -700 / 2000 * h],
+            [1500 / 4000 * w, -700 / 2000 * h],
+            [1500 / 4000 * w, -h],
+            [1500 / 4000 * w, -h],
+        ],
+        rtol=1e-6,
+    )
     c0 = np.asarray(static_value(data["/progress_chart/seed-0/run/curve"], "LineStrips2D:strips")[0])
     assert c0[-1][0] == pytest.approx(w)  # the failed run's last parent held to its last evaluation
     assert static_value(data["/progress_chart/seed-1/run/end"], "Points2D:labels") == ["goal at 1,500"]

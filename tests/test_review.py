@@ -104,15 +104,19 @@ def test_both_backends_side_by_side(tmp_path, champion_file, analytic, mujoco_ba
         assert vals[0] == s[-1, col]
         assert abs(vals[0]) > (task.track_limit if var == "x" else task.angle_limit)
         label = recording.read_column(data[f"/{name}/scene/cart/failure"], "Points3D:labels")
-        assert list(label[0]) == [len(s) - 1] and "FAILED AT DECISION" in label[1][0][0]
+        assert list(label[0]) == [len(s) - 1] and label[1][0][0].startswith(f"FAILED at decision {len(s) - 1}: ")
     # the whole-run tab shows the 10 s push share, not the +-F force (a solid band over many decisions)
     whole = [v for v in views if any("whole run" in t for t in v["tabs"]) and v["class"] == "TimeSeries"]
     assert not any(c.endswith("/force") for v in whole for c in v["contents"])
     assert any(c.endswith("/push_share_long") for v in whole for c in v["contents"])
     # the difference tab: x, theta1, theta2 each on its own scale, and the share of decisions whose forces differ
     diff = [v for v in views if any("MuJoCo - analytic" in t for t in v["tabs"])]
-    assert [v["contents"][0] for v in diff] == ["difference/x", "difference/theta1", "difference/theta2",
-                                                 "difference/force_differs"]  # fmt: skip
+    assert [v["contents"][0] for v in diff] == [
+        "difference/x",
+        "difference/theta1",
+        "difference/theta2",
+        "difference/force_differs",
+    ]
     out = capsys.readouterr().out
     assert "the forces never differ in 43 decisions" in out and "None" not in out and "never," not in out
 
@@ -207,12 +211,14 @@ def test_help_names_every_champion_format(capsys):
 
 def test_difference_message_names_the_first_different_force():
     base = {"rows": 11, "max_abs": {"x": 0.0, "theta1": 0.0, "theta2": 1e-13}, "forces_compared": 10}
-    never = review.difference_lines({**base, "divergence_step": None, "first_force_sign": None,
-                                     "first_force_value": None, "forces_differ": 0})  # fmt: skip
+    never = review.difference_lines(
+        {**base, "divergence_step": None, "first_force_sign": None, "first_force_value": None, "forces_differ": 0}
+    )
     assert "the states never part by more than 0.001" in never and "the forces never differ in 10 decisions" in never
     assert "None" not in never and "decision never" not in never
-    some = review.difference_lines({**base, "divergence_step": 7, "first_force_sign": 8, "first_force_value": None,
-                                    "forces_differ": 2})  # fmt: skip
+    some = review.difference_lines(
+        {**base, "divergence_step": 7, "first_force_sign": 8, "first_force_value": None, "forces_differ": 2}
+    )
     assert "first part by more than 0.001 at decision 7" in some and "in sign at decision 8" in some
 
 
