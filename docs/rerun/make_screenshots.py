@@ -1,6 +1,6 @@
 """Regenerate the README's Rerun screenshots from the commands printed beside them.
 
-    python docs/rerun/make_screenshots.py [--work runs/screenshots] [--record-only] [--tool PATH]
+    python docs/rerun/make_screenshots.py [--work runs/screenshots] [--record-only] [--reuse] [--tool PATH]
 
 Reads the README's "Recordings (Rerun)" section: each command in backticks
 (``python -m ...``) is followed by the images it makes (``![...](docs/rerun/NAME.png)``).
@@ -133,8 +133,24 @@ def click_point(kind: str, index: int, top: list, sub: list) -> str:
     return f"click:{(a + b) // 2},{(TOP_BAR if kind == 'top' else SUB_BAR)[0] + 7}"
 
 
-def shoot(rrd: Path, images: list[str], work: Path, tool: Path) -> list[dict]:
-    """Open a recording in the viewer, click through to each image, copy the PNGs into docs/rerun/."""
+def active_tab(png: Path, band: tuple[int, int], tabs: list[tuple[int, int]]) -> int | None:
+    """Which tab of a bar is selected: the one title drawn in white (the others are grey, at most ~130 of 255)."""
+    import numpy as np
+    from PIL import Image
+
+    img = np.asarray(Image.open(png).convert("L")).astype(int)[band[0] : band[1]]
+    lit = [i for i, (a, b) in enumerate(tabs) if np.percentile(img[:, a : b + 1], 99) > 200]
+    return lit[0] if len(lit) == 1 else None
+
+
+def shoot(rrd: Path, images: list[str], work: Path, tool: Path, settle: int = 20, tries: int = 3) -> list[dict]:
+    """Open a recording in the viewer, click through to each image, copy the PNGs into docs/rerun/.
+
+    The first screenshot gives the tab positions; the clicks follow ``settle`` s after it
+    (a loaded machine may still be drawing), and when a clicked tab is not the one
+    selected on the screenshot after the click, all clicks are retried with a longer
+    wait, up to ``tries`` times.
+    """
     probe = work / f"{rrd.stem}-probe"
     run([str(tool), str(rrd), str(probe), "25"])
     first = Path(f"{probe}-1.png")
@@ -145,10 +161,23 @@ def shoot(rrd: Path, images: list[str], work: Path, tool: Path) -> list[dict]:
         actions.append(click_point(kind, index, top, sub))
         clicked.append((kind, index))
     shots = work / rrd.stem
-    run([str(tool), str(rrd), str(shots), "25", *actions])
+    for attempt in range(tries):
+        wait = settle * (attempt + 1)
+        run([str(tool), str(rrd), str(shots), "25", f"sleep:{wait}", *actions])
+        pngs = [Path(f"{shots}-{i}.png") for i in range(2, len(images) + 2)]  # -1 is before the wait
+        ok = all(
+            active_tab(png, TOP_BAR if kind == "top" else SUB_BAR, top if kind == "top" else sub)
+            == range(len(top if kind == "top" else sub))[index]
+            for png, (kind, index) in zip(pngs[1:], clicked, strict=True)
+        )
+        if ok:
+            break
+        print(f"a click did not take (attempt {attempt + 1}); again with {settle * (attempt + 2)} s to settle")
+    else:
+        raise RuntimeError(f"{rrd}: the viewer did not answer every click after {tries} tries")
     out = []
     for i, name in enumerate(images):
-        shutil.copyfile(f"{shots}-{i + 1}.png", IMAGES / name)
+        shutil.copyfile(pngs[i], IMAGES / name)
         out.append(
             {
                 "image": name,
@@ -157,6 +186,15 @@ def shoot(rrd: Path, images: list[str], work: Path, tool: Path) -> list[dict]:
             }
         )
     return out
+
+
+def make(cmd: list[str]) -> None:
+    """Run a README command (output paths already moved) afresh: its own earlier outputs under --work go first."""
+    for i, a in enumerate(cmd[:-1]):
+        target = Path(cmd[i + 1])
+        if a in OUTPUT_OPTIONS and target.exists():
+            shutil.rmtree(target) if target.is_dir() else target.unlink()
+    run([sys.executable if cmd[0] == "python" else cmd[0], *cmd[1:]])
 
 
 def run(args: list[str]) -> None:
@@ -171,6 +209,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--work", type=Path, default=REPO / "runs" / "screenshots", help="recordings and raw PNGs")
     ap.add_argument("--record-only", action="store_true", help="make the recordings and facts, take no screenshots")
     ap.add_argument("--tool", type=Path, default=TOOL, help="the rrd-screenshot script")
+    ap.add_argument(
+        "--reuse",
+        action="store_true",
+        help="keep a recording already made under --work by the same command (retake the screenshots only)",
+    )
     args = ap.parse_args(argv)
     work = args.work.resolve()
     if work == REPO / "results" or REPO / "results" in work.parents:
@@ -185,11 +228,10 @@ def main(argv: list[str] | None = None) -> int:
         cmd, rrd = moved_command(p["command"], work)
         if SHOTS[p["images"][0]] is not None:
             ap.error(f"{p['images'][0]}: the first image of a command is the recording as it opens")
-        for i, a in enumerate(cmd[:-1]):  # a rerun starts afresh: its own earlier outputs (under --work) go
-            if a in OUTPUT_OPTIONS and Path(cmd[i + 1]).exists():
-                target = Path(cmd[i + 1])
-                shutil.rmtree(target) if target.is_dir() else target.unlink()
-        run([sys.executable if cmd[0] == "python" else cmd[0], *cmd[1:]])
+        if args.reuse and rrd.exists():
+            print(f"reusing {rrd} (made by: {shlex.join(cmd)})")
+        else:
+            make(cmd)
         entry = {"command": p["command"], "recording": recording_facts(rrd), "images": p["images"]}
         if "--out" in cmd:  # an evolve run: keep what it found, small JSON files, for the test
             keep_run(Path(cmd[cmd.index("--out") + 1]), IMAGES / Path(cmd[cmd.index("--out") + 1]).name)
