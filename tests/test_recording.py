@@ -483,7 +483,7 @@ def test_nice_ranges_keep_every_value_and_a_labelled_tick_inside():
     # more than ~24 px apart (range <= 4.6 x the tick), and the top tick's label needs 13% headroom
     rng = np.random.default_rng(3)
     for m in np.concatenate((10.0 ** rng.uniform(-4, 2, 300), [0.295, 0.3, 0.352, 0.2, 2.4, 1.0, 0.1])):
-        data = np.array([0.0, -0.5 * m, m, -m * 0.99])
+        data = np.concatenate((rng.uniform(-0.2 * m, 0.2 * m, 2000), [m, -0.99 * m]))  # one rare peak
         r = recording.nice_half_range(data)
         assert r >= m, (m, r)  # nothing clipped (the 15x15 review cut theta2 peaks at 0.2 of 0.35)
         tick = 10.0 ** np.floor(np.log10(r / 1.15))
@@ -503,3 +503,17 @@ def test_network_titles_count_outputs_in_the_right_number():
     assert recording.network_title(one).endswith("(5x5), 1 output")
     assert recording.network_title(four).endswith("(5x5), 4 outputs")
     assert recording.plural(1, "neuron") == "1 neuron" and recording.plural(0, "neuron") == "0 neurons"
+
+
+def test_edge_width_keeps_growing_past_one():
+    # NEAT weights of -28 and -2.4 must not look alike; widths in UI points (negative radii), log-scaled, capped
+    width = [-recording.edge_radius(w) for w in (0.1, 1.0, -2.4, 28.0, -28.0, 100.0)]
+    assert width[0] < width[1] < width[2] < width[3]
+    assert width[3] == width[4] == width[5] == recording.EDGE_MAX
+    assert width[1] == pytest.approx(1.6) and width[2] == pytest.approx(0.4 + 1.2 * math.log2(3.4))
+
+
+def test_repeated_connections_are_drawn_side_by_side():
+    edges = [{"source": "in0", "target": "n9"}, {"source": "in0", "target": "n9"}, {"source": "in1", "target": "n9"}]
+    off = recording.edge_offsets(edges)
+    assert off[2] == 0.0 and off[0] == -off[1] != 0.0
