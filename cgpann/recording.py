@@ -1492,6 +1492,8 @@ def read_blueprint(path: str | Path) -> dict:
                     "name": c.get("ViewBlueprint:display_name"), "origin": c.get("ViewBlueprint:space_origin"),
                     "contents": contents if isinstance(contents, list) else [contents], "properties": props}  # fmt: skip
         kids = c.get("ContainerBlueprint:contents") or []
+        if isinstance(kids, str):  # a one-child container (single values are unwrapped above)
+            kids = [kids]
         return {"kind": _CONTAINER_KINDS.get(c.get("ContainerBlueprint:container_kind"), "?"),
                 "name": c.get("ContainerBlueprint:display_name"), "children": [node(k) for k in kids],
                 "active_tab": c.get("ContainerBlueprint:active_tab")}  # fmt: skip

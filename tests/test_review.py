@@ -189,6 +189,13 @@ def test_default_backend_and_path(champion_file, capsys, tmp_path, monkeypatch):
     assert "/analytic/trajectory/x" in data and "/mujoco/trajectory/x" not in data
     out = capsys.readouterr().out
     assert f"no --rrd: writing the recording to {rrd}" in out and f"rerun {rrd}" in out
+    # one backend: the scene and the series in the replay tab, the network in a tab of its own (not squeezed)
+    bp = recording.read_blueprint(work / rrd)
+    views = recording.blueprint_views(bp)
+    tabs = [c["name"] for c in bp["root"]["children"]]
+    assert tabs[1] == "network"
+    assert [v["class"] for v in views if v["tabs"][1] == tabs[0]].count("3D") == 1  # a one-view column is read too
+    assert [v["class"] for v in views if v["tabs"][1] == "network"] == ["2D", "TextDocument"]
 
 
 def test_gitignore_keeps_recordings_out_of_results():
