@@ -147,7 +147,8 @@ def shoot(rrd: Path, images: list[str], work: Path, tool: Path, settle: int = 20
     """Open a recording in the viewer, click through to each image, copy the PNGs into docs/rerun/.
 
     The first screenshot gives the tab positions; the clicks follow ``settle`` s after it
-    (a loaded machine may still be drawing), and when a clicked tab is not the one
+    (a loaded machine may still be drawing) and a click on the first tab (already open),
+    and when a clicked tab is not the one
     selected on the screenshot after the click, all clicks are retried with a longer
     wait, up to ``tries`` times.
     """
@@ -163,8 +164,10 @@ def shoot(rrd: Path, images: list[str], work: Path, tool: Path, settle: int = 20
     shots = work / rrd.stem
     for attempt in range(tries):
         wait = settle * (attempt + 1)
-        run([str(tool), str(rrd), str(shots), "25", f"sleep:{wait}", *actions])
-        pngs = [Path(f"{shots}-{i}.png") for i in range(2, len(images) + 2)]  # -1 is before the wait
+        # a click on the open first tab first: on a loaded machine the first click after the wait was lost
+        warm = click_point("top", 0, top, sub)
+        run([str(tool), str(rrd), str(shots), "25", f"sleep:{wait}", warm, *actions])
+        pngs = [Path(f"{shots}-{i}.png") for i in range(3, len(images) + 3)]  # -1: loaded, -2: waited, -3: warmed
         ok = all(
             active_tab(png, TOP_BAR if kind == "top" else SUB_BAR, top if kind == "top" else sub)
             == range(len(top if kind == "top" else sub))[index]
