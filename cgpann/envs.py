@@ -1,45 +1,78 @@
 """Gymnasium environments of the double-pole cart, on either physics backend.
 
-``import cgpann.envs`` registers two ids (Gymnasium 1.x has no plugin entry points, so the
-import is the registration; ``gym.make("cgpann.envs:cgpann/DoublePole-v0")`` imports it too):
+Ids (registered by ``import cgpann.envs``; see "Registration" below):
 
-- ``cgpann/DoublePole-v0``: the paper's bang-bang force, ``Discrete(2)``: 0 pushes -F, 1 pushes +F;
-- ``cgpann/DoublePoleContinuous-v0``: ``Box(-1, 1, (1,))``, float64: the force is F * a (the
-  canonical benchmark's rule).
+- ``cgpann/DoublePole-v0`` (alias ``cgpann/DoublePolePaper-v0``): the paper's task (bang-bang
+  +-10 N, Coulomb cart friction, zero start), ``Discrete(2)``: 0 pushes -F, 1 pushes +F;
+- ``cgpann/DoublePoleContinuous-v0``: the paper's task with the continuous force,
+  ``Box(-1, 1, (1,))``: the force is F * a. Still Coulomb friction and the zero start;
+- ``cgpann/DoublePoleCanonical-v0``: the canonical benchmark (``task="canonical"``: the
+  continuous force, no cart friction, the canonical start with the long pole at 0.07 rad).
 
-Both build :class:`DoublePoleEnv` on :func:`cgpann.physics.make_backend`, and every keyword
-after the id reaches it: ``backend`` ("analytic" | "mujoco"), ``integrator``, ``substeps``,
-``model`` (an MJCF file, mujoco only), ``task`` ("paper" | "canonical" | a
-:class:`~cgpann.task.Task` | its dict) and any Task option overriding it (``cart_friction``,
-``angle_limit`` (None: no angle failure), ``init``, ``goal``, ...; the id sets ``force``),
+Each id fixes its force rule (its action space): ``force=`` contradicting it is an error naming
+the id to use instead. Every id registers ``max_episode_steps`` = 100,000 (the paper's goal);
+for RL training pass ``max_episode_steps=1000`` to ``gym.make`` (CartPole-v1's 500-step
+setting, doubled), which Gymnasium's TimeLimit applies before the task's goal.
+
+Registration: Gymnasium 1.x removed the plugin system (the ``gymnasium.envs`` entry points
+Gymnasium 0.2x read at import), so no installed package can register ids without being
+imported. The module-prefixed id ``gym.make("cgpann.envs:cgpann/DoublePole-v0")`` imports this
+module itself, so it works with no import anywhere, also inside the worker processes of
+Stable-Baselines3's ``SubprocVecEnv`` or Gymnasium's ``AsyncVectorEnv`` (``make_vec_env`` and
+``gym.make_vec`` pass the id string to each worker, which calls ``gym.make`` on it).
+
+:class:`DoublePoleEnv` builds on :func:`cgpann.physics.make_backend`, and every keyword after
+the id reaches it: ``backend`` ("analytic" | "mujoco"), ``integrator``, ``substeps``, ``model``
+(an MJCF file, mujoco only), ``task`` ("paper" | "canonical" | a :class:`~cgpann.task.Task` |
+its dict) and any Task option overriding it (``cart_friction``, ``angle_limit`` (None: no angle
+failure), ``init``, ``init_draw``, ``goal``, ...), ``observation``, ``dtype``, ``start_noise``,
 ``render_mode="rgb_array"`` with ``width``/``height``, and ``rerun`` (an .rrd path, complete
 once ``env.close()`` has run, or a rerun.RecordingStream of the caller's) that every episode
 is logged to with :mod:`cgpann.recording`, one tab per episode.
 
 - One step is one 0.02 s decision: the force is held while the backend's integrator takes
   its substeps, exactly as in :meth:`Backend.evaluate <cgpann.physics.base.Backend.evaluate>`.
-- Observation: the state (x, x_dot, theta1, theta1_dot, theta2, theta2_dot), float64, as it
-  is. Bounds: twice the task's track and angle limits (Gymnasium's CartPole convention), so
-  they hold every non-failed state and also the failing one, unless that single decision
-  carried x or an angle a whole limit past its limit; velocities are unbounded, and so are
-  the angles when the task has no angle limit.
+- Observation (``observation=``): ``"state"`` (default) the state in the state order
+  (x, x_dot, theta1, theta1_dot, theta2, theta2_dot), SI units, unscaled, whatever the task's
+  ``inputs``; ``"scaled"`` the same order divided by (4.8, 2, 0.52, 2, 0.52, 2) (the canonical
+  benchmark's scaling); ``"network"`` exactly what a cgpann network gets under the task: the
+  network order (x, x_dot, theta1, theta2, theta1_dot, theta2_dot), scaled when the task's
+  ``inputs="scaled"``, then the bias input if the task has one (7 values; bounded by +-max(|b|, 1)). ``dtype`` float64
+  (default: the values evaluate computes with, bit for bit) or float32 (what SB3 prefers; the
+  continuous action space then is float32 too). The simulation is float64 either way.
+- Bounds: positions and angles twice the task's track and angle limits (Gymnasium's CartPole
+  convention), so they hold every non-failed state and also the failing one, unless that single
+  decision carried x or an angle a whole limit past its limit. Velocities (and angles when the
+  task has no angle limit) get the largest finite value of the dtype, as CartPole-v1 does: no
+  finite physical bound holds for them, since the limits bound positions only: any velocity is a
+  valid start (``reset(options={"start": ...})`` takes it, and ``Backend.evaluate`` counts its
+  decisions), and the failing state lies past the limits by however far its decision carried it.
 - Reward: 1 for each decision survived; the decision that fails gives 0 and ``terminated``
   (the task's failure rule, the compiled one evaluate applies), so an episode's return is
-  the count ``Backend.evaluate`` gives from the same start. ``info["force"]``: the force
-  held (N). ``env.unwrapped.policy(network)`` drives a cgpann controller (a champion). A
-  decision MuJoCo warns on (a bad number, from an absurd start or force) terminates, as it
-  fails evaluate's episode, with a NaN observation (MuJoCo has reset its state).
-- ``truncated`` at the task's goal: the ids register ``max_episode_steps`` = 100,000 (the
-  paper's goal), and the env also ends at its own task's goal (``goal=`` to change it).
+  the count ``Backend.evaluate`` gives from the same start. ``info``: ``"force"`` the force
+  held (N), ``"decisions"`` the decisions survived in this episode, and on termination
+  ``"failure"``: which limits the state passed, a tuple of ``"track"``, ``"long pole"``,
+  ``"short pole"``, or ``("not finite",)`` for a decision MuJoCo warned on. ``reset`` gives
+  ``{"decisions": 0}``. ``env.unwrapped.policy(network)`` drives a cgpann controller (a
+  champion; ``observation="state"``). A decision MuJoCo warns on (a bad number, from an absurd
+  start or force) terminates, as it fails evaluate's episode, with a NaN observation.
+- ``truncated`` at the task's goal (``goal=`` to change it), or at ``max_episode_steps``.
 - ``reset(seed=, options={"start": "zero" | "canonical" | "random" | (6,) array})``; without a
   start option the task's ``init`` applies (``random``: the paper's range drawn from the env's
-  ``np_random``, once per seeded reset when ``init_draw="run"``, at every reset when
-  ``"evaluation"``).
+  ``np_random``; with the default ``init_draw="run"`` one start is drawn per seeded reset and
+  repeated until the next seed, as one evolutionary run keeps one start; ``init_draw=
+  "evaluation"`` draws one at every reset, which is what RL training wants).
+  ``start_noise=eps`` adds uniform(-eps, eps) noise, drawn from ``np_random``, to every value of
+  the task's start at each reset (CartPole-v1 uses 0.05), so a fixed start becomes a small
+  region; an explicit ``options["start"]`` is taken as it is.
+- The first env of a process on a fresh numba cache compiles the closed loop (tens of seconds);
+  the env logs one line (logger ``cgpann.envs``, level WARNING) before it does.
 """
 
 from __future__ import annotations
 
 import ctypes.util
+import logging
 import math
 import os
 import sys
@@ -58,9 +91,19 @@ from cgpann.params import TASK
 from cgpann.physics import PhysicsError, make_backend
 from cgpann.physics.base import check_network
 from cgpann.starts import INITS, RANDOM_THETA, RANDOM_X, fixed_start, random_start
-from cgpann.task import TASKS, Task, TaskError
+from cgpann.task import CANONICAL_SCALE, TASKS, Task, TaskError
 
 ENV_IDS = {"bang-bang": "cgpann/DoublePole-v0", "continuous": "cgpann/DoublePoleContinuous-v0"}
+# every registered id: the env keywords it sets, and the options it fixes (its action space)
+IDS = {
+    "cgpann/DoublePole-v0": ({}, {"force": "bang-bang"}),
+    "cgpann/DoublePolePaper-v0": ({}, {"force": "bang-bang"}),
+    "cgpann/DoublePoleContinuous-v0": ({}, {"force": "continuous"}),
+    "cgpann/DoublePoleCanonical-v0": ({"task": "canonical"}, {"force": "continuous"}),
+}
+OBSERVATIONS = ("state", "scaled", "network")
+RL_EPISODE_STEPS = 1000  # the documented episode cap for RL training (gym.make(..., max_episode_steps=1000))
+log = logging.getLogger(__name__)
 RENDER_SIZE = (640, 360)  # width, height; the model's offscreen buffer is 1280 x 720
 CAMERA = {"lookat": (0.0, 0.0, 0.35), "distance": 4.0, "azimuth": 90.0, "elevation": -8.0}
 
@@ -111,6 +154,52 @@ def resolve_task(task: str | Task | Mapping = "paper", **options) -> Task:
     return base.replace(**options) if options else base
 
 
+_ANNOUNCED: set[str] = set()
+
+
+def _kernels(backend: str) -> list:
+    """The numba functions an env's first reset and step run (compiled on first use)."""
+    from cgpann.network import failed as failed_kernel
+
+    if backend == "analytic":
+        from cgpann.physics.analytic import _decision
+    else:
+        from cgpann.physics.mujoco_backend import _one_decision as _decision
+    return [failed_kernel, _decision]
+
+
+def _needs_compile(dispatcher) -> bool:
+    """True if calling this numba function compiles it: not yet compiled here and not in the on-disk cache."""
+    if getattr(dispatcher, "signatures", None):
+        return False
+    cache = getattr(dispatcher, "_cache", None)
+    index = getattr(getattr(cache, "_cache_file", None), "_index_path", None)
+    return index is None or not os.path.exists(index)
+
+
+def announce_compile(backend: str) -> bool:
+    """Log once per process and backend, before the first compile, that the first decision compiles (True if it logged)."""
+    if backend in _ANNOUNCED:
+        return False
+    _ANNOUNCED.add(backend)
+    try:
+        cold = [k for k in _kernels(backend) if _needs_compile(k)]
+    except Exception:  # numba internals moved: say nothing rather than fail
+        return False
+    if not cold:
+        return False
+    where = os.environ.get("NUMBA_CACHE_DIR", "numba's default cache")
+    log.warning(
+        "cgpann: the first reset/step compiles the %s closed loop with numba (%s): tens of seconds, once; %s",
+        backend,
+        ", ".join(k.__name__ for k in cold),
+        f"cached in {where} for the next processes"
+        if backend == "analytic"
+        else "MuJoCo's per-decision kernel is compiled again in every process",
+    )
+    return True
+
+
 def _render_error(err: Exception) -> RenderUnavailable:
     gl = os.environ.get("MUJOCO_GL") or "glfw (the default)"
     return RenderUnavailable(
@@ -138,10 +227,40 @@ class DoublePoleEnv(gym.Env):
         width: int = RENDER_SIZE[0],
         height: int = RENDER_SIZE[1],
         rerun: Any = None,
+        observation: str = "state",
+        dtype: Any = np.float64,
+        start_noise: float = 0.0,
+        id_options: Mapping | None = None,
         **task_options,
     ) -> None:
+        for k, v in (id_options or {}).items():  # what the registered id fixes: its action space
+            if k in task_options and task_options[k] != v:
+                raise TaskError(_id_conflict(k, v, task_options[k]))
+            task_options[k] = v
         self.task = resolve_task(task, **task_options)
         t = self.task
+        if observation not in OBSERVATIONS:
+            raise ValueError(f"observation must be one of {OBSERVATIONS}; got {observation!r}")
+        try:
+            self._dtype = np.dtype(dtype)
+        except TypeError:
+            raise ValueError(f"dtype must be float64 or float32; got {dtype!r}") from None
+        if self._dtype not in (np.float64, np.float32):
+            raise ValueError(f"dtype must be float64 or float32; got {dtype!r}")
+        if (
+            isinstance(start_noise, bool)
+            or not isinstance(start_noise, int | float)
+            or not (0.0 <= start_noise < min(t.track_limit, math.inf if t.angle_limit is None else t.angle_limit) / 2)
+        ):
+            raise ValueError(
+                f"start_noise must be a number in [0, half the smallest limit); got {start_noise!r} (track "
+                f"{t.track_limit} m, angles {t.angle_limit} rad)"
+            )
+        if start_noise and t.init == "random":
+            raise ValueError(
+                "start_noise perturbs a fixed start (init 'zero' or 'canonical'); init='random' draws its own"
+            )
+        self.observation, self._start_noise = observation, float(start_noise)
         if t.init == "random" and (
             RANDOM_X > t.track_limit or (t.angle_limit is not None and RANDOM_THETA > t.angle_limit)
         ):
@@ -160,10 +279,10 @@ class DoublePoleEnv(gym.Env):
         if self._discrete:
             self.action_space = spaces.Discrete(2)
         else:
-            self.action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float64)
-        a = math.inf if t.angle_limit is None else 2.0 * t.angle_limit
-        high = np.array([2.0 * t.track_limit, math.inf, a, math.inf, a, math.inf])
-        self.observation_space = spaces.Box(-high, high, dtype=np.float64)
+            self.action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=self._dtype)
+        self._obs_index, self._obs_scale = self._observation_map()
+        self.observation_space = self._observation_box()
+        announce_compile(backend)
         self.render_mode = render_mode
         self._force_magnitude = float(t.force_magnitude)
         self._state: np.ndarray | None = None
@@ -195,7 +314,7 @@ class DoublePoleEnv(gym.Env):
         if self._rec is not None:
             self._episode += 1
             self._states, self._forces = [start.copy()], []
-        return start.copy(), {}
+        return self._observe(start), {"decisions": 0}
 
     def step(self, action) -> tuple[np.ndarray, float, bool, bool, dict]:
         """Hold the action's force for one decision; reward 1 if the state after it is within the task's limits."""
@@ -215,7 +334,10 @@ class DoublePoleEnv(gym.Env):
             self._forces.append(force)
             if self._done:
                 self._log_episode()
-        return self._state.copy(), 0.0 if fell else 1.0, bool(fell), bool(truncated), {"force": force}
+        info = {"force": force, "decisions": self._decisions}
+        if fell:
+            info["failure"] = self._failure(self._state)
+        return self._observe(self._state), 0.0 if fell else 1.0, bool(fell), bool(truncated), info
 
     def render(self) -> np.ndarray | None:
         """An (height, width, 3) uint8 picture of the current state (render_mode="rgb_array"), else None."""
@@ -261,6 +383,10 @@ class DoublePoleEnv(gym.Env):
         The continuous action is the clipped output u itself, so the env applies the very force
         ``evaluate`` computes, F * u, bit for bit.
         """
+        if self.observation != "state":
+            raise ValueError(
+                f"policy() reads the state; this env observes {self.observation!r}: build it with observation='state'"
+            )
         check_network(network, self.task)
         net = network.arrays()
         unit = self.task.replace(force_magnitude=1.0).control()  # the rule with F = 1: +-1 or clip(u, -1, 1)
@@ -268,6 +394,55 @@ class DoublePoleEnv(gym.Env):
         if self._discrete:
             return lambda obs: 1 if network_force(np.asarray(obs, dtype=np.float64), buf, net, unit) > 0.0 else 0
         return lambda obs: np.array([network_force(np.asarray(obs, dtype=np.float64), buf, net, unit)])
+
+    def _observation_map(self) -> tuple[np.ndarray, np.ndarray]:
+        """(state index or -1 for the bias input, multiplier or the bias value) of each observation."""
+        if self.observation == "state":
+            return np.arange(6), np.ones(6)
+        if self.observation == "scaled":
+            return np.arange(6), np.array(CANONICAL_SCALE)
+        index, scale = self.task.control()[:2]
+        return index, scale
+
+    def _observation_box(self) -> spaces.Box:
+        """Bounds of the observation (see the module docstring): positions 2x their limits, velocities the dtype's max."""
+        t, big = self.task, float(np.finfo(self._dtype).max)
+        a = big if t.angle_limit is None else 2.0 * t.angle_limit
+        state_high = (2.0 * t.track_limit, big, a, big, a, big)
+        low, high = [], []
+        for i, c in zip(self._obs_index, self._obs_scale, strict=True):
+            if i < 0:  # the constant bias input: +-max(|b|, 1) (Gymnasium flags a Box whose bounds are equal)
+                low.append(-max(abs(c), 1.0))
+                high.append(max(abs(c), 1.0))
+            else:
+                h = state_high[i] if state_high[i] == big else state_high[i] * abs(c)
+                low.append(-h)
+                high.append(h)
+        return spaces.Box(np.array(low, dtype=self._dtype), np.array(high, dtype=self._dtype), dtype=self._dtype)
+
+    def _observe(self, state: np.ndarray) -> np.ndarray:
+        """The observation of a state (a new array)."""
+        if self.observation == "state":
+            return state.astype(self._dtype)  # a copy, also for float64
+        i = self._obs_index
+        return np.where(i >= 0, state[np.maximum(i, 0)] * self._obs_scale, self._obs_scale).astype(self._dtype)
+
+    def _failure(self, state: np.ndarray) -> tuple[str, ...]:
+        """Which limits a failed state passed: "track", "long pole", "short pole"; ("not finite",) for a NaN state."""
+        if not np.all(np.isfinite(state)):
+            return ("not finite",)
+        t = self.task
+        lim = math.inf if t.angle_limit is None else t.angle_limit
+        names = [
+            n
+            for n, past in (
+                ("track", abs(state[0]) > t.track_limit),
+                ("long pole", abs(state[2]) > lim),
+                ("short pole", abs(state[4]) > lim),
+            )
+            if past
+        ]
+        return tuple(names)
 
     def _force(self, action) -> float:
         f = self._force_magnitude
@@ -301,6 +476,8 @@ class DoublePoleEnv(gym.Env):
         if spec is None:
             if t.init != "random":
                 s = fixed_start(t.init)
+                if self._start_noise:
+                    s = s + self.np_random.uniform(-self._start_noise, self._start_noise, 6)
             elif t.init_draw == "evaluation":
                 s = random_start(self.np_random)
             else:  # one random start per run: drawn at a seeded (or the first) reset, kept until the next seed
@@ -380,12 +557,27 @@ class DoublePoleEnv(gym.Env):
         self._states, self._forces = [], []
 
 
+def _id_conflict(option: str, fixed: Any, given: Any) -> str:
+    """The error of an option that contradicts what the registered id fixes."""
+    ids = [i for i, (_, fx) in IDS.items() if fx.get(option) == given]
+    other = f"; the ids for {option}={given!r}: {', '.join(ids)}" if ids else ""
+    return (
+        f"this id fixes {option}={fixed!r} (its action space); got {option}={given!r}{other} (or build "
+        f"cgpann.envs.DoublePoleEnv({option}={given!r}) directly)"
+    )
+
+
 def register() -> None:
-    """Register the ids (idempotent): bang-bang ``Discrete(2)`` and continuous ``Box(-1, 1, (1,))``."""
-    for force, env_id in ENV_IDS.items():
+    """Register every id of ``IDS`` (idempotent), each with a 100,000-decision ``max_episode_steps``."""
+    for env_id, (kwargs, fixed) in IDS.items():
         if env_id not in gym.registry:
-            gym.register(id=env_id, entry_point="cgpann.envs:DoublePoleEnv", max_episode_steps=TASK.goal,
-                         reward_threshold=float(TASK.goal), kwargs={"force": force})  # fmt: skip
+            gym.register(
+                id=env_id,
+                entry_point="cgpann.envs:DoublePoleEnv",
+                max_episode_steps=TASK.goal,
+                reward_threshold=float(TASK.goal),
+                kwargs={**kwargs, "id_options": dict(fixed)},
+            )
 
 
 register()

@@ -112,8 +112,8 @@ def test_check_env_passes(env_id, backend):
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         check_env(env.unwrapped, skip_render_check=gl_problem() is not None)
-    # the only remarks allowed: the velocity bounds are infinite (a state's velocity has no bound)
-    assert all("infinity" in str(w.message) for w in caught), [str(w.message) for w in caught]
+    # no remarks: the velocity bounds are finite (the dtype's largest value, as CartPole-v1's)
+    assert not caught, [str(w.message) for w in caught]
     env.close()
 
 
@@ -129,14 +129,14 @@ def test_spaces_and_registration():
     assert env.action_space == spaces.Discrete(2)
     obs_space = env.observation_space
     assert obs_space.dtype == np.float64 and obs_space.shape == (6,)
-    t = TASK
-    np.testing.assert_array_equal(obs_space.high, [2 * t.track_limit, np.inf, 2 * t.angle_limit, np.inf,
-                                                   2 * t.angle_limit, np.inf])  # fmt: skip
+    t, big = TASK, np.finfo(np.float64).max
+    a = 2 * t.angle_limit
+    np.testing.assert_array_equal(obs_space.high, [2 * t.track_limit, big, a, big, a, big])
     np.testing.assert_array_equal(obs_space.low, -obs_space.high)
-    assert env.spec.max_episode_steps == TASK.goal and env.spec.kwargs["force"] == "bang-bang"
+    assert env.spec.max_episode_steps == TASK.goal and env.spec.kwargs["id_options"] == {"force": "bang-bang"}
     cont = gym.make(CONT, angle_limit=None)
     assert cont.action_space == spaces.Box(-1.0, 1.0, (1,), np.float64)
-    assert np.isinf(cont.observation_space.high[[2, 4]]).all()  # no angle limit: angles unbounded
+    assert (cont.observation_space.high[[2, 4]] == big).all()  # no angle limit: angles as the velocities
     assert cont.unwrapped.task.force == "continuous" and cont.unwrapped.task.angle_limit is None
     as_dict = gym.make(CONT, task=make_task("canonical", goal=500).as_dict()).unwrapped.task  # a champion's task
     assert as_dict == make_task("canonical", goal=500)
@@ -402,3 +402,248 @@ def test_bench_rows():
     text = format_table({"rows": rows, "targets": [], "size": {"repeats": 1},
                          "versions": {"python": "", "numpy": "", "mujoco": "", "numba": "", "cpu_count": 2}})  # fmt: skip
     assert "the compiled closed loop's time per decision" in text
+
+
+# --- issue 25: what an RL library needs ----------------------------------------------------------------------
+
+ALL_IDS = tuple(envs.IDS)
+MOVING = np.array([0.1, 0.5, 0.03, -0.2, -0.01, 0.1])  # the cart moving: Coulomb friction acts from the start
+
+
+def lqr_trajectory(env, start=MOVING, steps=300) -> np.ndarray:
+    """The observations of an LQR-driven episode from ``start`` (a long one: friction has time to matter)."""
+    act = env.unwrapped.policy(lqr_genome(env.unwrapped.task).network())
+    obs, _ = env.reset(options={"start": start})
+    seen = [obs]
+    for _ in range(steps):
+        obs, _, term, trunc, _ = env.step(act(obs))
+        seen.append(obs)
+        if term or trunc:
+            break
+    return np.array(seen)
+
+
+def _copied(how: str, env):
+    import copy
+    import pickle
+
+    if how == "deepcopy":
+        return copy.deepcopy(env)
+    return pickle.loads(pickle.dumps(env))
+
+
+COPY_FIX = pytest.mark.xfail(strict=True, reason="needs the MuJoCo copy fix from the lead")
+
+
+@pytest.mark.parametrize(
+    "backend", ["analytic", pytest.param("mujoco", marks=COPY_FIX)]
+)  # analytic: the same rule on a backend without the defect, so the test itself is shown to pass
+@pytest.mark.parametrize("how", ["deepcopy", "pickle"])
+def test_copied_env_keeps_cart_friction(backend, how):
+    env = envs.DoublePoleEnv(backend)  # the paper task: Coulomb cart friction on
+    original = lqr_trajectory(env)
+    assert len(original) == 301  # the LQR design balances the whole stretch
+    without = lqr_trajectory(envs.DoublePoleEnv(backend, cart_friction="off"))
+    assert not np.array_equal(original, without)  # friction changes this trajectory: losing it is visible
+    np.testing.assert_array_equal(lqr_trajectory(_copied(how, env)), original)  # the copy: bit for bit
+    np.testing.assert_array_equal(lqr_trajectory(env), original)  # and the original is untouched by the copy
+
+
+@pytest.mark.parametrize("backend", ["analytic", pytest.param("mujoco", marks=COPY_FIX)])
+def test_built_env_handed_to_a_vector_env_keeps_cart_friction(backend):
+    env = envs.DoublePoleEnv(backend)
+    original = lqr_trajectory(env, steps=100)
+    act = env.policy(lqr_genome(env.task).network())
+    # with forkserver workers (SB3's SubprocVecEnv default) AsyncVectorEnv pickles the env factory, and the built
+    # env in it, into the worker; a fork context would copy the process instead and hide the defect
+    venv = gym.vector.AsyncVectorEnv([lambda: env], context="forkserver")
+    obs, _ = venv.reset(options={"start": MOVING})
+    seen = [obs[0]]
+    for _ in range(100):
+        obs, _, term, trunc, _ = venv.step(np.array([act(obs[0])]))
+        seen.append(obs[0])
+        assert not (term[0] or trunc[0])
+    venv.close()
+    np.testing.assert_array_equal(np.array(seen), original)
+
+
+def test_ids_name_the_benchmark_variants_and_fix_their_force():
+    paper, canonical = make_task("paper"), make_task("canonical")
+    for env_id in ("cgpann/DoublePole-v0", "cgpann/DoublePolePaper-v0"):  # the old id and its clear alias
+        env = gym.make(env_id)
+        assert env.unwrapped.task == paper and env.action_space == spaces.Discrete(2)
+        assert env.spec.max_episode_steps == 100_000
+    cont = gym.make("cgpann/DoublePoleContinuous-v0").unwrapped.task  # the old id: still the paper task
+    assert cont == paper.replace(force="continuous")
+    env = gym.make("cgpann/DoublePoleCanonical-v0")
+    assert env.unwrapped.task == canonical and isinstance(env.action_space, spaces.Box)
+    np.testing.assert_array_equal(env.reset()[0], [0, 0, 0.07, 0, 0, 0])  # the long pole at 0.07 rad
+    with pytest.raises(TaskError, match=r"fixes force='bang-bang'.*cgpann/DoublePoleContinuous-v0"):
+        gym.make("cgpann/DoublePole-v0", force="continuous")
+    with pytest.raises(TaskError, match=r"fixes force='continuous'.*cgpann/DoublePole-v0"):
+        gym.make("cgpann/DoublePoleCanonical-v0", force="bang-bang")
+    gym.make("cgpann/DoublePole-v0", force="bang-bang")  # agreeing with the id is fine
+    # the documented RL episode cap: Gymnasium's TimeLimit ends an episode at 1,000 decisions
+    rl = gym.make("cgpann/DoublePoleCanonical-v0", max_episode_steps=envs.RL_EPISODE_STEPS)
+    obs, _ = rl.reset()
+    act = rl.unwrapped.policy(lqr_genome(canonical).network())
+    ends = []
+    for _ in range(1000):
+        obs, _, term, trunc, _ = rl.step(act(obs))
+        ends.append((term, trunc))
+    assert ends[-1] == (False, True) and not any(any(e) for e in ends[:-1])
+
+
+@pytest.mark.parametrize("env_id", ALL_IDS)
+def test_rl_checkers_pass_without_remarks_in_float32(env_id):
+    from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+    for observation in envs.OBSERVATIONS:
+        env = gym.make(env_id, dtype=np.float32, observation=observation)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            check_env(env.unwrapped, skip_render_check=True)
+            sb3_check_env(env.unwrapped)
+        assert not caught, [str(w.message) for w in caught]
+        assert env.observation_space.dtype == np.float32 and np.isfinite(env.observation_space.high).all()
+
+
+def test_observations_in_each_order_and_scaling():
+    s = np.array([0.5, -0.4, 0.03, 0.2, -0.02, 0.1])
+    got = {}
+    for observation in envs.OBSERVATIONS:
+        env = gym.make("cgpann/DoublePoleCanonical-v0", observation=observation)
+        got[observation] = env.reset(options={"start": s})[0]
+        assert got[observation] in env.observation_space
+    np.testing.assert_array_equal(got["state"], s)
+    # the canonical benchmark's scaling, written out: x/4.8, x_dot/2, theta/0.52, theta_dot/2
+    np.testing.assert_allclose(got["scaled"], s / [4.8, 2, 0.52, 2, 0.52, 2], rtol=1e-15)
+    # a network's inputs: x, x_dot, theta1, theta2, theta1_dot, theta2_dot, scaled, then the 0.5 bias input
+    want = [0.5 / 4.8, -0.4 / 2, 0.03 / 0.52, -0.02 / 0.52, 0.2 / 2, 0.1 / 2, 0.5]
+    np.testing.assert_allclose(got["network"], want, rtol=1e-15)
+    # the paper task's network inputs are raw, without a bias input: the same order, unscaled
+    raw = gym.make(BANG, observation="network").reset(options={"start": s})[0]
+    np.testing.assert_array_equal(raw, s[[0, 1, 2, 4, 3, 5]])
+    f32 = gym.make(BANG, dtype="float32").reset(options={"start": s})[0]
+    assert f32.dtype == np.float32 and np.array_equal(f32, s.astype(np.float32))
+    with pytest.raises(ValueError, match="observation='state'"):
+        gym.make(BANG, observation="scaled").unwrapped.policy(lqr_genome(make_task("paper")).network())
+    with pytest.raises(ValueError, match="observation must be one of"):
+        gym.make(BANG, observation="pixels")
+    with pytest.raises(ValueError, match="dtype must be float64 or float32"):
+        gym.make(BANG, dtype=np.int32)
+
+
+@pytest.mark.parametrize(
+    "start, push, limits",
+    [
+        ([2.39, 2.0, 0.0, 0.0, 0.0, 0.0], 0, ("track",)),  # 2 m/s carries the cart 0.04 m: past 2.4
+        ([0.0, 0.0, 0.627, 1.0, 0.0, 0.0], 1, ("long pole",)),  # 1 rad/s carries it 0.02 rad: past 0.628329
+        ([0.0, 0.0, 0.0, 0.0, 0.62, 3.0], 1, ("short pole",)),
+        ([2.39, 2.0, 0.627, 1.0, 0.0, 0.0], 0, ("track", "long pole")),
+    ],
+)
+def test_info_counts_decisions_and_names_the_limit_that_ended_it(start, push, limits):
+    env = gym.make(BANG)
+    _, info = env.reset(options={"start": start})
+    assert info == {"decisions": 0}
+    obs, reward, term, _, info = env.step(push)
+    assert term and reward == 0.0 and info["failure"] == limits and info["decisions"] == 0
+    # the rule on a long episode: decisions = the rewards so far; the limits named are exactly those passed
+    env = gym.make(BANG, angle_limit=None)
+    obs, _ = env.reset(options={"start": [1.0, 0.0, 0.0, 0.0, 0.0, 0.0]})
+    total = 0.0
+    while True:
+        obs, r, term, _, info = env.step(1)
+        total += r
+        assert info["decisions"] == total and info["force"] == 10.0
+        if term:
+            break
+    assert info["failure"] == ("track",) and obs[0] > 2.4  # no angle limit: only the track ends it
+
+
+def test_start_noise_is_uniform_around_the_task_start_and_seeded():
+    eps = 0.05
+    env = gym.make("cgpann/DoublePoleCanonical-v0", start_noise=eps)
+    first = env.reset(seed=4)[0]
+    starts = np.array([first] + [env.reset()[0] for _ in range(200)])
+    d = starts - [0, 0, 0.07, 0, 0, 0]
+    assert (np.abs(d) < eps).all() and (np.abs(d).max(0) > 0.9 * eps).all()  # every value moves, within eps
+    assert len({tuple(s) for s in starts}) == len(starts)
+    np.testing.assert_array_equal(env.reset(seed=4)[0], first)
+    np.testing.assert_array_equal(env.reset(options={"start": "canonical"})[0], CANONICAL)  # explicit: as it is
+    for bad in (-0.1, 2.0, "0.1", True):
+        with pytest.raises(ValueError, match="start_noise must be a number"):
+            gym.make(BANG, start_noise=bad)
+    with pytest.raises(ValueError, match="init='random' draws its own"):
+        gym.make(BANG, start_noise=0.01, init="random")
+
+
+def _run(code: str, **env_vars) -> subprocess.CompletedProcess:
+    env = {**os.environ, **env_vars}
+    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=300)
+
+
+def test_module_prefixed_id_works_with_no_import_and_in_forkserver_workers():
+    pytest.importorskip("stable_baselines3")
+    code = (
+        "import sys\n"
+        "import gymnasium as gym\n"
+        "from gymnasium.error import NamespaceNotFound\n"
+        "from stable_baselines3.common.env_util import make_vec_env\n"
+        "from stable_baselines3.common.vec_env import SubprocVecEnv\n"
+        "if __name__ == '__main__':\n"
+        "    try:\n"
+        "        gym.make('cgpann/DoublePole-v0')\n"
+        "    except NamespaceNotFound:\n"
+        "        print('plain id needs the import')\n"
+        "    venv = make_vec_env('cgpann.envs:cgpann/DoublePole-v0', n_envs=2, vec_env_cls=SubprocVecEnv,\n"
+        "                        vec_env_kwargs={'start_method': 'forkserver'})\n"
+        "    obs = venv.reset()\n"
+        "    obs, rewards, dones, infos = venv.step([1, 0])\n"
+        "    venv.close()\n"
+        "    print('workers', obs.shape, [float(r) for r in rewards], [i['decisions'] for i in infos])\n"
+        "    print('parent imported cgpann.envs:', 'cgpann.envs' in sys.modules)\n"
+    )
+    out = _run(code)
+    assert out.returncode == 0, out.stderr[-3000:]
+    lines = out.stdout.splitlines()
+    assert "plain id needs the import" in lines  # Gymnasium 1.x reads no entry points: what the prefix is for
+    assert "workers (2, 6) [1.0, 1.0] [1, 1]" in lines
+    assert "parent imported cgpann.envs: False" in lines  # only the workers made (and imported) it
+
+
+def test_compile_is_announced_once_on_a_cold_cache(tmp_path):
+    # warm: once this process has compiled the kernels (and numba cached them), a new process says nothing
+    env = envs.DoublePoleEnv()
+    env.reset()
+    env.step(1)
+    assert not any(envs._needs_compile(k) for k in envs._kernels("analytic"))
+    code = "import cgpann.envs as E\nE.DoublePoleEnv()\nE.DoublePoleEnv()\nprint('built')"
+    warm = _run(code)
+    assert warm.returncode == 0 and "compiles" not in warm.stderr, warm.stderr[-2000:]
+    # cold: an empty cache folder, as on a fresh machine; the line comes at construction, before any compile
+    cold = _run(code, NUMBA_CACHE_DIR=str(tmp_path / "numba"))
+    assert cold.returncode == 0 and cold.stdout.strip() == "built", cold.stderr[-2000:]
+    said = [ln for ln in cold.stderr.splitlines() if "compiles the analytic closed loop" in ln]
+    assert len(said) == 1 and "_decision" in said[0], cold.stderr[-2000:]
+
+
+README_SB3_STEPS = 300
+
+
+def test_readme_sb3_snippet_runs_as_printed(tmp_path, monkeypatch):
+    pytest.importorskip("stable_baselines3")
+    from pathlib import Path
+
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    blocks = [b.split("```", 1)[0] for b in readme.split("```python\n")[1:]]
+    snippet = [b for b in blocks if "from stable_baselines3 import PPO" in b]
+    assert len(snippet) == 1, "the README's Gymnasium section has one SB3 snippet"
+    code = snippet[0]
+    assert "TIMESTEPS = 200_000" in code
+    monkeypatch.chdir(tmp_path)
+    ns = {"__name__": "__main__"}
+    exec(compile(code.replace("TIMESTEPS = 200_000", f"TIMESTEPS = {README_SB3_STEPS}"), "README.md", "exec"), ns)
+    assert ns["model"].num_timesteps >= README_SB3_STEPS
+    assert ns["survived"] >= 1  # the snippet's own evaluation ran
