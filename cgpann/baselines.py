@@ -33,7 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from cgpann.es import OnePlusLambda
-from cgpann.experiment import RunResult, backend_for, champion_meta, search, seeded_start
+from cgpann.experiment import CountingBackend, RunResult, backend_for, champion_meta, search, seeded_start
 from cgpann.functions import TANH
 from cgpann.genome import Genome, GenomeSpec, json_int, json_list, json_real
 from cgpann.jsonio import write_json
@@ -261,7 +261,7 @@ def run_weights_es(config: WeightsESConfig, seed: int) -> RunResult:
                      skip_identical=False, offspring=config.offspring, initial=config.initial, seed=seed)  # fmt: skip
     champion = FixedNetwork.from_genome(out.best, config.hidden)
     return _weights_result(config, sim, seed, start, out.evaluations, out.best_fitness, champion, out.generations,
-                           out.history, t0)  # fmt: skip
+                           out.history, t0, out.decisions)  # fmt: skip
 
 
 def run_weights_es_reference(config: WeightsESConfig, seed: int) -> RunResult:
@@ -272,18 +272,21 @@ def run_weights_es_reference(config: WeightsESConfig, seed: int) -> RunResult:
     optimizer = OnePlusLambda(lambda r: FixedNetwork.random(config.hidden, r, config.n_inputs),
                               lambda parent, r: parent.mutated(config.n_mutated, r), rng,
                               config.offspring, config.initial)  # fmt: skip
-    counted, _, best, best_net, history = search(optimizer, sim, config.goal, config.max_evals, start, start_rng,
+    counting = CountingBackend(sim)
+    counted, _, best, best_net, history = search(optimizer, counting, config.goal, config.max_evals, start, start_rng,
                                                  skip_identical=False, seed=seed)  # fmt: skip
     champion = FixedNetwork(best_net.hidden_weights.copy(), best_net.output_weights.copy())
-    return _weights_result(config, sim, seed, start, counted, best, champion, optimizer.generation, history, t0)
+    return _weights_result(
+        config, sim, seed, start, counted, best, champion, optimizer.generation, history, t0, counting.decisions
+    )
 
 
 def _weights_result(config: WeightsESConfig, sim, seed: int, start, counted: int, best: int, champion: FixedNetwork,
-                    generations: int, history: list[list[int]], t0: float) -> RunResult:  # fmt: skip
+                    generations: int, history: list[list[int]], t0: float, decisions: int | None = None) -> RunResult:  # fmt: skip
     champion.meta = champion_meta(sim, config, start, seed, best, counted, counted)
     return RunResult(
         seed=int(seed), success=bool(best >= config.goal), evaluations=int(counted), evaluations_performed=int(counted),
         generations=int(generations), best_fitness=int(best),
         start_state=None if start is None else [float(v) for v in start],
-        history=history, wall_time=time.perf_counter() - t0, champion=champion,
+        history=history, wall_time=time.perf_counter() - t0, champion=champion, decisions=decisions,
     )  # fmt: skip

@@ -148,6 +148,7 @@ class RunResult:
     history: list[list[int]] = field(default_factory=list)  # [evaluations, parent fitness] at each change
     wall_time: float = 0.0
     champion: Genome | None = None
+    decisions: int | None = None  # decisions simulated, the failing one included (None: not counted, older runs)
 
     def as_dict(self) -> dict:
         """The result without the champion genome, as JSON-ready values."""
@@ -157,6 +158,23 @@ class RunResult:
 
 
 _BACKENDS: dict[tuple, Backend] = {}
+
+
+class CountingBackend:
+    """A backend whose ``evaluate`` also counts the decisions it simulates (the failing one included), as the loop does."""
+
+    def __init__(self, sim: Backend) -> None:
+        self._sim, self.decisions = sim, 0
+
+    def evaluate(self, network, starts: np.ndarray, max_steps: int | None = None) -> np.ndarray:
+        """Backend.evaluate, adding min(survived + 1, steps) per start to ``decisions``."""
+        out = self._sim.evaluate(network, starts, max_steps)
+        steps = self._sim.task.goal if max_steps is None else max_steps
+        self.decisions += int(np.minimum(out + 1, steps).sum())
+        return out
+
+    def __getattr__(self, name: str):
+        return getattr(self._sim, name)
 
 
 def backend_for(config) -> Backend:
@@ -285,7 +303,7 @@ def run_evolution(config: RunConfig, seed: int, progress: ProgressFn | None = No
                      start_rng, config.skip_identical, config.offspring, config.initial,
                      random_search=random_search, seed=seed, progress=progress, population=population)  # fmt: skip
     return _result(config, sim, seed, start, out.evaluations, out.performed, out.best_fitness, out.best,
-                   out.generations, out.history, t0)  # fmt: skip
+                   out.generations, out.history, t0, out.decisions)  # fmt: skip
 
 
 def run_evolution_reference(config: RunConfig, seed: int, draw: str = "compiled") -> RunResult:
@@ -311,14 +329,16 @@ def run_evolution_reference(config: RunConfig, seed: int, draw: str = "compiled"
     else:
         optimizer = OnePlusLambda(random_genome, config.mutation(), rng, config.offspring, config.initial)
     skip = config.skip_identical and not per_eval and config.method == "cgpann"
-    counted, performed, best, best_genome, history = search(optimizer, sim, config.goal, config.max_evals, start,
+    counting = CountingBackend(sim)
+    counted, performed, best, best_genome, history = search(optimizer, counting, config.goal, config.max_evals, start,
                                                             start_rng, skip, seed)  # fmt: skip
     return _result(config, sim, seed, start, counted, performed, best, best_genome, optimizer.generation, history,
-                   t0)  # fmt: skip
+                   t0, counting.decisions)  # fmt: skip
 
 
 def _result(config: RunConfig, sim: Backend, seed: int, start: np.ndarray | None, counted: int, performed: int,
-            best: int, best_genome: Genome, generations: int, history: list[list[int]], t0: float) -> RunResult:  # fmt: skip
+            best: int, best_genome: Genome, generations: int, history: list[list[int]], t0: float,
+            decisions: int | None = None) -> RunResult:  # fmt: skip
     champion = best_genome.copy()
     champion.meta = champion_meta(sim, config, start, seed, best, counted, performed)
     return RunResult(
@@ -326,6 +346,7 @@ def _result(config: RunConfig, sim: Backend, seed: int, start: np.ndarray | None
         evaluations_performed=int(performed), generations=int(generations), best_fitness=int(best),
         start_state=None if start is None else [float(v) for v in start],
         history=history, wall_time=time.perf_counter() - t0, champion=champion,
+        decisions=None if decisions is None else int(decisions),
     )  # fmt: skip
 
 

@@ -24,7 +24,15 @@ from typing import Any
 
 import numpy as np
 
-from cgpann.experiment import RunConfig, RunResult, backend_for, champion_meta, config_fields, seeded_start
+from cgpann.experiment import (
+    CountingBackend,
+    RunConfig,
+    RunResult,
+    backend_for,
+    champion_meta,
+    config_fields,
+    seeded_start,
+)
 from cgpann.physics import Backend
 from cgpann.starts import random_start
 from cgpann.task import PAPER, Task
@@ -138,7 +146,8 @@ def run_method(config: MethodConfig, seed: int, make_optimizer: Callable, to_cha
     sim = backend_for(config)
     rng, start_rng, start, _ = seeded_start(config.init, config.init_draw, seed)
     optimizer = make_optimizer(config, rng, seed)
-    counted, performed, best, cand, history = search(optimizer, sim, config.goal, config.max_evals, start,
+    counting = CountingBackend(sim)
+    counted, performed, best, cand, history = search(optimizer, counting, config.goal, config.max_evals, start,
                                                      start_rng, seed, progress)  # fmt: skip
     champion = to_champion(cand, config)
     info = getattr(optimizer, "run_info", dict)()
@@ -147,5 +156,5 @@ def run_method(config: MethodConfig, seed: int, make_optimizer: Callable, to_cha
         seed=int(seed), success=bool(best >= config.goal), evaluations=int(counted),
         evaluations_performed=int(performed), generations=int(optimizer.generation), best_fitness=int(best),
         start_state=None if start is None else [float(v) for v in start],
-        history=history, wall_time=time.perf_counter() - t0, champion=champion,
+        history=history, wall_time=time.perf_counter() - t0, champion=champion, decisions=counting.decisions,
     )  # fmt: skip
