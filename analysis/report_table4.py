@@ -3,13 +3,22 @@
 For each task (analysis/cells_table4.py) one table: method, runs, success, mean and
 median evaluations (failures counted at the budget) with the 95% bootstrap CI of the
 mean, the mean over successful runs, the new evaluations (NEAT: without the elites
-it re-counts), the 625-state generalization of the champions, and the published figure
-beside ours only on the canonical task, where the published figures were measured.
+it re-counts), the decisions simulated up to success (the currency every method shares,
+RL included; failures at their count), the wall time per run, the 625-state generalization
+of the champions, and the published figure beside ours only on the canonical task, where
+the published figures were measured. The PPO row (analysis/rl.py) comes from the RL run
+folder, shown only for runs of the same task, goal and backend as the cells.
 """
 
 from __future__ import annotations
 
+from pathlib import Path
+
+import numpy as np
+
 from analysis.report import ci, evaluations_figure, num, runs_txt, table
+
+RL_DIR = Path(__file__).resolve().parents[1] / "results" / "table4-rl"  # analysis/rl.py's committed runs
 
 # Published mean evaluations, double pole balancing with velocities (the canonical
 # benchmark), as the CGPANN paper's Table IV prints them (facts.md section 4), with the
@@ -37,6 +46,66 @@ def _gen(st: dict) -> tuple[str, str]:
             num(s.get("mean")) + (f" ({s['n']})" if s.get("n") else ""))  # fmt: skip
 
 
+def decisions_txt(docs: list[dict]) -> str:
+    """Mean decisions simulated of a cell's runs, or how many runs did not count them (runs made before the count)."""
+    dec = [d["result"].get("decisions") for d in docs]
+    if not dec:
+        return ""
+    missing = sum(v is None for v in dec)
+    if missing:
+        return f"not recorded ({missing}/{len(dec)} runs)"
+    return num(float(np.mean(dec)))
+
+
+def wall_txt(docs: list[dict]) -> str:
+    """Mean wall time per run in seconds (as each run recorded it; the machine's load varied)."""
+    w = [d["result"].get("wall_time") for d in docs if d["result"].get("wall_time") is not None]
+    return f"{np.mean(w):.1f}" if w else ""
+
+
+def ppo_row(cells: list, tname: str, rl_dir: Path | None) -> list[str] | None:
+    """The PPO row for a task's table, from the RL runs of the same task, goal and backend (None if there are none)."""
+    from analysis.rl import load_runs, summary
+
+    if rl_dir is None or not Path(rl_dir).is_dir() or not cells:
+        return None
+    ref = cells[0].config
+    want = ref.task.as_dict()
+    docs = [
+        d
+        for d in load_runs(rl_dir).get(tname, [])
+        if d["config"]["task"] == want and d["config"]["backend"] == ref.backend
+    ]
+    if not docs:
+        return None
+    st, c0 = summary(docs), docs[0]["config"]
+    arch = c0["ppo"]["net_arch"]
+    layers = "-".join(str(n) for n in arch["pi"]) if isinstance(arch, dict) and "pi" in arch else str(arch)
+    label = (
+        f"PPO (Stable-Baselines3 {docs[0]['versions']['stable-baselines3']}, default hyperparameters, MlpPolicy "
+        f"{layers} tanh), {c0['episode_cap']:,}-decision training episodes, checked deterministically "
+        f"every {c0['check_every']:,} timesteps, budget {c0['budget_timesteps']:,} timesteps"
+    )
+    n, ok = st["runs"], st["successes"]
+    gen_ok = num(st["generalization_mean_successful"]) + (f" ({ok})" if ok else "")
+    return [
+        f"ppo: {label}",
+        str(n),
+        f"{ok}/{n} ({100 * ok / n:.0f}%)",
+        "n/a",
+        "",
+        "",
+        "",
+        "",
+        num(st["decisions_mean"]),
+        f"{st['wall_time_mean']:.1f}",
+        f"{num(st['generalization_mean'])} ({n})",
+        gen_ok,
+        "",
+        "",
+    ]
+
+
 def _physics(cells: list) -> str:
     """The backend and integrator the cells run on, e.g. 'MuJoCo RK4' (each one, marked, when they differ)."""
     names = {f"{'MuJoCo' if c.config.backend == 'mujoco' else 'analytic'} {c.config.integrator.upper()}" for c in cells}
@@ -44,7 +113,8 @@ def _physics(cells: list) -> str:
 
 
 def table4_section(cells: list, stats: dict, runs: dict, planned: int, budget: int, out=None,
-                   figures: bool = False, fig_files: dict | None = None, owners: dict | None = None) -> list[str]:  # fmt: skip
+                   figures: bool = False, fig_files: dict | None = None, owners: dict | None = None,
+                   rl_dir: Path | None = RL_DIR) -> list[str]:  # fmt: skip
     """Markdown lines of the section (empty when the study has no T4-* cells); figures into ``out``."""
     t4 = [c for c in cells if c.group == "T4"]
     if not t4:
@@ -58,7 +128,12 @@ def table4_section(cells: list, stats: dict, runs: dict, planned: int, budget: i
         "middle of a generation (NEAT 1.2's rule; the (1+4)-ES's initial 5 included). 'new evaluations': the "
         "simulations, i.e. without NEAT's elites re-counted each generation and CGPANN offspring identical to "
         "their parent. Generalization: mean of Gruau's 625 starts balanced 1,000 decisions, over all champions "
-        "(best of a failed run included) and over successful runs' champions (count in brackets).\n"
+        "(best of a failed run included) and over successful runs' champions (count in brackets). 'decisions "
+        "simulated': every decision simulated up to success (the failing one of each episode included; a failed "
+        "run at its count), the currency neuroevolution and RL share: for PPO its training timesteps plus its "
+        "checks' decisions; 'not recorded' for runs made before the count existed (they reproduce seed for seed, "
+        "so re-running them adds it). 'wall s': mean wall time per run as recorded (the shared machine's load "
+        "varied between cells).\n"
     )
     shared = [f"{c.id} in `runs/{owners[c.id]}/`" for c in t4 if owners and owners.get(c.id, c.id) != c.id]
     if shared:
@@ -72,7 +147,7 @@ def table4_section(cells: list, stats: dict, runs: dict, planned: int, budget: i
         if tname == "canonical":
             for name, v, method, _ in PUBLISHED:
                 if method is None:
-                    rows.append([f"{name} (published)", "", "", "", "", "", "", "", "", "", num(v), ""])
+                    rows.append([f"{name} (published)", "", "", "", "", "", "", "", "", "", "", "", num(v), ""])
         for c in cs:
             st = stats[c.id]
             rate = ("n/a" if st["success_rate"] is None
@@ -81,13 +156,17 @@ def table4_section(cells: list, stats: dict, runs: dict, planned: int, budget: i
             pub = c.paper
             ratio = "" if not pub or st.get("mean") is None else (
                 f"{'>= ' if st['successes'] < st['runs'] else ''}{st['mean'] / pub:,.2f}x")  # fmt: skip
+            docs = runs.get(c.id, [])
             rows.append([f"{c.config.method}: {c.label}", runs_txt(st, planned), rate, num(st.get("mean")),
                          ci(st.get("ci95")), num(st.get("median")), num(st.get("mean_successful")),
-                         num(st.get("evaluations_performed_mean")), g_all, g_succ,
+                         num(st.get("evaluations_performed_mean")), decisions_txt(docs), wall_txt(docs), g_all, g_succ,
                          num(pub) if pub else "", ratio])  # fmt: skip
+        rl = ppo_row(cs, tname, rl_dir)
+        if rl is not None:
+            rows.append(rl)
         md.append(table(["method", "runs", "success", "mean evals", "95% CI of mean", "median", "mean (successful)",
-                         "new evals (mean)", "generalization (all)", "generalization (successful)", "published",
-                         "ours/published"], rows))  # fmt: skip
+                         "new evals (mean)", "decisions simulated (mean)", "wall s", "generalization (all)",
+                         "generalization (successful)", "published", "ours/published"], rows))  # fmt: skip
         md.append("")
         if figures and out is not None:
             name = f"fig-table4-{tname}.png"
