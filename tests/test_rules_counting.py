@@ -15,6 +15,8 @@ active), and any child when each evaluation draws its own start.
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numba
 import numpy as np
 import pytest
@@ -25,6 +27,7 @@ from cgpann.experiment import RunConfig, run_evolution, run_evolution_reference,
 from cgpann.genome import Genome, GenomeSpec
 from cgpann.loop import Genotypes, run_search
 from cgpann.mutation import Mutation
+from cgpann.physics.kernels import register_episode
 from cgpann.starts import ZERO, random_start
 from cgpann.task import make_task
 
@@ -39,6 +42,13 @@ def fingerprint(fan_in, weights, omap, out):
         for c in range(fan_in[j]):
             total += (j + 1) * weights[j, c]
     out[0], out[1], out[2], out[3] = fan_in.shape[0], total, omap[0], omap[1]
+
+
+class Script(NamedTuple):
+    """The scripted backend's physics arguments: the script and the log of simulated evaluations."""
+
+    script: np.ndarray
+    log: np.ndarray
 
 
 @numba.njit
@@ -70,7 +80,7 @@ class ScriptedSim:
         self.task = make_task("paper", goal=goal, init=init, init_draw=init_draw)
         self.script = np.concatenate([[0.0], np.asarray(script, dtype=np.float64), np.zeros(1000)])
         self.log = np.full((len(self.script), 10), np.nan)
-        self.phys = (self.script, self.log)
+        self.phys = Script(self.script, self.log)
 
     @property
     def simulated(self) -> int:
@@ -87,15 +97,17 @@ class ScriptedSim:
         """The fingerprint of every simulated network, in order."""
         return self.log[: self.simulated, 6:]
 
-    def kernel(self):
-        """(episode, phys) as Backend.kernel."""
-        return scripted_episode, self.phys
+    def physics(self):
+        """The physics arguments the compiled loop passes to the episode (as Backend.physics)."""
+        return self.phys
 
     def evaluate(self, network, starts, max_steps=None):
         """The next scripted fitness, as Backend.evaluate for one start."""
         net = network.arrays()
         return np.array([scripted_episode(self.phys, None, net, starts[0], GOAL if max_steps is None else max_steps)])
 
+
+register_episode(Script, scripted_episode)  # the compiled loop's closed_loop for Script physics (not cached)
 
 SPEC = GenomeSpec(rows=5, cols=5, outputs=1)
 MUTATION = Mutation(0.1, "count")
