@@ -88,7 +88,7 @@ TARGETS = {
                ("tests/test_rules_physics.py", "tests/test_physics.py"), "fixed"),
         Target("network-failure", "cgpann/network.py", ("failed", "network_force", "key"),
                ("tests/test_rules_physics.py", "tests/test_rules_env.py", "tests/test_rules_counting.py"), "digest"),
-        Target("loop", "cgpann/loop.py", ("generation", "run_chunk", "same_network", "run_search"),
+        Target("loop", "cgpann/loop.py", ("generation", "_run_chunk", "same_network", "run_search"),
                ("tests/test_rules_counting.py",), "off"),
         Target("mutation", "cgpann/mutation.py", (), ("tests/test_mutation_es.py", "tests/test_rules_counting.py"),
                "digest"),

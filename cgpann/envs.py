@@ -162,10 +162,10 @@ def _kernels(backend: str) -> list:
     from cgpann.network import failed as failed_kernel
 
     if backend == "analytic":
-        from cgpann.physics.analytic import _decision
+        from cgpann.physics.analytic import decision
     else:
-        from cgpann.physics.mujoco_backend import _one_decision as _decision
-    return [failed_kernel, _decision]
+        from cgpann.physics.mujoco_backend import decision
+    return [failed_kernel, decision]
 
 
 def _needs_compile(dispatcher) -> bool:
@@ -190,12 +190,11 @@ def announce_compile(backend: str) -> bool:
         return False
     where = os.environ.get("NUMBA_CACHE_DIR", "numba's default cache")
     log.warning(
-        "cgpann: the first reset/step compiles the %s closed loop with numba (%s): tens of seconds, once; %s",
+        "cgpann: the first reset/step compiles the %s closed loop with numba (%s): tens of seconds, once; "
+        "cached in %s for the next processes",
         backend,
         ", ".join(k.__name__ for k in cold),
-        f"cached in {where} for the next processes"
-        if backend == "analytic"
-        else "MuJoCo's per-decision kernel is compiled again in every process",
+        where,
     )
     return True
 

@@ -577,7 +577,7 @@ def run_search(
         scratch,
     )
     es = ESParams(int(offspring), int(initial), bool(random_search), skip, per_eval, int(goal), int(max_evals))
-    state = np.zeros(1, RUN_STATE)
+    state = np.zeros(1, RUN_STATE).view(np.recarray)  # a record array: fields by name in Python as in numba
     st = state[0]
     st["best"] = st["parent_fitness"] = -1
     order = np.arange(slots, dtype=np.int64)

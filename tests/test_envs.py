@@ -432,11 +432,10 @@ def _copied(how: str, env):
     return pickle.loads(pickle.dumps(env))
 
 
-COPY_FIX = pytest.mark.xfail(strict=True, reason="needs the MuJoCo copy fix from the lead")
 
 
 @pytest.mark.parametrize(
-    "backend", ["analytic", pytest.param("mujoco", marks=COPY_FIX)]
+    "backend", ["analytic", "mujoco"]
 )  # analytic: the same rule on a backend without the defect, so the test itself is shown to pass
 @pytest.mark.parametrize("how", ["deepcopy", "pickle"])
 def test_copied_env_keeps_cart_friction(backend, how):
@@ -449,7 +448,7 @@ def test_copied_env_keeps_cart_friction(backend, how):
     np.testing.assert_array_equal(lqr_trajectory(env), original)  # and the original is untouched by the copy
 
 
-@pytest.mark.parametrize("backend", ["analytic", pytest.param("mujoco", marks=COPY_FIX)])
+@pytest.mark.parametrize("backend", ["analytic", "mujoco"])
 def test_built_env_handed_to_a_vector_env_keeps_cart_friction(backend):
     env = envs.DoublePoleEnv(backend)
     original = lqr_trajectory(env, steps=100)
@@ -626,7 +625,7 @@ def test_compile_is_announced_once_on_a_cold_cache(tmp_path):
     cold = _run(code, NUMBA_CACHE_DIR=str(tmp_path / "numba"))
     assert cold.returncode == 0 and cold.stdout.strip() == "built", cold.stderr[-2000:]
     said = [ln for ln in cold.stderr.splitlines() if "compiles the analytic closed loop" in ln]
-    assert len(said) == 1 and "_decision" in said[0], cold.stderr[-2000:]
+    assert len(said) == 1 and "decision" in said[0], cold.stderr[-2000:]
 
 
 README_SB3_STEPS = 300

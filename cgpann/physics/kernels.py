@@ -91,7 +91,8 @@ _PACKAGE_OWN: set[type] = set()  # phys classes whose episode is this package's 
 def register_episode(phys_class: type, episode) -> None:
     """Make ``episode`` (a numba function) the closed loop of physics arguments of ``phys_class``."""
     EPISODES[phys_class] = episode
-    own = all(m == "cgpann" or m.startswith("cgpann.") for m in (phys_class.__module__, episode.py_func.__module__))
+    modules = (phys_class.__module__, getattr(episode, "py_func", episode).__module__)
+    own = all(m == "cgpann" or m.startswith("cgpann.") for m in modules)
     if own:
         _PACKAGE_OWN.add(phys_class)
     else:
@@ -106,8 +107,11 @@ def cached(phys) -> bool:
 
 
 def closed_loop(phys, ctrl, net, start, max_steps):
-    """Decisions survived from one start under the network: the episode of phys's backend (compiled callers)."""
-    raise NotImplementedError("closed_loop runs only inside numba-compiled code")
+    """Decisions survived from one start under the network: the episode of phys's backend (compiled callers).
+
+    Called from Python (or with ``NUMBA_DISABLE_JIT=1``) it looks the episode up at run time.
+    """
+    return EPISODES[type(phys)](phys, ctrl, net, start, max_steps)
 
 
 @overload(closed_loop)
