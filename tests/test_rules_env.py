@@ -69,3 +69,25 @@ def test_stepping_after_the_end_is_refused():
     assert env.step(PUSH)[3]
     with pytest.raises(gym.error.ResetNeeded):
         env.unwrapped.step(PUSH)
+
+
+@pytest.mark.parametrize("backend", ["analytic", "mujoco"])
+def test_every_episode_of_one_env_is_the_backends_rollout_bit_for_bit(backend):
+    # A reset starts afresh (MuJoCo resets its data at the first decision): the second and third episodes of
+    # one env give the same states as the first, and as Backend.rollout of the same forces.
+    rng = np.random.default_rng(2)
+    actions = rng.integers(0, 2, 30)
+    forces = np.where(actions == 1, 10.0, -10.0)
+    start = np.array([0.1, 0.2, 0.02, -0.1, -0.01, 0.3])
+    expected = make_backend(backend).rollout(start, forces)
+    env = gym.make("cgpann/DoublePole-v0", backend=backend, goal=1000)
+    for _ in range(3):
+        obs, _ = env.reset(seed=0, options={"start": start})
+        states = [obs]
+        for a in actions:
+            obs, _, terminated, truncated, _ = env.step(int(a))
+            states.append(obs)
+            if terminated or truncated:
+                break
+        assert np.array_equal(np.array(states), expected[: len(states)])
+    env.close()
