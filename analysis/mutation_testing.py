@@ -78,32 +78,86 @@ class Target:
 TARGETS = {
     t.name: t
     for t in (
-        Target("physics-equations", "cgpann/physics/equations.py",
-               ("pack_params", "_sgn", "accelerations", "_rk4_step", "_euler_step", "_semi_implicit_step", "advance",
-                "rollout_open_loop"),
-               ("tests/test_rules_physics.py", "tests/test_physics.py"), "off",
-               "not mujoco and not agree and not MUJOCO and not frictionloss and not closed and not lqr"),
-        Target("physics-base", "cgpann/physics/base.py",
-               ("check_states", "check_forces", "check_steps", "check_network", "step_size"),
-               ("tests/test_rules_physics.py", "tests/test_physics.py"), "fixed"),
-        Target("network-failure", "cgpann/network.py", ("failed", "network_force", "key"),
-               ("tests/test_rules_physics.py", "tests/test_rules_env.py", "tests/test_rules_counting.py"), "digest"),
-        Target("loop", "cgpann/loop.py", ("generation", "run_chunk", "same_network", "run_search"),
-               ("tests/test_rules_counting.py",), "off"),
-        Target("mutation", "cgpann/mutation.py", (), ("tests/test_mutation_es.py", "tests/test_rules_counting.py"),
-               "digest"),
-        Target("experiment-search", "cgpann/experiment.py", ("search", "seeded_start", "run_evolution_reference"),
-               ("tests/test_rules_counting.py", "tests/test_mutation_es.py"), "fixed"),
-        Target("methods-counting", "cgpann/methods/base.py", ("search",),
-               ("tests/test_rules_counting.py", "tests/test_methods.py"), "fixed", "neat or search"),
-        Target("methods-neat", "cgpann/methods/neat.py", ("ask", "tell"),
-               ("tests/test_rules_counting.py", "tests/test_methods.py"), "fixed", "neat"),
+        Target(
+            "physics-equations",
+            "cgpann/physics/equations.py",
+            (
+                "pack_params",
+                "_sgn",
+                "accelerations",
+                "_rk4_step",
+                "_euler_step",
+                "_semi_implicit_step",
+                "advance",
+                "rollout_open_loop",
+            ),
+            ("tests/test_rules_physics.py", "tests/test_physics.py"),
+            "off",
+            "not mujoco and not agree and not MUJOCO and not frictionloss and not closed and not lqr",
+        ),
+        Target(
+            "physics-base",
+            "cgpann/physics/base.py",
+            ("check_states", "check_forces", "check_steps", "check_network", "step_size"),
+            ("tests/test_rules_physics.py", "tests/test_physics.py"),
+            "fixed",
+        ),
+        Target(
+            "network-failure",
+            "cgpann/network.py",
+            ("failed", "network_force", "key"),
+            ("tests/test_rules_physics.py", "tests/test_rules_env.py", "tests/test_rules_counting.py"),
+            "digest",
+        ),
+        Target(
+            "loop",
+            "cgpann/loop.py",
+            ("generation", "run_chunk", "same_network", "run_search"),
+            ("tests/test_rules_counting.py",),
+            "off",
+        ),
+        Target(
+            "mutation",
+            "cgpann/mutation.py",
+            (),
+            ("tests/test_mutation_es.py", "tests/test_rules_counting.py"),
+            "digest",
+        ),
+        Target(
+            "experiment-search",
+            "cgpann/experiment.py",
+            ("search", "seeded_start", "run_evolution_reference"),
+            ("tests/test_rules_counting.py", "tests/test_mutation_es.py"),
+            "fixed",
+        ),
+        Target(
+            "methods-counting",
+            "cgpann/methods/base.py",
+            ("search",),
+            ("tests/test_rules_counting.py", "tests/test_methods.py"),
+            "fixed",
+            "neat or search",
+        ),
+        Target(
+            "methods-neat",
+            "cgpann/methods/neat.py",
+            ("ask", "tell"),
+            ("tests/test_rules_counting.py", "tests/test_methods.py"),
+            "fixed",
+            "neat",
+        ),
         Target("env", "cgpann/envs.py", ("step", "reset"), ("tests/test_rules_env.py",), "fixed"),
         Target("starts", "cgpann/starts.py", (), ("tests/test_rules_starts.py",), "fixed"),
-        Target("study-resume", "analysis/study.py", ("load_run", "champion_problem", "scan"),
-               ("tests/test_rules_study.py", "tests/test_study.py"), "fixed", "resume or corrupt or champion"),
+        Target(
+            "study-resume",
+            "analysis/study.py",
+            ("load_run", "champion_problem", "scan"),
+            ("tests/test_rules_study.py", "tests/test_study.py"),
+            "fixed",
+            "resume or corrupt or champion",
+        ),
     )
-}  # fmt: skip
+}
 
 
 def function_lines(path: Path, names: tuple[str, ...]) -> list[tuple[int, int]]:
@@ -111,8 +165,11 @@ def function_lines(path: Path, names: tuple[str, ...]) -> list[tuple[int, int]]:
     if not names:
         return [(1, len(path.read_text().splitlines()))]
     tree = ast.parse(path.read_text())
-    spans = [(n.lineno, n.end_lineno) for n in ast.walk(tree)
-             if isinstance(n, ast.FunctionDef | ast.AsyncFunctionDef) and n.name in names]  # fmt: skip
+    spans = [
+        (n.lineno, n.end_lineno)
+        for n in ast.walk(tree)
+        if isinstance(n, ast.FunctionDef | ast.AsyncFunctionDef) and n.name in names
+    ]
     missing = set(names) - {n.name for n in ast.walk(tree) if isinstance(n, ast.FunctionDef | ast.AsyncFunctionDef)}
     if missing:
         raise SystemExit(f"{path}: no function(s) {sorted(missing)}")
@@ -125,8 +182,9 @@ def make_copy(work: Path) -> Path:
     if src.exists():
         shutil.rmtree(src)
     src.mkdir(parents=True)
-    archive = subprocess.run(["git", "-C", str(REPO), "archive", "HEAD", "--", ".", ":!results"], check=True,
-                             capture_output=True).stdout  # fmt: skip
+    archive = subprocess.run(
+        ["git", "-C", str(REPO), "archive", "HEAD", "--", ".", ":!results"], check=True, capture_output=True
+    ).stdout
     subprocess.run(["tar", "-x", "-C", str(src)], input=archive, check=True)
     for f in DATA:
         (src / f).parent.mkdir(parents=True, exist_ok=True)
@@ -199,19 +257,30 @@ def run_target(t: Target, work: Path, sample: int | None, seed: int) -> dict:
             elif result.test_outcome == TestOutcome.SURVIVED:
                 counts["survived"] += 1
                 m = item.mutations[0]
-                survivors.append({"job": item.job_id, "operator": m.operator_name, "line": m.start_pos[0],
-                                  "diff": result.diff})  # fmt: skip
+                survivors.append(
+                    {"job": item.job_id, "operator": m.operator_name, "line": m.start_pos[0], "diff": result.diff}
+                )
             elif result.test_outcome == TestOutcome.INCOMPETENT:
                 counts["incompetent"] += 1
             else:
                 counts["killed"] += 1
     survivors.sort(key=lambda s: s["line"])
     return {
-        "target": t.name, "module": t.module, "functions": list(t.functions), "test_command": test_command(t),
-        "numba": t.numba, "mutants": len(items), "after_filters": len(kept), "run": len(chosen), "sample_seed": seed,
-        **counts, "seconds": round(seconds, 1), "seconds_per_mutant": round(seconds / max(len(chosen), 1), 1),
-        "survivors": survivors, "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
-    }  # fmt: skip
+        "target": t.name,
+        "module": t.module,
+        "functions": list(t.functions),
+        "test_command": test_command(t),
+        "numba": t.numba,
+        "mutants": len(items),
+        "after_filters": len(kept),
+        "run": len(chosen),
+        "sample_seed": seed,
+        **counts,
+        "seconds": round(seconds, 1),
+        "seconds_per_mutant": round(seconds / max(len(chosen), 1), 1),
+        "survivors": survivors,
+        "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
+    }
 
 
 def report(results: dict, reasons: dict) -> str:
@@ -234,9 +303,29 @@ def report(results: dict, reasons: dict) -> str:
         if r is None:
             lines.append(f"| {name} | `{t.module}` ({fns}) | not run | | | | | | | | |")
             continue
-        lines.append(f"| {name} | `{t.module}` ({fns}) | {r['mutants']} | {r['after_filters']} | {r['run']} | "
-                     f"{r['killed']} | {r['survived']} | {r['incompetent']} | {r['other']} | "
-                     f"{r['seconds_per_mutant']} | {r['date']} |")  # fmt: skip
+        lines.append(
+            f"| {name} | `{t.module}` ({fns}) | {r['mutants']} | {r['after_filters']} | {r['run']} | "
+            f"{r['killed']} | {r['survived']} | {r['incompetent']} | {r['other']} | "
+            f"{r['seconds_per_mutant']} | {r['date']} |"
+        )
+    notes = [f"- {name}: {r['note']}" for name, r in results["targets"].items() if r.get("note")]
+    if notes:
+        lines += ["", *notes]
+    sampled = [
+        f"{name} {r['run']} of {r['after_filters']}"
+        for name, r in results["targets"].items()
+        if r["run"] < r["after_filters"]
+    ]
+    if sampled:
+        lines += [
+            "",
+            f"Sampled (seed {results['targets'][next(iter(results['targets']))]['sample_seed']}): "
+            + "; ".join(sampled)
+            + ". The rest of each target remains to run.",
+        ]
+    missing = [name for name in TARGETS if name not in results["targets"]]
+    if missing:
+        lines += ["", "Not run yet: " + ", ".join(missing) + "."]
     lines += ["", "Commands (each target's tests, run in a copy of the tree for every mutant):", ""]
     for name, r in results["targets"].items():
         lines.append(f"- {name} (numba {r['numba']}): `{r['test_command']}`")
@@ -250,8 +339,14 @@ def report(results: dict, reasons: dict) -> str:
             diff = "\n".join(
                 ln for ln in (s["diff"] or "").splitlines() if ln[:1] in "+-" and ln[:3] not in ("+++", "---")
             )
-            lines += [f"- line {s['line']}, {s['operator'].split('/')[-1]} (job {s['job'][:8]}): {why}", "",
-                      "  ```diff", *[f"  {ln}" for ln in diff.splitlines()], "  ```", ""]  # fmt: skip
+            lines += [
+                f"- line {s['line']}, {s['operator'].split('/')[-1]} (job {s['job'][:8]}): {why}",
+                "",
+                "  ```diff",
+                *[f"  {ln}" for ln in diff.splitlines()],
+                "  ```",
+                "",
+            ]
     return "\n".join(lines) + "\n"
 
 
@@ -278,8 +373,11 @@ def main(argv: list[str] | None = None) -> int:
     if not args.report_only:
         import importlib.metadata
 
-        results["versions"] = {**versions(), "cosmic-ray": importlib.metadata.version("cosmic-ray"),
-                               "python": platform.python_version()}  # fmt: skip
+        results["versions"] = {
+            **versions(),
+            "cosmic-ray": importlib.metadata.version("cosmic-ray"),
+            "python": platform.python_version(),
+        }
         for name in args.targets or list(TARGETS):
             results["targets"][name] = run_target(TARGETS[name], args.work.resolve(), args.sample, args.seed)
             write_json(store, results)
