@@ -347,3 +347,14 @@ def test_neat_counts_pop_size_times_generation_plus_index_and_skips_elites(gener
     assert performed == sim.simulated == counted - elites_before_goal
     if generation:
         assert elites_before_goal >= 1  # neat-python keeps each species' champion (elitism = 1)
+
+
+def test_neat_tell_refuses_a_wrong_number_of_fitnesses():
+    pytest.importorskip("neat")
+    from cgpann.methods.neat import NEAT
+
+    opt = NEAT(6, 10, GOAL, seed=1)
+    n = len(opt.ask())
+    for k in (n - 1, n + 1):
+        with pytest.raises(ValueError, match=f"tell needs {n} fitnesses; got {k}"):
+            opt.tell([0.0] * k)
