@@ -15,6 +15,8 @@ active), and any child when each evaluation draws its own start.
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numba
 import numpy as np
 import pytest
@@ -56,6 +58,21 @@ def scripted_episode(phys, ctrl, net, start, max_steps):
     return min(int(script[1 + i]), max_steps)
 
 
+class ScriptPhys(NamedTuple):
+    """The scripted backend's physics arguments (the script with its counter, the log)."""
+
+    script: np.ndarray
+    log: np.ndarray
+
+
+try:  # the loop picks a backend's episode from its physics arguments' class (cgpann.physics.kernels)
+    from cgpann.physics.kernels import register_episode
+except ImportError:  # the loop takes the episode from Backend.kernel()
+    register_episode = None
+if register_episode is not None:
+    register_episode(ScriptPhys, scripted_episode)
+
+
 def network_fingerprint(network) -> np.ndarray:
     """fingerprint() of a Network."""
     out = np.zeros(4)
@@ -70,7 +87,7 @@ class ScriptedSim:
         self.task = make_task("paper", goal=goal, init=init, init_draw=init_draw)
         self.script = np.concatenate([[0.0], np.asarray(script, dtype=np.float64), np.zeros(1000)])
         self.log = np.full((len(self.script), 10), np.nan)
-        self.phys = (self.script, self.log)
+        self.phys = ScriptPhys(self.script, self.log)
 
     @property
     def simulated(self) -> int:
@@ -90,6 +107,10 @@ class ScriptedSim:
     def kernel(self):
         """(episode, phys) as Backend.kernel."""
         return scripted_episode, self.phys
+
+    def physics(self) -> ScriptPhys:
+        """The physics arguments, as Backend.physics."""
+        return self.phys
 
     def evaluate(self, network, starts, max_steps=None):
         """The next scripted fitness, as Backend.evaluate for one start."""
