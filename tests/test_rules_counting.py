@@ -44,13 +44,6 @@ def fingerprint(fan_in, weights, omap, out):
     out[0], out[1], out[2], out[3] = fan_in.shape[0], total, omap[0], omap[1]
 
 
-class Script(NamedTuple):
-    """The scripted backend's physics arguments: the script and the log of simulated evaluations."""
-
-    script: np.ndarray
-    log: np.ndarray
-
-
 @numba.njit
 def scripted_episode(phys, ctrl, net, start, max_steps):
     """The next scripted fitness: script[0] counts the simulations, script[1:] holds the script.
@@ -64,6 +57,17 @@ def scripted_episode(phys, ctrl, net, start, max_steps):
         log[i, :6] = start
         fingerprint(net[1], net[3], net[7], log[i, 6:])
     return min(int(script[1 + i]), max_steps)
+
+
+class ScriptPhys(NamedTuple):
+    """The scripted backend's physics arguments (the script with its counter, the log)."""
+
+    script: np.ndarray
+    log: np.ndarray
+
+
+# the compiled loop picks a backend's episode from its physics arguments' class (not cached: not the package's)
+register_episode(ScriptPhys, scripted_episode)
 
 
 def network_fingerprint(network) -> np.ndarray:
@@ -80,7 +84,7 @@ class ScriptedSim:
         self.task = make_task("paper", goal=goal, init=init, init_draw=init_draw)
         self.script = np.concatenate([[0.0], np.asarray(script, dtype=np.float64), np.zeros(1000)])
         self.log = np.full((len(self.script), 10), np.nan)
-        self.phys = Script(self.script, self.log)
+        self.phys = ScriptPhys(self.script, self.log)
 
     @property
     def simulated(self) -> int:
@@ -97,8 +101,8 @@ class ScriptedSim:
         """The fingerprint of every simulated network, in order."""
         return self.log[: self.simulated, 6:]
 
-    def physics(self):
-        """The physics arguments the compiled loop passes to the episode (as Backend.physics)."""
+    def physics(self) -> ScriptPhys:
+        """The physics arguments, as Backend.physics."""
         return self.phys
 
     def evaluate(self, network, starts, max_steps=None):
@@ -106,8 +110,6 @@ class ScriptedSim:
         net = network.arrays()
         return np.array([scripted_episode(self.phys, None, net, starts[0], GOAL if max_steps is None else max_steps)])
 
-
-register_episode(Script, scripted_episode)  # the compiled loop's closed_loop for Script physics (not cached)
 
 SPEC = GenomeSpec(rows=5, cols=5, outputs=1)
 MUTATION = Mutation(0.1, "count")
@@ -359,3 +361,14 @@ def test_neat_counts_pop_size_times_generation_plus_index_and_skips_elites(gener
     assert performed == sim.simulated == counted - elites_before_goal
     if generation:
         assert elites_before_goal >= 1  # neat-python keeps each species' champion (elitism = 1)
+
+
+def test_neat_tell_refuses_a_wrong_number_of_fitnesses():
+    pytest.importorskip("neat")
+    from cgpann.methods.neat import NEAT
+
+    opt = NEAT(6, 10, GOAL, seed=1)
+    n = len(opt.ask())
+    for k in (n - 1, n + 1):
+        with pytest.raises(ValueError, match=f"tell needs {n} fitnesses; got {k}"):
+            opt.tell([0.0] * k)
