@@ -897,7 +897,8 @@ def main(argv: list[str] | None = None) -> int:
         if args.executor == "ray" and not args.report_only:
             ray_module()
     except (StudyError, ValueError) as err:
-        ap.error(str(err))
+        print(f"error: {err}", file=sys.stderr)
+        return 2
     try:
         prepare_dir(out, "study folder")
     except OutputError as err:

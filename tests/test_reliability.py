@@ -378,16 +378,16 @@ def test_bad_model_or_missing_ray_makes_no_folder(tmp_path, monkeypatch, capsys)
 
     bad = tmp_path / "bad.xml"
     bad.write_text("<mujoco")
-    for main, args in ((crossval.main, ["--quick"]), (study.main, ["--cells", "backend-mujoco-rk4", *TINY])):
-        out = tmp_path / "o"
-        with pytest.raises(SystemExit) as exc:
-            main([*args, "--model", str(bad), "--out", str(out)])
-        assert exc.value.code == 2 and str(bad) in capsys.readouterr().err and not out.exists()
+    out = tmp_path / "o"
+    with pytest.raises(SystemExit) as exc:
+        crossval.main(["--quick", "--model", str(bad), "--out", str(out)])
+    assert exc.value.code == 2 and str(bad) in capsys.readouterr().err and not out.exists()
+    assert study.main(["--cells", "backend-mujoco-rk4", *TINY, "--model", str(bad), "--out", str(out)]) == 2
+    assert str(bad) in capsys.readouterr().err and not out.exists()
     monkeypatch.setitem(sys.modules, "ray", None)  # import ray raises ImportError: Ray not installed
     out = tmp_path / "r"
-    with pytest.raises(SystemExit) as exc:
-        study.main([*TINY, "--runs", "1", "--cells", CELLS[0], "--executor", "ray", "--out", str(out)])
-    assert exc.value.code == 2 and "pip install 'cgpann[ray]'" in capsys.readouterr().err and not out.exists()
+    assert study.main([*TINY, "--runs", "1", "--cells", CELLS[0], "--executor", "ray", "--out", str(out)]) == 2
+    assert "pip install 'cgpann[ray]'" in capsys.readouterr().err and not out.exists()
 
 
 # --- item 9: messages -------------------------------------------------------------------------------
