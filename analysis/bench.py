@@ -105,16 +105,18 @@ def bench_backends(size: dict, model: str | None = None) -> list[dict]:
         t_open = best_time(lambda sim=sim, f=forces: sim.rollout(start, f), size["repeats"])
         t_closed = best_time(lambda sim=sim, n=n: sim.evaluate(net, start[None], n), size["repeats"])
         for mode, t in (("open loop", t_open), ("closed loop", t_closed)):
-            rows.append({
-                "name": f"{backend} {integ} {mode}",
-                "backend": backend,
-                "integrator": integ,
-                "mode": mode,
-                "substeps": sim.substeps,
-                "decisions": n if mode == "open loop" else survived,
-                "decisions_per_s": (n if mode == "open loop" else survived) / t,
-                "us_per_decision": 1e6 * t / (n if mode == "open loop" else survived),
-            })  # fmt: skip
+            rows.append(
+                {
+                    "name": f"{backend} {integ} {mode}",
+                    "backend": backend,
+                    "integrator": integ,
+                    "mode": mode,
+                    "substeps": sim.substeps,
+                    "decisions": n if mode == "open loop" else survived,
+                    "decisions_per_s": (n if mode == "open loop" else survived) / t,
+                    "us_per_decision": 1e6 * t / (n if mode == "open loop" else survived),
+                }
+            )
     return rows
 
 
@@ -152,17 +154,19 @@ def bench_native(size: dict, model: str | None = None) -> list[dict]:
 
         for name, fn in (("python mj_step loop", loop), ("mujoco.rollout", native)):
             t = best_time(fn, size["repeats"])
-            rows.append({
-                "name": f"mujoco {integ} {name}",
-                "backend": "mujoco-native",
-                "integrator": integ,
-                "mode": name,
-                "substeps": k,
-                "decisions": n,
-                "decisions_per_s": n / t,
-                "us_per_decision": 1e6 * t / n,
-                "us_per_step": 1e6 * t / (n * k),
-            })  # fmt: skip
+            rows.append(
+                {
+                    "name": f"mujoco {integ} {name}",
+                    "backend": "mujoco-native",
+                    "integrator": integ,
+                    "mode": name,
+                    "substeps": k,
+                    "decisions": n,
+                    "decisions_per_s": n / t,
+                    "us_per_decision": 1e6 * t / n,
+                    "us_per_step": 1e6 * t / (n * k),
+                }
+            )
     return rows
 
 
@@ -200,8 +204,17 @@ def _es_run(sim, n_evals: int, draw: str = "python-loop", model: str | None = No
     population = None
     if draw == "python-loop":  # as run_evolution(draw="python-loop"): the run issue 8 profiled
         population = [Genome.random_python_loop(cfg.spec(), rng) for _ in range(cfg.initial)]
-    return run_search(Genotypes(cfg.spec(), cfg.mutation()), sim, cfg.goal, n_evals, start, rng, start_rng, True,
-                      population=population)  # fmt: skip
+    return run_search(
+        Genotypes(cfg.spec(), cfg.mutation()),
+        sim,
+        cfg.goal,
+        n_evals,
+        start,
+        rng,
+        start_rng,
+        True,
+        population=population,
+    )
 
 
 def _interleaved(fns: list[Callable[[], object]], repeats: int) -> list[list[tuple[float, float]]]:
@@ -275,21 +288,33 @@ def bench_es(size: dict, model: str | None = None) -> list[dict]:
 
             reps = _interleaved([unit, run, replay], size["repeats"])
             assert replayer.n[0] == performed  # the replay made the same run
-            (t, t_cpu), (wall, cpu), (r_wall, r_cpu) = (tuple(min(r[i][k] for r in reps) for k in (0, 1))
-                                                       for i in range(3))  # fmt: skip
+            (t, t_cpu), (wall, cpu), (r_wall, r_cpu) = (
+                tuple(min(r[i][k] for r in reps) for k in (0, 1)) for i in range(3)
+            )
             # Ratios from CPU time, numerator and denominator of the same repeat, median over repeats.
             per_rep = [(r[0][1] / d, r[1][1], r[2][1]) for r in reps]  # (unit s, run s, replay s)
             issue = draw == "python-loop"
             what = "issue 8's run (Python-loop draw)" if issue else "compiled draw"
-            row = {"name": f"{backend} rk4 ES, paper cell, seed {ES_SEED}, {what}", "backend": backend,
-                   "integrator": "rk4", "mode": "es", "draw": draw, "issue_run": issue, "evaluations": out.evaluations,
-                   "performed": out.performed, "decisions": out.decisions,
-                   "decisions_per_evaluation": out.decisions / out.evaluations, "wall_s": wall, "cpu_s": cpu,
-                   "us_per_evaluation": 1e6 * wall / out.evaluations, "evaluations_per_s": out.evaluations / wall,
-                   "cpu_us_per_evaluation": 1e6 * cpu / out.evaluations,
-                   "loop_only_us_per_evaluation": 1e6 * r_wall / out.evaluations,
-                   "loop_only_cpu_us_per_evaluation": 1e6 * r_cpu / out.evaluations,
-                   "ratios": "median over repeats of CPU-time ratios within a repeat"}  # fmt: skip
+            row = {
+                "name": f"{backend} rk4 ES, paper cell, seed {ES_SEED}, {what}",
+                "backend": backend,
+                "integrator": "rk4",
+                "mode": "es",
+                "draw": draw,
+                "issue_run": issue,
+                "evaluations": out.evaluations,
+                "performed": out.performed,
+                "decisions": out.decisions,
+                "decisions_per_evaluation": out.decisions / out.evaluations,
+                "wall_s": wall,
+                "cpu_s": cpu,
+                "us_per_evaluation": 1e6 * wall / out.evaluations,
+                "evaluations_per_s": out.evaluations / wall,
+                "cpu_us_per_evaluation": 1e6 * cpu / out.evaluations,
+                "loop_only_us_per_evaluation": 1e6 * r_wall / out.evaluations,
+                "loop_only_cpu_us_per_evaluation": 1e6 * r_cpu / out.evaluations,
+                "ratios": "median over repeats of CPU-time ratios within a repeat",
+            }
             e = out.evaluations
             if backend == "analytic":
                 row["us_per_decision_3_node"], row["cpu_us_per_decision_3_node"] = 1e6 * t / d, 1e6 * t_cpu / d
@@ -311,8 +336,9 @@ def bench_es(size: dict, model: str | None = None) -> list[dict]:
     return rows
 
 
-def bench_cell(backend: str, runs: int = 50, workers: int = 2, max_evals: int = 100_000,
-               model: str | None = None) -> dict:  # fmt: skip
+def bench_cell(
+    backend: str, runs: int = 50, workers: int = 2, max_evals: int = 100_000, model: str | None = None
+) -> dict:
     """Wall time of one full cell of the paper (15x15, rate 0.1, 4 outputs, zero start), measured."""
     from cgpann.experiment import RunConfig, run_many
     from cgpann.stats import summarize
@@ -321,9 +347,15 @@ def bench_cell(backend: str, runs: int = 50, workers: int = 2, max_evals: int = 
     t = time.perf_counter()
     res = run_many(cfg, range(runs), workers)
     wall = time.perf_counter() - t
-    return {"backend": backend, "runs": runs, "workers": workers, "max_evals": max_evals, "wall_time_s": wall,
-            "evaluations_total": int(sum(r.evaluations for r in res)),
-            "stats": summarize([r.evaluations for r in res], [r.success for r in res])}  # fmt: skip
+    return {
+        "backend": backend,
+        "runs": runs,
+        "workers": workers,
+        "max_evals": max_evals,
+        "wall_time_s": wall,
+        "evaluations_total": int(sum(r.evaluations for r in res)),
+        "stats": summarize([r.evaluations for r in res], [r.success for r in res]),
+    }
 
 
 # What a process imports to run an evolution (the bare import the start-up is compared with).
@@ -493,10 +525,19 @@ def bench_gym_env(size: dict, model: str | None = None) -> list[dict]:
         t_loop = best_time(lambda sim=sim, n=n: sim.evaluate(net, start[None], n), size["repeats"])
         for drive in ("actions", "policy"):
             t = best_time(lambda drive=drive, episode=episode: episode(drive), size["repeats"])
-            rows.append({"name": f"{backend} rk4 gym env ({drive})", "backend": backend, "integrator": "rk4",
-                         "mode": f"gym env {drive}", "decisions": n, "decisions_per_s": n / t,
-                         "us_per_decision": 1e6 * t / n, "closed_loop_decisions_per_s": n / t_loop,
-                         "vs_closed_loop": t / t_loop})  # fmt: skip
+            rows.append(
+                {
+                    "name": f"{backend} rk4 gym env ({drive})",
+                    "backend": backend,
+                    "integrator": "rk4",
+                    "mode": f"gym env {drive}",
+                    "decisions": n,
+                    "decisions_per_s": n / t,
+                    "us_per_decision": 1e6 * t / n,
+                    "closed_loop_decisions_per_s": n / t_loop,
+                    "vs_closed_loop": t / t_loop,
+                }
+            )
         env.close()
     return rows
 
@@ -510,8 +551,9 @@ def targets(rows: list[dict]) -> list[dict]:
     out = []
     if "analytic rk4 closed loop" in by:
         v = by["analytic rk4 closed loop"]["decisions_per_s"]
-        out.append({"target": "analytic closed-loop rk4 >= 2e6 decisions/s", "value": v,
-                    "met": bool(v >= TARGET_ANALYTIC_RK4)})  # fmt: skip
+        out.append(
+            {"target": "analytic closed-loop rk4 >= 2e6 decisions/s", "value": v, "met": bool(v >= TARGET_ANALYTIC_RK4)}
+        )
     for integ in ("rk4", "semi-implicit"):
         closed = by.get(f"mujoco {integ} closed loop")
         natives = [by.get(f"mujoco {integ} {k}") for k in ("python mj_step loop", "mujoco.rollout")]
@@ -520,13 +562,15 @@ def targets(rows: list[dict]) -> list[dict]:
             native = min(r["us_per_decision"] for r in natives)
             ratio = closed["us_per_decision"] / native
             open_ratio = by[f"mujoco {integ} open loop"]["us_per_decision"] / native
-            out.append({
-                "target": f"mujoco {integ} closed-loop cost <= 1.3x native",
-                "value": ratio,
-                "open_loop_ratio": open_ratio,
-                "native_us_per_decision": native,
-                "met": bool(ratio <= TARGET_MUJOCO_OVERHEAD),
-            })  # fmt: skip
+            out.append(
+                {
+                    "target": f"mujoco {integ} closed-loop cost <= 1.3x native",
+                    "value": ratio,
+                    "open_loop_ratio": open_ratio,
+                    "native_us_per_decision": native,
+                    "met": bool(ratio <= TARGET_MUJOCO_OVERHEAD),
+                }
+            )
     for r in rows:
         if r["mode"] == "startup":
             out.append(
@@ -543,20 +587,34 @@ def targets(rows: list[dict]) -> list[dict]:
         if r["mode"] != "es" or not r.get("issue_run", True):  # the targets are about issue 8's run
             continue
         if "evaluation_in_decisions" in r:
-            out.append({"target": f"analytic ES, issue 8's run: us per evaluation <= {TARGET_ES_DECISIONS}x one closed-loop rk4 "
-                                  "decision", "value": r["evaluation_in_decisions"],
-                        "met": bool(r["evaluation_in_decisions"] <= TARGET_ES_DECISIONS),
-                        "note": "the closed loop with the run's evolved networks alone, no loop: "
-                                f"{r['closed_loop_in_decisions']:.1f}"})  # fmt: skip
+            out.append(
+                {
+                    "target": f"analytic ES, issue 8's run: us per evaluation <= {TARGET_ES_DECISIONS}x one closed-loop rk4 "
+                    "decision",
+                    "value": r["evaluation_in_decisions"],
+                    "met": bool(r["evaluation_in_decisions"] <= TARGET_ES_DECISIONS),
+                    "note": "the closed loop with the run's evolved networks alone, no loop: "
+                    f"{r['closed_loop_in_decisions']:.1f}",
+                }
+            )
         if "share_outside_mj_step" in r:
-            out.append({"target": f"mujoco ES, issue 8's run: share of time outside mj_step < {TARGET_MUJOCO_OUTSIDE:.0%}",
-                        "value": r["share_outside_mj_step"],
-                        "met": bool(r["share_outside_mj_step"] < TARGET_MUJOCO_OUTSIDE)})  # fmt: skip
+            out.append(
+                {
+                    "target": f"mujoco ES, issue 8's run: share of time outside mj_step < {TARGET_MUJOCO_OUTSIDE:.0%}",
+                    "value": r["share_outside_mj_step"],
+                    "met": bool(r["share_outside_mj_step"] < TARGET_MUJOCO_OUTSIDE),
+                }
+            )
             # The issue's other wording: the per-evaluation overhead (the loop's work per evaluation;
             # the networks' per-decision cost not counted) under 10% of the physics (the mj_step time).
-            out.append({"target": f"mujoco ES, issue 8's run: the loop's per-evaluation work < "
-                                  f"{TARGET_MUJOCO_OUTSIDE:.0%} of the mj_step time", "value": r["loop_per_mj_step_time"],
-                        "met": bool(r["loop_per_mj_step_time"] < TARGET_MUJOCO_OUTSIDE)})  # fmt: skip
+            out.append(
+                {
+                    "target": f"mujoco ES, issue 8's run: the loop's per-evaluation work < "
+                    f"{TARGET_MUJOCO_OUTSIDE:.0%} of the mj_step time",
+                    "value": r["loop_per_mj_step_time"],
+                    "met": bool(r["loop_per_mj_step_time"] < TARGET_MUJOCO_OUTSIDE),
+                }
+            )
     return out
 
 
@@ -565,8 +623,14 @@ def run(quick: bool = False, model: str | None = None) -> dict:
     size = SIZES["quick" if quick else "full"]
     rows = [row for bench in BENCHMARKS for row in bench(size, model)]
     physics = make_backend("mujoco", model=model).describe()
-    return {"size": size, "quick": quick, "versions": versions(), "model": {k: physics[k] for k in ("model", "model_sha256")},
-            "rows": rows, "targets": targets(rows)}  # fmt: skip
+    return {
+        "size": size,
+        "quick": quick,
+        "versions": versions(),
+        "model": {k: physics[k] for k in ("model", "model_sha256")},
+        "rows": rows,
+        "targets": targets(rows),
+    }
 
 
 def format_table(results: dict) -> str:
@@ -584,21 +648,28 @@ def format_table(results: dict) -> str:
             )
             continue
         if r["mode"].startswith("gym env"):
-            lines.append(f"{r['name']:44s} {r['decisions_per_s']:13.4g} {r['us_per_decision']:12.3f} "
-                         f"(x{r['vs_closed_loop']:.1f} the compiled closed loop's time per decision)")  # fmt: skip
+            lines.append(
+                f"{r['name']:44s} {r['decisions_per_s']:13.4g} {r['us_per_decision']:12.3f} "
+                f"(x{r['vs_closed_loop']:.1f} the compiled closed loop's time per decision)"
+            )
             continue
         if r["mode"] == "es":
-            extra = (f", {r['evaluation_in_decisions']:.1f} 3-node decisions' worth (loop alone "
-                     f"{r['loop_only_in_decisions']:.1f}, the closed loop with its evolved networks alone "
-                     f"{r['closed_loop_in_decisions']:.1f}; an evolved network's decision "
-                     f"{r['cpu_us_per_decision_evolved']:.2f} us)" if "evaluation_in_decisions" in r else
-                     f", {r['share_outside_mj_step']:.1%} outside mj_step (the loop {r['share_loop']:.1%}, "
-                     f"{r['loop_per_mj_step_time']:.1%} of the mj_step time; networks and glue "
-                     f"{r['share_network_and_glue']:.1%})")  # fmt: skip
-            lines.append(f"{r['name']:44s} {r['evaluations_per_s']:13.4g} evaluations/s: {r['us_per_evaluation']:.2f} "
-                         f"us each, CPU {r['cpu_us_per_evaluation']:.2f} (loop alone "
-                         f"{r['loop_only_cpu_us_per_evaluation']:.2f}), {r['decisions_per_evaluation']:.1f} "
-                         f"decisions each{extra}")  # fmt: skip
+            extra = (
+                f", {r['evaluation_in_decisions']:.1f} 3-node decisions' worth (loop alone "
+                f"{r['loop_only_in_decisions']:.1f}, the closed loop with its evolved networks alone "
+                f"{r['closed_loop_in_decisions']:.1f}; an evolved network's decision "
+                f"{r['cpu_us_per_decision_evolved']:.2f} us)"
+                if "evaluation_in_decisions" in r
+                else f", {r['share_outside_mj_step']:.1%} outside mj_step (the loop {r['share_loop']:.1%}, "
+                f"{r['loop_per_mj_step_time']:.1%} of the mj_step time; networks and glue "
+                f"{r['share_network_and_glue']:.1%})"
+            )
+            lines.append(
+                f"{r['name']:44s} {r['evaluations_per_s']:13.4g} evaluations/s: {r['us_per_evaluation']:.2f} "
+                f"us each, CPU {r['cpu_us_per_evaluation']:.2f} (loop alone "
+                f"{r['loop_only_cpu_us_per_evaluation']:.2f}), {r['decisions_per_evaluation']:.1f} "
+                f"decisions each{extra}"
+            )
             continue
         ratio = ""
         if r["backend"].startswith("mujoco") and r["integrator"] in native:
@@ -610,8 +681,10 @@ def format_table(results: dict) -> str:
         extra += f" ({t['note']})" if "note" in t else ""
         lines.append(f"target: {t['target']}: {t['value']:.4g}{extra} -> {'MET' if t['met'] else 'NOT MET'}")
     v = results["versions"]
-    lines.append(f"python {v['python']}, numpy {v['numpy']}, mujoco {v['mujoco']}, numba {v['numba']}, "
-                 f"{v['cpu_count']} CPUs; best of {results['size']['repeats']} repeats")  # fmt: skip
+    lines.append(
+        f"python {v['python']}, numpy {v['numpy']}, mujoco {v['mujoco']}, numba {v['numba']}, "
+        f"{v['cpu_count']} CPUs; best of {results['size']['repeats']} repeats"
+    )
     return "\n".join(lines)
 
 
@@ -619,8 +692,9 @@ def main(argv: list[str] | None = None) -> int:
     """Command-line entry point: run the benchmarks, print the table, write the JSON."""
     ap = argparse.ArgumentParser(prog="python -m analysis.bench", description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="small sizes, for a smoke test")
-    ap.add_argument("--out", type=Path, default=None,
-                    help=f"JSON output (default {DEFAULT_OUT}; with --quick {DEFAULT_QUICK_OUT})")  # fmt: skip
+    ap.add_argument(
+        "--out", type=Path, default=None, help=f"JSON output (default {DEFAULT_OUT}; with --quick {DEFAULT_QUICK_OUT})"
+    )
     ap.add_argument(
         "--cell",
         choices=("analytic", "mujoco"),
@@ -653,9 +727,11 @@ def main(argv: list[str] | None = None) -> int:
     sys.stdout.write(format_table(results) + "\n")
     for c in results["cells"]:
         st = c["stats"]
-        sys.stdout.write(f"cell {c['backend']} 15x15/0.1/4/zero, {c['runs']} runs on {c['workers']} workers: "
-                         f"{c['wall_time_s']:.0f} s wall, {c['evaluations_total']} evaluations, "
-                         f"{st['successes']}/{st['runs']} successes, mean {st['mean']:.0f}\n")  # fmt: skip
+        sys.stdout.write(
+            f"cell {c['backend']} 15x15/0.1/4/zero, {c['runs']} runs on {c['workers']} workers: "
+            f"{c['wall_time_s']:.0f} s wall, {c['evaluations_total']} evaluations, "
+            f"{st['successes']}/{st['runs']} successes, mean {st['mean']:.0f}\n"
+        )
     for a in results.get("against", []):
         sys.stdout.write(
             f"{a['name']}: issue 8's run ({a['evaluations']} evaluations) {a['this_cpu_s']:.3f} s CPU "

@@ -62,10 +62,17 @@ def measure(method: str, task_name: str, evals: int, seed: int) -> dict:
             mod.search = loop
     wall = in_search["t"]
     n = max(1, r.evaluations)
-    return {"method": method, "task": task_name, "evaluations": r.evaluations, "simulated": spent["n"],
-            "success": r.success, "search_s": wall, "evaluate_s": spent["t"],
-            "overhead_us_per_eval": 1e6 * (wall - spent["t"]) / n,
-            "evaluate_us_per_call": 1e6 * spent["t"] / max(1, spent["n"])}  # fmt: skip
+    return {
+        "method": method,
+        "task": task_name,
+        "evaluations": r.evaluations,
+        "simulated": spent["n"],
+        "success": r.success,
+        "search_s": wall,
+        "evaluate_s": spent["t"],
+        "overhead_us_per_eval": 1e6 * (wall - spent["t"]) / n,
+        "evaluate_us_per_call": 1e6 * spent["t"] / max(1, spent["n"]),
+    }
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -79,11 +86,15 @@ def main(argv: list[str] | None = None) -> int:
     for m in METHODS:  # compile and warm up every path first
         measure(m, args.task, 20, args.seed)
     rows = [measure(m, args.task, args.evals, args.seed) for m in METHODS]
-    print(f"{'method':14s} {'evals':>7s} {'sim':>7s} {'search s':>8s} {'in evaluate s':>14s} "
-          f"{'overhead us/eval':>17s} {'evaluate us/call':>17s}")  # fmt: skip
+    print(
+        f"{'method':14s} {'evals':>7s} {'sim':>7s} {'search s':>8s} {'in evaluate s':>14s} "
+        f"{'overhead us/eval':>17s} {'evaluate us/call':>17s}"
+    )
     for r in rows:
-        print(f"{r['method']:14s} {r['evaluations']:7d} {r['simulated']:7d} {r['search_s']:8.2f} {r['evaluate_s']:14.2f} "
-              f"{r['overhead_us_per_eval']:17.1f} {r['evaluate_us_per_call']:17.1f}")  # fmt: skip
+        print(
+            f"{r['method']:14s} {r['evaluations']:7d} {r['simulated']:7d} {r['search_s']:8.2f} {r['evaluate_s']:14.2f} "
+            f"{r['overhead_us_per_eval']:17.1f} {r['evaluate_us_per_call']:17.1f}"
+        )
     if args.json:
         from cgpann.jsonio import write_json
 

@@ -52,17 +52,30 @@ class Reading:
 READINGS: dict[str, Reading] = {
     r.name: r
     for r in (
-        Reading("printed-euler", "(i) (2) and (4) as printed: reversed gravity, hanging poles; explicit Euler",
-                {"equations": "printed"}),
+        Reading(
+            "printed-euler",
+            "(i) (2) and (4) as printed: reversed gravity, hanging poles; explicit Euler",
+            {"equations": "printed"},
+        ),
         Reading("printed2-euler", "(ii) only (2) as printed; explicit Euler", {"equations": "printed-2"}),
-        Reading("noangle-euler", "(iii) correct equations, no angle limit (only the track ends a run); explicit Euler",
-                {"angle_limit": None}),
-        Reading("printed-noangle-euler", "(iv) (2) and (4) as printed and no angle limit; explicit Euler",
-                {"equations": "printed", "angle_limit": None}),
-        Reading("printed-rk4", "(i) on RK4: (2) and (4) as printed, RK4 (2 x 0.01 s per decision)",
-                {"equations": "printed"}, "rk4"),
+        Reading(
+            "noangle-euler",
+            "(iii) correct equations, no angle limit (only the track ends a run); explicit Euler",
+            {"angle_limit": None},
+        ),
+        Reading(
+            "printed-noangle-euler",
+            "(iv) (2) and (4) as printed and no angle limit; explicit Euler",
+            {"equations": "printed", "angle_limit": None},
+        ),
+        Reading(
+            "printed-rk4",
+            "(i) on RK4: (2) and (4) as printed, RK4 (2 x 0.01 s per decision)",
+            {"equations": "printed"},
+            "rk4",
+        ),
     )
-}  # fmt: skip
+}
 # Reference problems for the random-genome solve rate only (no cells): the correct physics.
 REFERENCE = {
     "correct-euler": Reading("correct-euler", "correct equations and angle limit (the default); explicit Euler"),
@@ -90,8 +103,10 @@ def reading_cells(s) -> list:
     from analysis.study import Cell
 
     if s.backend != "analytic":
-        raise ValueError("the reading cells run on the analytic backend (the paper's explicit Euler and the "
-                         "printed-2 reading exist only there); drop --backend")  # fmt: skip
+        raise ValueError(
+            "the reading cells run on the analytic backend (the paper's explicit Euler and the "
+            "printed-2 reading exist only there); drop --backend"
+        )
     cells = []
     for table, init in TABLE_INITS.items():
         start = "zero start" if init == "zero" else "random start (drawn once per run)"
@@ -100,12 +115,27 @@ def reading_cells(s) -> list:
                 for size in s.sizes:
                     for outputs in OUTPUTS:
                         task = r.task(init=init, init_draw="run", goal=s.goal)
-                        cfg = RunConfig(task=task, backend="analytic", integrator=r.integrator, rows=size, cols=size,
-                                        outputs=outputs, mutation_rate=rate, max_evals=s.max_evals)  # fmt: skip
+                        cfg = RunConfig(
+                            task=task,
+                            backend="analytic",
+                            integrator=r.integrator,
+                            rows=size,
+                            cols=size,
+                            outputs=outputs,
+                            mutation_rate=rate,
+                            max_evals=s.max_evals,
+                        )
                         key = (size, rate, outputs)
-                        cells.append(Cell(cell_id(r.name, table, *key), GROUP, cfg,
-                                          f"{r.name}: {size}x{size}, rate {rate:g}, {outputs} output(s), {start}",
-                                          PAPER_TABLES[table].get(key), PAPER_NOTES.get((table, *key), "")))  # fmt: skip
+                        cells.append(
+                            Cell(
+                                cell_id(r.name, table, *key),
+                                GROUP,
+                                cfg,
+                                f"{r.name}: {size}x{size}, rate {rate:g}, {outputs} output(s), {start}",
+                                PAPER_TABLES[table].get(key),
+                                PAPER_NOTES.get((table, *key), ""),
+                            )
+                        )
     return cells
 
 
@@ -120,5 +150,7 @@ def check_folder(out: Path, readings: bool) -> None:
         return  # scan() reports unreadable run files; a broken study.json is rewritten
     if held != readings:
         kinds = {True: "the paper's alternative readings (--readings)", False: "the paper's cells"}
-        raise ValueError(f"{out} holds a study of {kinds[held]}; a study of {kinds[readings]} goes in another "
-                         "--out folder, so readings and the correct physics never share one report")  # fmt: skip
+        raise ValueError(
+            f"{out} holds a study of {kinds[held]}; a study of {kinds[readings]} goes in another "
+            "--out folder, so readings and the correct physics never share one report"
+        )

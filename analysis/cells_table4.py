@@ -31,13 +31,20 @@ def table4_cells(s, cell_type) -> list:
     cells = []
     for tname in TASKS:
         task = make_task(tname, init="canonical", goal=s.goal)
-        common = {"task": task, "backend": s.backend, "max_evals": s.max_evals,
-                  "model": getattr(s, "model", None) if s.backend == "mujoco" else None}  # fmt: skip
+        common = {
+            "task": task,
+            "backend": s.backend,
+            "max_evals": s.max_evals,
+            "model": getattr(s, "model", None) if s.backend == "mujoco" else None,
+        }
         for m in METHOD_ORDER:
             if m in ("cgpann", "random-search"):
                 cfg = RunConfig(method=m, rows=big, cols=big, outputs=4, mutation_rate=0.1, **common)
-                label = (f"CGPANN (1+4)-ES, {big}x{big}, rate 0.1, 4 outputs" if m == "cgpann"
-                         else f"random search over the {big}x{big} CGPANN genotype")  # fmt: skip
+                label = (
+                    f"CGPANN (1+4)-ES, {big}x{big}, rate 0.1, 4 outputs"
+                    if m == "cgpann"
+                    else f"random search over the {big}x{big} CGPANN genotype"
+                )
             elif m == "weights-es":
                 cfg = make_config(m, hidden=s.hidden, mutation_rate=0.1, **common)
                 label = f"(1+4)-ES on the weights of a fixed {task.n_inputs}-{s.hidden}-1 tanh network, rate 0.1"

@@ -43,11 +43,30 @@ def _doc(folder: Path, seed: int) -> dict | None:
         return None
 
 
-RESULT_FIELDS = ("success", "evaluations", "evaluations_performed", "generations", "best_fitness", "start_state",
-                 "history")  # fmt: skip
+RESULT_FIELDS = (
+    "success",
+    "evaluations",
+    "evaluations_performed",
+    "generations",
+    "best_fitness",
+    "start_state",
+    "history",
+)
 GENERALIZATION_FIELDS = ("successes", "total", "steps")
-CHAMPION_FIELDS = ("n_inputs", "rows", "cols", "arity", "levels_back", "functions", "nodes", "outputs", "start_state",
-                   "fitness", "evaluations", "evaluations_performed")  # fmt: skip
+CHAMPION_FIELDS = (
+    "n_inputs",
+    "rows",
+    "cols",
+    "arity",
+    "levels_back",
+    "functions",
+    "nodes",
+    "outputs",
+    "start_state",
+    "fitness",
+    "evaluations",
+    "evaluations_performed",
+)
 
 
 def _champion(folder: Path, doc: dict) -> dict | None:
@@ -130,18 +149,24 @@ def main(argv: list[str] | None = None) -> int:
             ap.error(f"{d} is not a study folder (no runs/ inside)")
     rows = compare(args.study_a, args.study_b, args.seeds, args.cells)
     a, b = args.study_a.name, args.study_b.name
-    print(f"| cell | seeds | {a} successes | {a} mean | {b} successes | {b} mean | p (Fisher) | p (permutation) "
-          "| identical runs |")  # fmt: skip
+    print(
+        f"| cell | seeds | {a} successes | {a} mean | {b} successes | {b} mean | p (Fisher) | p (permutation) "
+        "| identical runs |"
+    )
     print("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     for r in rows:
         same = " (same configuration)" if r["same_config"] else ""
         ident = f"{r['identical']}/{r['seeds']}" if r["same_config"] else "(other configuration)"
-        print(f"| {r['cell']}{same} | {r['seeds']} | {r['a_successes']} | {r['a_mean']:,.0f} | {r['b_successes']} | "
-              f"{r['b_mean']:,.0f} | {r['p_successes']:.3f} | {r['p_mean']:.3f} | {ident} |")  # fmt: skip
+        print(
+            f"| {r['cell']}{same} | {r['seeds']} | {r['a_successes']} | {r['a_mean']:,.0f} | {r['b_successes']} | "
+            f"{r['b_mean']:,.0f} | {r['p_successes']:.3f} | {r['p_mean']:.3f} | {ident} |"
+        )
     same = [r for r in rows if r["same_config"]]
-    print(f"| total | {sum(r['seeds'] for r in rows)} | {sum(r['a_successes'] for r in rows)} | | "
-          f"{sum(r['b_successes'] for r in rows)} | | | | {sum(r['identical'] for r in same)}/"
-          f"{sum(r['seeds'] for r in same)} |")  # fmt: skip
+    print(
+        f"| total | {sum(r['seeds'] for r in rows)} | {sum(r['a_successes'] for r in rows)} | | "
+        f"{sum(r['b_successes'] for r in rows)} | | | | {sum(r['identical'] for r in same)}/"
+        f"{sum(r['seeds'] for r in same)} |"
+    )
     differ = [(r["cell"], r["different_seeds"]) for r in same if r["different_seeds"]]
     for cell, seeds in differ:
         print(f"runs differ in {cell} (same configuration): seeds {', '.join(map(str, seeds))}", file=sys.stderr)

@@ -278,8 +278,9 @@ def controller_survival(n_random: int, n_mujoco: int, max_steps: int, seed: int,
     for label, (backend, integ, fr) in SURVIVAL_CONFIGS.items():
 
         def factory(backend=backend, integ=integ, fr=fr):
-            return make_backend(backend, integrator=integ, task=Task(cart_friction=fr),
-                                model=model if backend == "mujoco" else None)  # fmt: skip
+            return make_backend(
+                backend, integrator=integ, task=Task(cart_friction=fr), model=model if backend == "mujoco" else None
+            )
 
         ref_w = np.array(list(ref.values()))
         ref_res = _parallel_evaluate(factory, ref_w, starts, max_steps)
@@ -449,8 +450,14 @@ def trajectory_agreement(n_starts: int = 100, n_decisions: int = 500, seed: int 
 # ----------------------------------------------------------------------------- section 3
 
 
-def euler_vs_rk4(n_starts: int = 100, n_decisions: int = 500, seed: int = 0, survival: dict | None = None,
-                 survival_kw: dict | None = None, model: str | None = None) -> dict:  # fmt: skip
+def euler_vs_rk4(
+    n_starts: int = 100,
+    n_decisions: int = 500,
+    seed: int = 0,
+    survival: dict | None = None,
+    survival_kw: dict | None = None,
+    model: str | None = None,
+) -> dict:
     """The paper's explicit Euler (tau = 0.02 s) against RK4 (2 x 0.01 s), analytic backend."""
     rng = np.random.default_rng(seed + 1)
     starts = trajectory_starts(rng, n_starts)
@@ -480,8 +487,12 @@ def euler_vs_rk4(n_starts: int = 100, n_decisions: int = 500, seed: int = 0, sur
     for name, full, half in (("rk4", rk4, rk4_half), ("euler", eul, eul_half)):
         e_full = np.median(_state_error(full, ref)[:, 1])
         e_half = np.median(_state_error(half, ref)[:, 1])
-        order[name] = {"error_h": float(e_full), "error_h_over_2": float(e_half),
-                       "ratio": float(e_full / e_half), "order": float(np.log2(e_full / e_half))}  # fmt: skip
+        order[name] = {
+            "error_h": float(e_full),
+            "error_h_over_2": float(e_half),
+            "ratio": float(e_full / e_half),
+            "order": float(np.log2(e_full / e_half)),
+        }
     out["observed_order_decision_1"] = order
     if survival is None:
         survival = controller_survival(**(survival_kw or {}), seed=seed, model=model)
@@ -495,7 +506,7 @@ def euler_vs_rk4(n_starts: int = 100, n_decisions: int = 500, seed: int = 0, sur
                 "analytic semi-implicit coulomb",
                 "mujoco rk4 coulomb",
                 "mujoco rk4 frictionloss",
-            )  # fmt: skip
+            )
         }
         for name in survival["reference_weights"]
     }
@@ -581,9 +592,15 @@ def energy_conservation(n_decisions: int = 5000, model: str | None = None) -> di
 # ----------------------------------------------------------------------------- section 5
 
 
-def friction_comparison(n: int = 4000, seed: int = 0, survival: dict | None = None,
-                        survival_kw: dict | None = None, n_passive_starts: int = 20,
-                        n_passive_decisions: int = 200, model: str | None = None) -> dict:  # fmt: skip
+def friction_comparison(
+    n: int = 4000,
+    seed: int = 0,
+    survival: dict | None = None,
+    survival_kw: dict | None = None,
+    n_passive_starts: int = 20,
+    n_passive_decisions: int = 200,
+    model: str | None = None,
+) -> dict:
     """MuJoCo's soft frictionloss force against Coulomb's -mu_c sgn(x_dot), and its effects."""
     rng = np.random.default_rng(seed + 2)
     mu_c = PHYSICS.cart_friction
@@ -622,10 +639,12 @@ def friction_comparison(n: int = 4000, seed: int = 0, survival: dict | None = No
         survival = controller_survival(**(survival_kw or {}), seed=seed, model=model)
     dec = survival["decisions"]
     out["reference_controllers"] = {
-        name: {cfg: dec["reference"][cfg][name] for cfg in ("analytic rk4 coulomb", "analytic rk4 off",
-                                                            "mujoco rk4 coulomb", "mujoco rk4 frictionloss")}
+        name: {
+            cfg: dec["reference"][cfg][name]
+            for cfg in ("analytic rk4 coulomb", "analytic rk4 off", "mujoco rk4 coulomb", "mujoco rk4 frictionloss")
+        }
         for name in survival["reference_weights"]
-    }  # fmt: skip
+    }
     out["class_change"] = {
         "analytic coulomb vs mujoco coulomb (rk4)": class_change(
             survival, "analytic rk4 coulomb", "mujoco rk4 coulomb"
@@ -684,22 +703,28 @@ def reversed_gravity(n_acc: int = 5000, n_starts: int = 100, n_decisions: int = 
     acc = {}
     for fr in ("off", "coulomb"):
         t = printed.replace(cart_friction=fr)
-        acc[f"friction {fr}"] = _coord_errors(make_backend("analytic", task=t).accelerations(states, forces),
-                                              make_backend("mujoco", task=t).accelerations(states, forces))  # fmt: skip
+        acc[f"friction {fr}"] = _coord_errors(
+            make_backend("analytic", task=t).accelerations(states, forces),
+            make_backend("mujoco", task=t).accelerations(states, forces),
+        )
     starts = trajectory_starts(rng, n_starts)
     pushes = bang_bang(rng, n_starts, n_decisions)
     delta = SENSITIVITY_PERTURBATION * rng.choice([-1.0, 1.0], starts.shape)
     # the analytic code's printed reading is its correct equations with g -> -g, bit for bit
     flipped = make_backend("analytic", params=dataclasses.replace(PHYSICS, gravity=-PHYSICS.gravity))
-    bitwise = all(np.array_equal(make_backend("analytic", task=printed).rollout(s, f), flipped.rollout(s, f))
-                  for s, f in zip(starts[:10], pushes[:10], strict=True))  # fmt: skip
+    bitwise = all(
+        np.array_equal(make_backend("analytic", task=printed).rollout(s, f), flipped.rollout(s, f))
+        for s, f in zip(starts[:10], pushes[:10], strict=True)
+    )
     cases, control = {}, None
     for integ in ("rk4", "semi-implicit"):
         for fr in ("off", "coulomb"):
             t = printed.replace(cart_friction=fr)
             ana = make_backend("analytic", integrator=integ, task=t)
-            ra, rm = _rollouts(ana, starts, pushes), _rollouts(make_backend("mujoco", integrator=integ, task=t),
-                                                              starts, pushes)  # fmt: skip
+            ra, rm = (
+                _rollouts(ana, starts, pushes),
+                _rollouts(make_backend("mujoco", integrator=integ, task=t), starts, pushes),
+            )
             err = _state_error(ra, rm)
             amp = _state_error(ra, _rollouts(ana, starts + delta, pushes)) / SENSITIVITY_PERTURBATION
             c = _curve_stats(err)
@@ -710,18 +735,24 @@ def reversed_gravity(n_acc: int = 5000, n_starts: int = 100, n_decisions: int = 
                 k = int(d)
                 if k < err.shape[1] and linear[:, k].any():  # else: every perturbation has saturated
                     r = ratio[linear[:, k], k]
-                    c["roundoff_ratio"][d] = {"p50": float(np.median(r)), "max": float(r.max()),
-                                              "n": int(linear[:, k].sum())}  # fmt: skip
-            c["roundoff_within_bound"] = bool(all(v["max"] <= ROUNDOFF_RATIO_PER_DECISION * (int(d) + 1)
-                                                  for d, v in c["roundoff_ratio"].items()))  # fmt: skip
+                    c["roundoff_ratio"][d] = {
+                        "p50": float(np.median(r)),
+                        "max": float(r.max()),
+                        "n": int(linear[:, k].sum()),
+                    }
+            c["roundoff_within_bound"] = bool(
+                all(v["max"] <= ROUNDOFF_RATIO_PER_DECISION * (int(d) + 1) for d, v in c["roundoff_ratio"].items())
+            )
             c["amplification_p50_curve"] = np.median(amp, axis=0).tolist()
             over = amp * 10 * EPS > DIVERGENCE_THRESHOLD
-            c["predicted_horizon_median"] = float(np.median(np.where(over.any(axis=1), over.argmax(axis=1),
-                                                                     n_decisions + 1)))  # fmt: skip
+            c["predicted_horizon_median"] = float(
+                np.median(np.where(over.any(axis=1), over.argmax(axis=1), n_decisions + 1))
+            )
             cases[f"{integ}, friction {fr}"] = c
             if integ == "rk4" and fr == "off":  # the check has teeth: the upright equations are far away
-                upright = _rollouts(make_backend("analytic", integrator=integ, task=Task(cart_friction="off")),
-                                    starts, pushes)  # fmt: skip
+                upright = _rollouts(
+                    make_backend("analytic", integrator=integ, task=Task(cart_friction="off")), starts, pushes
+                )
                 control = _curve_stats(_state_error(upright, rm))
     return {
         "n_states": n_acc,
@@ -776,11 +807,18 @@ def run(quick: bool = False, seed: int = 0, model: str | None = None) -> dict:
     )
     results["energy"] = timed("energy", energy_conservation, size["n_energy_decisions"], model)
     results["friction"] = timed(
-        "friction", friction_comparison, size["n_friction_states"], seed, survival=survival,
-        n_passive_starts=size["n_passive_starts"], n_passive_decisions=size["n_passive_decisions"], model=model,
-    )  # fmt: skip
-    results["reversed_gravity"] = timed("reversed_gravity", reversed_gravity, size["n_acc"], size["n_traj_starts"],
-                                        size["n_traj_decisions"], seed)  # fmt: skip
+        "friction",
+        friction_comparison,
+        size["n_friction_states"],
+        seed,
+        survival=survival,
+        n_passive_starts=size["n_passive_starts"],
+        n_passive_decisions=size["n_passive_decisions"],
+        model=model,
+    )
+    results["reversed_gravity"] = timed(
+        "reversed_gravity", reversed_gravity, size["n_acc"], size["n_traj_starts"], size["n_traj_decisions"], seed
+    )
     timings["total"] = time.perf_counter() - t0
     results["timings_s"] = timings
     return results
@@ -804,8 +842,10 @@ def _curve_table(cases: dict) -> list[str]:
 
 
 def _class_table(changes: dict) -> list[str]:
-    lines = ["| configs | pairs | class changed | same decisions | classes a (fail/mid/survive) | classes b |",
-             "| --- | --- | --- | --- | --- | --- |"]  # fmt: skip
+    lines = [
+        "| configs | pairs | class changed | same decisions | classes a (fail/mid/survive) | classes b |",
+        "| --- | --- | --- | --- | --- | --- |",
+    ]
     for label, c in changes.items():
         lines.append(
             f"| {label} | {c['pairs']} | {c['n_changed']} ({100 * c['fraction_changed']:.1f}%) | "
@@ -1092,15 +1132,21 @@ def _reversed_gravity_md(rg: dict) -> list[str]:
     )
     L.append("")
     ds = [d for d in map(str, REPORT_DECISIONS) if int(d) <= rg["n_decisions"]]
-    L.append("| comparison | " + " | ".join(f"d={d}: ratio p50 / max (n)" for d in ds)
-             + " | within bound | horizon median: measured / predicted (10 eps A(d) > 1e-3) |")  # fmt: skip
+    L.append(
+        "| comparison | "
+        + " | ".join(f"d={d}: ratio p50 / max (n)" for d in ds)
+        + " | within bound | horizon median: measured / predicted (10 eps A(d) > 1e-3) |"
+    )
     L.append("|" + " --- |" * (len(ds) + 3))
     for label, c in rg["cases"].items():
         r = c["roundoff_ratio"]
-        cells = " | ".join(f"{_g(r[d]['p50'])} / {_g(r[d]['max'])} ({r[d]['n']})" if d in r else "saturated"
-                           for d in ds)  # fmt: skip
-        L.append(f"| {label} | {cells} | {'yes' if c['roundoff_within_bound'] else 'NO'} | "
-                 f"{c['horizon_median']:.0f} / {c['predicted_horizon_median']:.0f} |")  # fmt: skip
+        cells = " | ".join(
+            f"{_g(r[d]['p50'])} / {_g(r[d]['max'])} ({r[d]['n']})" if d in r else "saturated" for d in ds
+        )
+        L.append(
+            f"| {label} | {cells} | {'yes' if c['roundoff_within_bound'] else 'NO'} | "
+            f"{c['horizon_median']:.0f} / {c['predicted_horizon_median']:.0f} |"
+        )
     L.append("")
     ok = all(c["roundoff_within_bound"] for c in rg["cases"].values())
     early = max(c["at_decision"]["10"]["max"] for c in rg["cases"].values())
@@ -1108,14 +1154,16 @@ def _reversed_gravity_md(rg: dict) -> list[str]:
     L.append(
         "Ratios are taken over the starts whose perturbed analytic run is still within 1e-3 of the unperturbed one "
         "(linear growth); n counts them, 'saturated' means none is. "
-        + (f"Verdict: accelerations agree to {_g(acc_rel)} relative, trajectories to {_g(early)} over the first "
-           "10 decisions, and every difference stays within the round-off bound, so MuJoCo with its gravity "
-           "flipped is the analytic printed reading to round-off, with friction off and with Coulomb friction, "
-           "for RK4 and semi-implicit Euler."
-           if ok and early < 1e-12 and acc_rel < 1e-9 else
-           "**Verdict: the two do NOT agree to round-off here; see the rows marked NO.**")
+        + (
+            f"Verdict: accelerations agree to {_g(acc_rel)} relative, trajectories to {_g(early)} over the first "
+            "10 decisions, and every difference stays within the round-off bound, so MuJoCo with its gravity "
+            "flipped is the analytic printed reading to round-off, with friction off and with Coulomb friction, "
+            "for RK4 and semi-implicit Euler."
+            if ok and early < 1e-12 and acc_rel < 1e-9
+            else "**Verdict: the two do NOT agree to round-off here; see the rows marked NO.**"
+        )
         + " (The paper's explicit Euler exists on the analytic backend only.)"
-    )  # fmt: skip
+    )
     L.append("")
     return L
 
@@ -1133,8 +1181,12 @@ def write(results: dict, out: str | Path) -> tuple[Path, Path]:
 def main(argv: list[str] | None = None) -> int:
     """Command-line entry point: run every section, write Markdown and JSON (and a Rerun file)."""
     ap = argparse.ArgumentParser(prog="python -m analysis.crossval", description=__doc__.splitlines()[0])
-    ap.add_argument("--out", type=Path, default=None,
-                    help=f"output directory (default {DEFAULT_OUT}; with --quick {DEFAULT_QUICK_OUT})")  # fmt: skip
+    ap.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        help=f"output directory (default {DEFAULT_OUT}; with --quick {DEFAULT_QUICK_OUT})",
+    )
     ap.add_argument("--quick", action="store_true", help="small sizes (a few seconds), for tests")
     ap.add_argument("--seed", type=nonnegative_int, default=0)
     add_model_option(ap)

@@ -44,10 +44,16 @@ def previous_figures(report: dict, patterns: list[str] | None = None) -> dict[st
             "mean": float(np.mean(evals)),
             "median": float(np.median(evals)),
             "wall_time_total_s": float(sum(r["wall_time"] for r in c["runs"])),
-            "per_run": {str(r["seed"]): {"evaluations": int(r["evaluations"]), "success": bool(r["success"]),
-                                         "evaluations_performed": int(r["evaluations_performed"]),
-                                         "wall_time": float(r["wall_time"])} for r in c["runs"]},
-        }  # fmt: skip
+            "per_run": {
+                str(r["seed"]): {
+                    "evaluations": int(r["evaluations"]),
+                    "success": bool(r["success"]),
+                    "evaluations_performed": int(r["evaluations_performed"]),
+                    "wall_time": float(r["wall_time"]),
+                }
+                for r in c["runs"]
+            },
+        }
     return cells
 
 
@@ -55,12 +61,24 @@ def main(argv: list[str] | None = None) -> int:
     """Command-line entry point: write DIR/previous-loop.json from DIR/report.json."""
     ap = argparse.ArgumentParser(prog="python -m analysis.previous_loop", description=__doc__.split("\n\n")[0])
     ap.add_argument("folder", type=Path, help="a study folder whose report.json describes the runs to be replaced")
-    ap.add_argument("--source-commit", required=True,
-                    help="the git revision (of the repository in the current folder) holding those runs' report.json")  # fmt: skip
-    ap.add_argument("--cells", nargs="+", default=None, metavar="GLOB",
-                    help="only these cells or run folders (default: every cell of the report)")  # fmt: skip
-    ap.add_argument("--what", default="per-cell figures of the runs made by the Python ask/tell loop, before they "
-                    "were replaced by runs of the compiled loop (cgpann/loop.py)", help="one line for the file")  # fmt: skip
+    ap.add_argument(
+        "--source-commit",
+        required=True,
+        help="the git revision (of the repository in the current folder) holding those runs' report.json",
+    )
+    ap.add_argument(
+        "--cells",
+        nargs="+",
+        default=None,
+        metavar="GLOB",
+        help="only these cells or run folders (default: every cell of the report)",
+    )
+    ap.add_argument(
+        "--what",
+        default="per-cell figures of the runs made by the Python ask/tell loop, before they "
+        "were replaced by runs of the compiled loop (cgpann/loop.py)",
+        help="one line for the file",
+    )
     args = ap.parse_args(argv)
     report_path, out = args.folder / "report.json", args.folder / "previous-loop.json"
     if out.exists():
@@ -73,13 +91,23 @@ def main(argv: list[str] | None = None) -> int:
     if not cells:
         ap.error(f"no cell of {report_path} matches {args.cells}")
     try:
-        rev = subprocess.run(["git", "rev-parse", "--verify", f"{args.source_commit}^{{commit}}"], check=True,
-                             capture_output=True, text=True).stdout.strip()  # fmt: skip
+        rev = subprocess.run(
+            ["git", "rev-parse", "--verify", f"{args.source_commit}^{{commit}}"],
+            check=True,
+            capture_output=True,
+            text=True,
+        ).stdout.strip()
     except (OSError, subprocess.CalledProcessError):
         ap.error(f"--source-commit {args.source_commit!r} is not a git commit of this repository")
-    doc = {"format": FORMAT, "what": args.what, "source_commit": rev,
-           "source_report": str(report_path), "run_commits": report.get("git_commits"),
-           "failures_counted_at": "the budget (evaluations = max_evals)", "cells": cells}  # fmt: skip
+    doc = {
+        "format": FORMAT,
+        "what": args.what,
+        "source_commit": rev,
+        "source_report": str(report_path),
+        "run_commits": report.get("git_commits"),
+        "failures_counted_at": "the budget (evaluations = max_evals)",
+        "cells": cells,
+    }
     write_json(out, doc)
     print(f"wrote {out}: {len(cells)} run folders, {sum(c['runs'] for c in cells.values())} runs", file=sys.stderr)
     return 0

@@ -31,8 +31,15 @@ from cgpann.task import PAPER, Task
 THETA2_BINS = ((0.0, 0.1), (0.1, 0.2), (0.2, 0.3), (0.3, 0.6))
 
 
-def recoverable(n_starts: int = 2000, steps: int = 1000, seed: int = 0, backend: str = "analytic",
-                model: str | None = None, integrator: str = "rk4", task: Task = PAPER) -> dict:  # fmt: skip
+def recoverable(
+    n_starts: int = 2000,
+    steps: int = 1000,
+    seed: int = 0,
+    backend: str = "analytic",
+    model: str | None = None,
+    integrator: str = "rk4",
+    task: Task = PAPER,
+) -> dict:
     """Share of random starts each LQR reference controller (and any of them) balances for ``steps``."""
     sim = make_backend(backend, model=model, integrator=integrator, task=task)
     rng = np.random.default_rng(seed)
@@ -47,9 +54,17 @@ def recoverable(n_starts: int = 2000, steps: int = 1000, seed: int = 0, backend:
     for lo, hi in THETA2_BINS:
         m = (np.abs(starts[:, 4]) >= lo) & (np.abs(starts[:, 4]) < hi)
         bins[f"|theta2| in [{lo}, {hi})"] = {"starts": int(m.sum()), "recoverable": float(any_ok[m].mean())}
-    return {"starts": n_starts, "steps": steps, "seed": seed, "physics": sim.describe(), "task": task.as_dict(),
-            "per_controller": per,
-            "any_controller": float(any_ok.mean()), "by_theta2": bins, "versions": versions()}  # fmt: skip
+    return {
+        "starts": n_starts,
+        "steps": steps,
+        "seed": seed,
+        "physics": sim.describe(),
+        "task": task.as_dict(),
+        "per_controller": per,
+        "any_controller": float(any_ok.mean()),
+        "by_theta2": bins,
+        "versions": versions(),
+    }
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -65,16 +80,19 @@ def main(argv: list[str] | None = None) -> int:
     add_task_arguments(ap, with_start=False)
     args = ap.parse_args(argv)
     try:
-        res = recoverable(args.starts, args.steps, args.seed, args.backend, args.model, args.integrator,
-                          task_from_args(args))  # fmt: skip
+        res = recoverable(
+            args.starts, args.steps, args.seed, args.backend, args.model, args.integrator, task_from_args(args)
+        )
     except (PhysicsError, ModelError, ValueError) as err:  # ValueError: a task option (TaskError)
         ap.error(str(err))
     if args.json:
         print(json.dumps(res, indent=1))
         return 0
     p = res["physics"]
-    print(f"{res['starts']} starts from the paper's random range on {p['backend']}/{p['integrator']}, "
-          f"{Task.from_dict(res['task']).describe()}; balanced for {res['steps']} decisions by:")  # fmt: skip
+    print(
+        f"{res['starts']} starts from the paper's random range on {p['backend']}/{p['integrator']}, "
+        f"{Task.from_dict(res['task']).describe()}; balanced for {res['steps']} decisions by:"
+    )
     for name, share in res["per_controller"].items():
         print(f"  {name}: {100 * share:.1f}%")
     print(f"  any of them: {100 * res['any_controller']:.1f}%")

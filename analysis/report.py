@@ -55,8 +55,14 @@ def generalization_stats(pairs: list[tuple[int, bool]]) -> dict | None:
     def block(v: np.ndarray) -> dict:
         if len(v) == 0:
             return {"n": 0, "mean": None, "median": None, "min": None, "max": None, "passing": 0}
-        return {"n": int(len(v)), "mean": float(v.mean()), "median": float(np.median(v)), "min": float(v.min()),
-                "max": float(v.max()), "passing": int(np.sum(v >= PASS_MARK))}  # fmt: skip
+        return {
+            "n": int(len(v)),
+            "mean": float(v.mean()),
+            "median": float(np.median(v)),
+            "min": float(v.min()),
+            "max": float(v.max()),
+            "passing": int(np.sum(v >= PASS_MARK)),
+        }
 
     return {"all": block(allv), "successful": block(succ)}
 
@@ -107,15 +113,32 @@ def eval_ratio(st: dict, paper: float | None) -> str:
     return ratio(st.get("mean"), paper, lower_bound=st["successes"] < st["runs"])
 
 
-EVAL_HEADER = ["cell", "runs", "success", "mean", "median", "std", "95% CI of mean", "mean (successful)",
-               "median (successful)"]  # fmt: skip
+EVAL_HEADER = [
+    "cell",
+    "runs",
+    "success",
+    "mean",
+    "median",
+    "std",
+    "95% CI of mean",
+    "mean (successful)",
+    "median (successful)",
+]
 
 
 def eval_cells(st: dict, planned: int) -> list[str]:
     """The statistics columns of one cell's table row."""
     rate = "n/a" if st["success_rate"] is None else f"{st['successes']}/{st['runs']} ({100 * st['success_rate']:.0f}%)"
-    return [runs_txt(st, planned), rate, num(st.get("mean")), num(st.get("median")), num(st.get("std")),
-            ci(st.get("ci95")), num(st.get("mean_successful")), num(st.get("median_successful"))]  # fmt: skip
+    return [
+        runs_txt(st, planned),
+        rate,
+        num(st.get("mean")),
+        num(st.get("median")),
+        num(st.get("std")),
+        ci(st.get("ci95")),
+        num(st.get("mean_successful")),
+        num(st.get("median_successful")),
+    ]
 
 
 # ---------------------------------------------------------------------------------------
@@ -151,14 +174,23 @@ def evaluations_figure(path: Path, title: str, cells: list, runs: dict, budget: 
     for k, (name, v) in enumerate(sorted((lines or {}).items(), key=lambda kv: kv[1])):
         ax.axhline(v, color="grey", lw=0.8, ls=":")
         # labels just outside the right edge, alternately above and below their line (close values don't collide)
-        ax.text(len(cells) - 0.45, v, f" {name} {v:,}", va="bottom" if k % 2 == 0 else "top", ha="left",
-                fontsize=7, color="grey", clip_on=False)  # fmt: skip
+        ax.text(
+            len(cells) - 0.45,
+            v,
+            f" {name} {v:,}",
+            va="bottom" if k % 2 == 0 else "top",
+            ha="left",
+            fontsize=7,
+            color="grey",
+            clip_on=False,
+        )
     ax.axhline(budget, color="tab:red", lw=0.8, ls="--")
     ax.set_yscale("log")
     ax.set_xticks(range(len(cells)), [c.id for c in cells], rotation=60, ha="right", fontsize=7)
     ax.set_ylabel("evaluations to reach the goal")
-    ax.set_title(f"{title}\nblue: runs; red x: failed at the budget ({budget:,}, dashed); black diamond: paper",
-                 fontsize=9)  # fmt: skip
+    ax.set_title(
+        f"{title}\nblue: runs; red x: failed at the budget ({budget:,}, dashed); black diamond: paper", fontsize=9
+    )
     ax.set_xlim(-0.5, len(cells) - 0.5)
     fig.tight_layout()
     fig.savefig(path, dpi=120, bbox_inches="tight")
@@ -186,8 +218,11 @@ def generalization_figure(path: Path, cells: list, runs: dict, paper: float) -> 
     ax.set_ylim(-10, 635)
     ax.set_xticks(range(len(cells)), [c.id for c in cells], rotation=60, ha="right", fontsize=7)
     ax.set_ylabel("start states balanced 1,000 decisions (of 625)")
-    ax.set_title(f"Generalization of every champion; dashed: paper mean {paper}; dotted: pass mark {PASS_MARK}\n"
-                 "blue: champions that reached the goal; red x: best genotype of a failed run", fontsize=9)  # fmt: skip
+    ax.set_title(
+        f"Generalization of every champion; dashed: paper mean {paper}; dotted: pass mark {PASS_MARK}\n"
+        "blue: champions that reached the goal; red x: best genotype of a failed run",
+        fontsize=9,
+    )
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
@@ -222,35 +257,52 @@ def load_champion(path: Path):
     return load(path)
 
 
-def trajectory_figure(path: Path, champion_file: Path, cell_id: str, steps: int = TASK.goal,
-                      model: str | None = None) -> dict:  # fmt: skip
+def trajectory_figure(
+    path: Path, champion_file: Path, cell_id: str, steps: int = TASK.goal, model: str | None = None
+) -> dict:
     """Closed-loop run of one champion from its start state for ``steps`` decisions (paper Figs. 6-9; model: MJCF)."""
     from cgpann.physics import make_backend
     from cgpann.task import task_of_champion
 
     champ = load_champion(champion_file)
     phys = champ.meta.get("physics", {})
-    sim = make_backend(phys.get("backend", "analytic"), integrator=phys.get("integrator", "rk4"),
-                       task=task_of_champion(champ.meta), model=model if phys.get("backend") == "mujoco" else None)  # fmt: skip
+    sim = make_backend(
+        phys.get("backend", "analytic"),
+        integrator=phys.get("integrator", "rk4"),
+        task=task_of_champion(champ.meta),
+        model=model if phys.get("backend") == "mujoco" else None,
+    )
     start = np.array(champ.meta.get("start_state") or np.zeros(6), dtype=float)
     states, forces = sim.trajectory(champ.network(), start, steps)
     n = len(forces)
     t = np.arange(len(states)) * TASK.decision_interval / 60.0
     plt = _plt()
     fig, axes = plt.subplots(3, 1, figsize=(8, 6), sharex=True)
-    for ax, k, name in zip(axes, (0, 2, 4), ("cart position x (m)", "long pole theta1 (rad)", "short pole theta2 (rad)"),
-                           strict=True):  # fmt: skip
+    for ax, k, name in zip(
+        axes, (0, 2, 4), ("cart position x (m)", "long pole theta1 (rad)", "short pole theta2 (rad)"), strict=True
+    ):
         ax.plot(t, states[:, k], lw=0.4)
         ax.set_ylabel(name, fontsize=8)
     axes[-1].set_xlabel("time (minutes)")
-    fig.suptitle(f"Champion {champion_file.name} of {cell_id} on {phys.get('backend')}/{phys.get('integrator')}:\n"
-                 f"{n:,} of {steps:,} decisions balanced (cf. paper Figs. 6-9)", fontsize=9)  # fmt: skip
+    fig.suptitle(
+        f"Champion {champion_file.name} of {cell_id} on {phys.get('backend')}/{phys.get('integrator')}:\n"
+        f"{n:,} of {steps:,} decisions balanced (cf. paper Figs. 6-9)",
+        fontsize=9,
+    )
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
-    return {"champion": str(champion_file), "cell": cell_id, "decisions_balanced": int(n), "steps": int(steps),
-            "max_abs": {"x": float(np.abs(states[:, 0]).max()), "theta1": float(np.abs(states[:, 2]).max()),
-                        "theta2": float(np.abs(states[:, 4]).max())}}  # fmt: skip
+    return {
+        "champion": str(champion_file),
+        "cell": cell_id,
+        "decisions_balanced": int(n),
+        "steps": int(steps),
+        "max_abs": {
+            "x": float(np.abs(states[:, 0]).max()),
+            "theta1": float(np.abs(states[:, 2]).max()),
+            "theta2": float(np.abs(states[:, 4]).max()),
+        },
+    }
 
 
 def pick_trajectory_champion(cells: list, runs: dict, owners: dict, out: Path, headline: str | None):
@@ -273,8 +325,9 @@ def pick_trajectory_champion(cells: list, runs: dict, owners: dict, out: Path, h
 # ---------------------------------------------------------------------------------------
 
 
-def previous_loop_comparison(out: Path, cells: list, runs: dict, owners: dict, budget: int,
-                             seeds: list[int]) -> dict | None:  # fmt: skip
+def previous_loop_comparison(
+    out: Path, cells: list, runs: dict, owners: dict, budget: int, seeds: list[int]
+) -> dict | None:
     """Per run folder: this study's runs against ``previous-loop.json`` (the same cells made by the Python loop).
 
     Only the previous runs of this study's seeds count. A folder whose runs serve another cell
@@ -300,15 +353,28 @@ def previous_loop_comparison(out: Path, cells: list, runs: dict, owners: dict, b
         old_ok = sum(bool(r["success"]) for r in kept)
         new = [int(d["result"]["evaluations"]) for d in runs[c.id]]
         new_ok = sum(bool(d["result"]["success"]) for d in runs[c.id])
-        rows.append({"cell": storage, "previous_runs": len(old), "previous_successes": old_ok,
-                     "previous_mean": float(np.mean(old)), "runs": len(new), "successes": new_ok,
-                     "mean": float(np.mean(new)), "p_successes": fisher_exact(old_ok, len(old), new_ok, len(new)),
-                     "p_mean": permutation_test_means(old, new)})  # fmt: skip
+        rows.append(
+            {
+                "cell": storage,
+                "previous_runs": len(old),
+                "previous_successes": old_ok,
+                "previous_mean": float(np.mean(old)),
+                "runs": len(new),
+                "successes": new_ok,
+                "mean": float(np.mean(new)),
+                "p_successes": fisher_exact(old_ok, len(old), new_ok, len(new)),
+                "p_mean": permutation_test_means(old, new),
+            }
+        )
     if not rows:
         return None
-    return {"source": doc.get("source_commit"), "rows": rows,
-            "cells": len(rows), "p_successes_below_0.05": sum(r["p_successes"] < 0.05 for r in rows),
-            "p_mean_below_0.05": sum(r["p_mean"] < 0.05 for r in rows)}  # fmt: skip
+    return {
+        "source": doc.get("source_commit"),
+        "rows": rows,
+        "cells": len(rows),
+        "p_successes_below_0.05": sum(r["p_successes"] < 0.05 for r in rows),
+        "p_mean_below_0.05": sum(r["p_mean"] < 0.05 for r in rows),
+    }
 
 
 def build_report(
@@ -345,9 +411,11 @@ def build_report(
     n_files = len({(owners[c], d["seed"]) for c, v in runs.items() for d in v})
     md.append(f"Generated {time.strftime('%Y-%m-%d %H:%M:%S %z')} from {n_files} run files in `{out}/runs/`.\n")
     if settings.goal != TASK.goal or tuple(settings.sizes) != (5, 10, 15) or planned != 50:
-        md.append(f"**These are not the paper's settings** (goal {settings.goal:,}, grid sizes "
-                  f"{', '.join(map(str, settings.sizes))}, {planned} runs per cell; the paper: goal 100,000, sizes "
-                  "5, 10, 15, 50 runs), so the ratios to the paper's figures are not a comparison.\n")  # fmt: skip
+        md.append(
+            f"**These are not the paper's settings** (goal {settings.goal:,}, grid sizes "
+            f"{', '.join(map(str, settings.sizes))}, {planned} runs per cell; the paper: goal 100,000, sizes "
+            "5, 10, 15, 50 runs), so the ratios to the paper's figures are not a comparison.\n"
+        )
     raised = [(c.id, e) for c in cells for e in errors.get(c.id, [])]
     if raised:
         md.append(
@@ -374,20 +442,30 @@ def build_report(
         "- Ratio: our mean / the paper's mean.\n"
         f"- Runs per cell: {planned} (seeds {seeds[0]}..{seeds[-1]}; the same seeds in every cell, so a random-start "
         "cell draws the same start states as every other random-start cell).\n"
-    )  # fmt: skip
+    )
 
     for group, title, note in (
         ("II", "Table II: zero start", "Start state all zero."),
-        ("III", "Table III: random start",
-         "theta1, theta2 uniform in (-0.6, 0.6) rad, x in (-2.4, 2.4) m, velocities 0; drawn once per run "
-         "(the same start for every evaluation of that run). 5x5 / 0.1 / 4 outputs is not legible in the paper; "
-         '5x5 / 0.2 / 4 outputs is printed "12.1", which we read as 121.'),
-    ):  # fmt: skip
+        (
+            "III",
+            "Table III: random start",
+            "theta1, theta2 uniform in (-0.6, 0.6) rad, x in (-2.4, 2.4) m, velocities 0; drawn once per run "
+            "(the same start for every evaluation of that run). 5x5 / 0.1 / 4 outputs is not legible in the paper; "
+            '5x5 / 0.2 / 4 outputs is printed "12.1", which we read as 121.',
+        ),
+    ):
         if not groups[group]:
             continue
         md.append(f"## {title}\n\n{note}\n")
-        rows = [[c.id, *eval_cells(stats[c.id], planned), num(c.paper) + ("*" if c.note else ""),
-                 eval_ratio(stats[c.id], c.paper)] for c in groups[group]]  # fmt: skip
+        rows = [
+            [
+                c.id,
+                *eval_cells(stats[c.id], planned),
+                num(c.paper) + ("*" if c.note else ""),
+                eval_ratio(stats[c.id], c.paper),
+            ]
+            for c in groups[group]
+        ]
         md.append(table([*EVAL_HEADER, "paper", "ours/paper"], rows))
         notes = [f"{c.id}: {c.note}" for c in groups[group] if c.note]
         if notes:
@@ -412,14 +490,36 @@ def build_report(
             [f"{name} (published)", "", "", num(v), "", "", "", "", "", ""] for name, v in LITERATURE_TABLE_IV.items()
         ]
         for c in groups["IV"]:
-            rows.append([f"{c.id}: {c.label}", *eval_cells(stats[c.id], planned)[:7], num(c.paper),
-                         eval_ratio(stats[c.id], c.paper)])  # fmt: skip
-        md.append(table(["method", "runs", "success", "mean", "median", "std", "95% CI of mean", "mean (successful)",
-                         "published", "ours/published"], rows))  # fmt: skip
+            rows.append(
+                [
+                    f"{c.id}: {c.label}",
+                    *eval_cells(stats[c.id], planned)[:7],
+                    num(c.paper),
+                    eval_ratio(stats[c.id], c.paper),
+                ]
+            )
+        md.append(
+            table(
+                [
+                    "method",
+                    "runs",
+                    "success",
+                    "mean",
+                    "median",
+                    "std",
+                    "95% CI of mean",
+                    "mean (successful)",
+                    "published",
+                    "ours/published",
+                ],
+                rows,
+            )
+        )
         if figures:
             name = "fig-tableiv.png"
-            evaluations_figure(out / name, "Table IV: canonical start", groups["IV"], runs, budget,
-                               lines=LITERATURE_TABLE_IV)  # fmt: skip
+            evaluations_figure(
+                out / name, "Table IV: canonical start", groups["IV"], runs, budget, lines=LITERATURE_TABLE_IV
+            )
             fig_files["IV"] = name
             md.append(f"\n![Table IV]({name})\n")
 
@@ -429,20 +529,36 @@ def build_report(
 
     if groups["backend"]:
         md.append("## Backend effect\n")
-        md.append(f"The same cell ({big}x{big}, rate 0.1, 4 outputs, zero start) on MuJoCo RK4, on the analytic "
-                  "equations with the paper's explicit Euler (one 0.02 s step per decision), and on the analytic "
-                  "equations with RK4 (two 0.01 s steps per decision, the benchmark's integrator). Cells with the "
-                  "same configuration as a Table II cell reuse its runs.\n")  # fmt: skip
+        md.append(
+            f"The same cell ({big}x{big}, rate 0.1, 4 outputs, zero start) on MuJoCo RK4, on the analytic "
+            "equations with the paper's explicit Euler (one 0.02 s step per decision), and on the analytic "
+            "equations with RK4 (two 0.01 s steps per decision, the benchmark's integrator). Cells with the "
+            "same configuration as a Table II cell reuse its runs.\n"
+        )
         ref = stats.get("backend-analytic-rk4", {}).get("mean")
         rows = []
         for c in groups["backend"]:
             st = stats[c.id]
             g = (st["generalization"] or {}).get("successful", {})
             shared = f" (runs of {owners[c.id]})" if owners[c.id] != c.id else ""
-            rows.append([c.id + shared, *eval_cells(st, planned)[:7], num(g.get("mean")),
-                         ratio(st.get("mean"), ref)])  # fmt: skip
-        md.append(table(["cell", "runs", "success", "mean", "median", "std", "95% CI of mean", "mean (successful)",
-                         "generalization (mean of 625)", "mean / analytic-rk4 mean"], rows))  # fmt: skip
+            rows.append([c.id + shared, *eval_cells(st, planned)[:7], num(g.get("mean")), ratio(st.get("mean"), ref)])
+        md.append(
+            table(
+                [
+                    "cell",
+                    "runs",
+                    "success",
+                    "mean",
+                    "median",
+                    "std",
+                    "95% CI of mean",
+                    "mean (successful)",
+                    "generalization (mean of 625)",
+                    "mean / analytic-rk4 mean",
+                ],
+                rows,
+            )
+        )
         if figures:
             name = "fig-backend.png"
             evaluations_figure(out / name, "Backend effect", groups["backend"], runs, budget)
@@ -458,19 +574,49 @@ def build_report(
     gen_cells = [c for c in cells if stats[c.id]["generalization"] and c.group != "readings"]
     if gen_cells:
         md.append("## Generalization (paper Section VIII, Fig. 10)\n")
-        md.append(f"Every champion is tested on Gruau's 625 start states for 1,000 decisions on the physics it "
-                  f"was evolved on. The paper reports a mean of {PAPER_GENERALIZATION} over 28 champions; the "
-                  f"classic pass mark is {PASS_MARK}. 'Successful' = champions of runs that reached the goal (the "
-                  "paper tested evolved solutions); 'all' includes the best genotype of failed runs.\n")  # fmt: skip
+        md.append(
+            f"Every champion is tested on Gruau's 625 start states for 1,000 decisions on the physics it "
+            f"was evolved on. The paper reports a mean of {PAPER_GENERALIZATION} over 28 champions; the "
+            f"classic pass mark is {PASS_MARK}. 'Successful' = champions of runs that reached the goal (the "
+            "paper tested evolved solutions); 'all' includes the best genotype of failed runs.\n"
+        )
         rows = []
         for c in gen_cells:
             g = stats[c.id]["generalization"]
             s, a = g["successful"], g["all"]
-            rows.append([c.id, str(s["n"]), num(s["mean"]), num(s["median"]), f"{num(s['min'])}-{num(s['max'])}"
-                         if s["n"] else "n/a", f"{s['passing']}/{s['n']}", str(a["n"]), num(a["mean"]),
-                         num(a["median"]), str(PAPER_GENERALIZATION), ratio(s["mean"], PAPER_GENERALIZATION)])  # fmt: skip
-        md.append(table(["cell", "champions (successful)", "mean", "median", "range", f">= {PASS_MARK}",
-                         "champions (all)", "mean (all)", "median (all)", "paper", "ours/paper"], rows))  # fmt: skip
+            rows.append(
+                [
+                    c.id,
+                    str(s["n"]),
+                    num(s["mean"]),
+                    num(s["median"]),
+                    f"{num(s['min'])}-{num(s['max'])}" if s["n"] else "n/a",
+                    f"{s['passing']}/{s['n']}",
+                    str(a["n"]),
+                    num(a["mean"]),
+                    num(a["median"]),
+                    str(PAPER_GENERALIZATION),
+                    ratio(s["mean"], PAPER_GENERALIZATION),
+                ]
+            )
+        md.append(
+            table(
+                [
+                    "cell",
+                    "champions (successful)",
+                    "mean",
+                    "median",
+                    "range",
+                    f">= {PASS_MARK}",
+                    "champions (all)",
+                    "mean (all)",
+                    "median (all)",
+                    "paper",
+                    "ours/paper",
+                ],
+                rows,
+            )
+        )
         if figures:
             generalization_figure(out / "fig-generalization.png", gen_cells, runs, PAPER_GENERALIZATION)
             fig_files["generalization"] = "fig-generalization.png"
@@ -492,14 +638,37 @@ def build_report(
             "mean evaluations (failures at the budget) by a two-sided permutation test (20,000 permutations). "
             f"With {previous['cells']} cells and no real difference about {0.05 * previous['cells']:.1f} p-values "
             "per column fall below 0.05 by chance.\n"
-        )  # fmt: skip
-        rows = [[r["cell"], f"{r['previous_successes']}/{r['previous_runs']}", f"{r['successes']}/{r['runs']}",
-                 f"{r['p_successes']:.3f}", num(r["previous_mean"]), num(r["mean"]), f"{r['p_mean']:.3f}"]
-                for r in previous["rows"]]  # fmt: skip
-        md.append(table(["cell", "successes (previous)", "successes (compiled)", "p (Fisher)", "mean (previous)",
-                         "mean (compiled)", "p (permutation)"], rows))  # fmt: skip
-        md.append(f"\np < 0.05: {previous['p_successes_below_0.05']} of {previous['cells']} cells for the success "
-                  f"counts, {previous['p_mean_below_0.05']} of {previous['cells']} for the means.\n")  # fmt: skip
+        )
+        rows = [
+            [
+                r["cell"],
+                f"{r['previous_successes']}/{r['previous_runs']}",
+                f"{r['successes']}/{r['runs']}",
+                f"{r['p_successes']:.3f}",
+                num(r["previous_mean"]),
+                num(r["mean"]),
+                f"{r['p_mean']:.3f}",
+            ]
+            for r in previous["rows"]
+        ]
+        md.append(
+            table(
+                [
+                    "cell",
+                    "successes (previous)",
+                    "successes (compiled)",
+                    "p (Fisher)",
+                    "mean (previous)",
+                    "mean (compiled)",
+                    "p (permutation)",
+                ],
+                rows,
+            )
+        )
+        md.append(
+            f"\np < 0.05: {previous['p_successes_below_0.05']} of {previous['cells']} cells for the success "
+            f"counts, {previous['p_mean_below_0.05']} of {previous['cells']} for the means.\n"
+        )
 
     trajectory = None
     if figures:
@@ -508,23 +677,46 @@ def build_report(
             trajectory = trajectory_figure(out / "fig-trajectory.png", tfile, tcell.id, model=settings.model)
             fig_files["trajectory"] = "fig-trajectory.png"
             md.append("## One champion over 100,000 decisions (paper Figs. 6-9)\n")
-            md.append(f"Champion `{Path(trajectory['champion']).relative_to(out)}` of {tcell.id}, from its own start "
-                      f"state: balanced {trajectory['decisions_balanced']:,} of {trajectory['steps']:,} decisions; "
-                      f"max |x| {trajectory['max_abs']['x']:.3f} m, max |theta1| {trajectory['max_abs']['theta1']:.4f}"
-                      f" rad, max |theta2| {trajectory['max_abs']['theta2']:.4f} rad.\n")  # fmt: skip
+            md.append(
+                f"Champion `{Path(trajectory['champion']).relative_to(out)}` of {tcell.id}, from its own start "
+                f"state: balanced {trajectory['decisions_balanced']:,} of {trajectory['steps']:,} decisions; "
+                f"max |x| {trajectory['max_abs']['x']:.3f} m, max |theta1| {trajectory['max_abs']['theta1']:.4f}"
+                f" rad, max |theta2| {trajectory['max_abs']['theta2']:.4f} rad.\n"
+            )
             md.append("![Trajectory](fig-trajectory.png)\n")
 
     md.append("## Configuration, seeds and versions\n")
     rows = []
     for c in cells:
         cfg = c.config.as_dict()
-        grid = (f"{cfg['rows']}x{cfg['cols']}, {cfg['outputs']} out" if "rows" in cfg
-                else f"{c.config.task.n_inputs}-{cfg['hidden']}-1" if "hidden" in cfg else "evolved")  # fmt: skip
+        grid = (
+            f"{cfg['rows']}x{cfg['cols']}, {cfg['outputs']} out"
+            if "rows" in cfg
+            else f"{c.config.task.n_inputs}-{cfg['hidden']}-1"
+            if "hidden" in cfg
+            else "evolved"
+        )
         rate = f"{cfg['mutation_rate']:g}" if "mutation_rate" in cfg else "n/a"
-        rows.append([c.id, owners[c.id], cfg["method"], cfg["backend"], cfg["integrator"], grid, rate,
-                     c.config.init, f"{cfg['max_evals']:,}", f"{c.config.goal:,}"])  # fmt: skip
-    md.append(table(["cell", "run folder", "method", "backend", "integrator", "network", "rate", "start", "budget",
-                     "goal"], rows))  # fmt: skip
+        rows.append(
+            [
+                c.id,
+                owners[c.id],
+                cfg["method"],
+                cfg["backend"],
+                cfg["integrator"],
+                grid,
+                rate,
+                c.config.init,
+                f"{cfg['max_evals']:,}",
+                f"{c.config.goal:,}",
+            ]
+        )
+    md.append(
+        table(
+            ["cell", "run folder", "method", "backend", "integrator", "network", "rate", "start", "budget", "goal"],
+            rows,
+        )
+    )
     md.append(
         f"\nSeeds: {seeds[0]}..{seeds[-1]} in every cell. Full configurations: `report.json` and each run file.\n"
     )
@@ -583,7 +775,7 @@ def build_report(
                 ),
             }
             for c in cells
-        },  # fmt: skip
+        },
         "trajectory": trajectory,
         "readings": readings["json"],
         "previous_loop": previous,

@@ -55,10 +55,17 @@ def random_genome_rates(readings: dict[str, Reading], n: int, size: int, goal: i
         t0 = time.perf_counter()
         sim = make_backend("analytic", integrator=r.integrator, task=r.task(init="zero", goal=goal))
         d = np.array([int(sim.evaluate(net, zero, goal)[0]) for net in nets])
-        out[name] = {"title": r.title, "task": sim.task.as_dict(), "integrator": r.integrator, "genomes": n,
-                     "solved": int(np.sum(d >= goal)), "solve_rate": float(np.mean(d >= goal)),
-                     "median_decisions": float(np.median(d)), "balanced_1000": int(np.sum(d >= min(1000, goal))),
-                     "wall_time": time.perf_counter() - t0}  # fmt: skip
+        out[name] = {
+            "title": r.title,
+            "task": sim.task.as_dict(),
+            "integrator": r.integrator,
+            "genomes": n,
+            "solved": int(np.sum(d >= goal)),
+            "solve_rate": float(np.mean(d >= goal)),
+            "median_decisions": float(np.median(d)),
+            "balanced_1000": int(np.sum(d >= min(1000, goal))),
+            "wall_time": time.perf_counter() - t0,
+        }
     return out
 
 
@@ -67,8 +74,15 @@ def load_or_compute_random(out: Path, size: int, goal: int, n: int = RANDOM_GENO
     from cgpann.jsonio import write_json
     from cgpann.provenance import versions
 
-    config = {"genomes": n, "rows": size, "cols": size, "goal": goal, "seed": 0, "start": "zero",
-              "readings": sorted([*REFERENCE, *READINGS])}  # fmt: skip
+    config = {
+        "genomes": n,
+        "rows": size,
+        "cols": size,
+        "goal": goal,
+        "seed": 0,
+        "start": "zero",
+        "readings": sorted([*REFERENCE, *READINGS]),
+    }
     path = out / "random-genomes.json"
     if path.exists():
         try:
@@ -77,11 +91,18 @@ def load_or_compute_random(out: Path, size: int, goal: int, n: int = RANDOM_GENO
                 return doc
         except (OSError, json.JSONDecodeError):
             pass
-    print(f"report: trying {n} random {size}x{size} genotypes under {len(config['readings'])} readings ...",
-          file=sys.stderr)  # fmt: skip
+    print(
+        f"report: trying {n} random {size}x{size} genotypes under {len(config['readings'])} readings ...",
+        file=sys.stderr,
+    )
     rates = random_genome_rates({**REFERENCE, **READINGS}, n, size, goal)
-    doc = {"format": RANDOM_FORMAT, "config": config, "readings": rates, "versions": versions(),
-           "command": "python -m analysis.study --readings --report-only (analysis/report_readings.py)"}  # fmt: skip
+    doc = {
+        "format": RANDOM_FORMAT,
+        "config": config,
+        "readings": rates,
+        "versions": versions(),
+        "command": "python -m analysis.study --readings --report-only (analysis/report_readings.py)",
+    }
     write_json(path, doc)
     print(f"report: wrote {path}", file=sys.stderr)
     return doc
@@ -116,28 +137,37 @@ def trends(cells: dict, paper: dict, sizes: tuple[int, ...]) -> dict:
         for outputs in OUTPUTS:
             for small, big in zip(sizes, sizes[1:], strict=False):
                 a, b = (big, rate, outputs), (small, rate, outputs)
-                grid.append({"cells": [list(a), list(b)], **compare(cells.get(a), cells.get(b), paper.get(a),
-                                                                    paper.get(b))})  # fmt: skip
+                grid.append(
+                    {"cells": [list(a), list(b)], **compare(cells.get(a), cells.get(b), paper.get(a), paper.get(b))}
+                )
     outs = []  # 4 outputs need no more evaluations than 1
     for rate in RATES:
         for size in sizes:
             a, b = (size, rate, 4), (size, rate, 1)
-            outs.append({"cells": [list(a), list(b)], **compare(cells.get(a), cells.get(b), paper.get(a),
-                                                                paper.get(b))})  # fmt: skip
+            outs.append(
+                {"cells": [list(a), list(b)], **compare(cells.get(a), cells.get(b), paper.get(a), paper.get(b))}
+            )
     return {"bigger_grid_fewer": summarize_trend(grid), "four_outputs_no_more": summarize_trend(outs)}
 
 
 def summarize_trend(comparisons: list[dict]) -> dict:
     """Counts of a trend's comparisons, for the paper and for us, and whether ours follows the paper's."""
     both = [c for c in comparisons if c["paper"] is not None and c["ours"] is not None]
-    count = {who: {k: sum(c[who] == k for c in both) for k in ("holds", "unclear", "reversed")}
-             for who in ("paper", "ours")}  # fmt: skip
+    count = {
+        who: {k: sum(c[who] == k for c in both) for k in ("holds", "unclear", "reversed")} for who in ("paper", "ours")
+    }
     # reproduced: wherever the paper shows the trend, ours goes the same way
     shown = [c for c in both if c["paper"] == "holds"]
     reproduced = bool(shown) and all(c["ours"] == "holds" for c in shown)
-    return {"comparisons": comparisons, "n": len(both), "paper": count["paper"], "ours": count["ours"],
-            "paper_shows": len(shown), "ours_follow": sum(c["ours"] == "holds" for c in shown),
-            "reproduced": reproduced}  # fmt: skip
+    return {
+        "comparisons": comparisons,
+        "n": len(both),
+        "paper": count["paper"],
+        "ours": count["ours"],
+        "paper_shows": len(shown),
+        "ours_follow": sum(c["ours"] == "holds" for c in shown),
+        "reproduced": reproduced,
+    }
 
 
 def reading_summary(reading: str, table_id: str, by_key: dict, sizes: tuple[int, ...], planned: int) -> dict:
@@ -152,14 +182,23 @@ def reading_summary(reading: str, table_id: str, by_key: dict, sizes: tuple[int,
     rho = spearman([paper[k] for k in keys], [stats[k]["mean"] for k in keys])
     geo = float(math.exp(np.mean(np.log(ratios)))) if ratios else None
     return {
-        "reading": reading, "table": table_id, "cells": len(by_key), "cells_with_runs": sum(r > 0 for r in runs),
-        "runs_min": min(runs) if runs else 0, "runs_max": max(runs) if runs else 0, "planned": planned,
-        "runs": total, "successes": succ, "success_rate": succ / total if total else None,
-        "geometric_mean_ratio": geo, "ratio_min": min(ratios) if ratios else None,
+        "reading": reading,
+        "table": table_id,
+        "cells": len(by_key),
+        "cells_with_runs": sum(r > 0 for r in runs),
+        "runs_min": min(runs) if runs else 0,
+        "runs_max": max(runs) if runs else 0,
+        "planned": planned,
+        "runs": total,
+        "successes": succ,
+        "success_rate": succ / total if total else None,
+        "geometric_mean_ratio": geo,
+        "ratio_min": min(ratios) if ratios else None,
         "ratio_max": max(ratios) if ratios else None,
         "paper_size": geo is not None and 1 / PAPER_SIZE <= geo <= PAPER_SIZE,
-        "spearman": rho, "trends": trends(stats, paper, sizes),
-    }  # fmt: skip
+        "spearman": rho,
+        "trends": trends(stats, paper, sizes),
+    }
 
 
 # ---------------------------------------------------------------------------------------
@@ -185,8 +224,10 @@ def _trend(t: dict) -> str:
         return "n/a"
     mark = "yes" if t["reproduced"] else "no"
     o = t["ours"]
-    return (f"{mark}: {t['ours_follow']}/{t['paper_shows']} where the paper shows it (ours overall {o['holds']} "
-            f"hold, {o['unclear']} unclear, {o['reversed']} reversed of {t['n']})")  # fmt: skip
+    return (
+        f"{mark}: {t['ours_follow']}/{t['paper_shows']} where the paper shows it (ours overall {o['holds']} "
+        f"hold, {o['unclear']} unclear, {o['reversed']} reversed of {t['n']})"
+    )
 
 
 def _runs(s: dict) -> str:
@@ -200,8 +241,16 @@ def _paper(v: float | None) -> str:
     return num(v, 0)
 
 
-def readings_section(out: Path, cells: list, runs: dict, stats: dict, settings, planned: int,
-                     figures: bool = True, random_genomes: int = RANDOM_GENOMES) -> dict:  # fmt: skip
+def readings_section(
+    out: Path,
+    cells: list,
+    runs: dict,
+    stats: dict,
+    settings,
+    planned: int,
+    figures: bool = True,
+    random_genomes: int = RANDOM_GENOMES,
+) -> dict:
     """Markdown lines, JSON and figure files of the readings section ({} parts when the study has no reading cells)."""
     found: dict[str, dict[str, dict]] = {}
     for c in cells:
@@ -215,8 +264,9 @@ def readings_section(out: Path, cells: list, runs: dict, stats: dict, settings, 
     big = max(sizes)
     head_key = (big, PAPER_HEADLINE[1], PAPER_HEADLINE[2])
     order = [r for r in READINGS if r in found]
-    summaries = {r: {t: reading_summary(r, t, found[r][t], sizes, planned) for t in TABLE_INITS if t in found[r]}
-                 for r in order}  # fmt: skip
+    summaries = {
+        r: {t: reading_summary(r, t, found[r][t], sizes, planned) for t in TABLE_INITS if t in found[r]} for r in order
+    }
     rnd = load_or_compute_random(out, big, settings.goal, random_genomes)
     md: list[str] = ["## Which reading reproduces the paper\n"]
     md.append(
@@ -247,17 +297,44 @@ def readings_section(out: Path, cells: list, runs: dict, stats: dict, settings, 
         head = found[r].get("II", {}).get(head_key)
         hst = head[1] if head else None
         rg = rnd["readings"].get(r, {})
-        rows.append([
-            r, _runs(s2) if s2 else "n/a", num(hst.get("mean")) if hst else "n/a",
-            _paper(PAPER_TABLES["II"].get(head_key)), eval_ratio(hst, PAPER_TABLES["II"].get(head_key)) if hst else "n/a",
-            *(x for s in (s2, s3) for x in ((f"{100 * s['success_rate']:.0f}%" if s and s["success_rate"] is not None
-                                              else "n/a"),
-                                             _x(s["geometric_mean_ratio"]) if s else "n/a", _rho(s) if s else "n/a")),
-            f"{rg['solved']:,}/{rg['genomes']:,} ({100 * rg['solve_rate']:.1f}%)" if rg else "n/a",
-        ])  # fmt: skip
-    md.append(table(["reading", "runs per cell", "headline: ours", "paper", "ours/paper", "II success",
-                     "II ratio (geo. mean)", "II Spearman rho", "III success", "III ratio (geo. mean)",
-                     "III Spearman rho", "random genomes solved"], rows))  # fmt: skip
+        rows.append(
+            [
+                r,
+                _runs(s2) if s2 else "n/a",
+                num(hst.get("mean")) if hst else "n/a",
+                _paper(PAPER_TABLES["II"].get(head_key)),
+                eval_ratio(hst, PAPER_TABLES["II"].get(head_key)) if hst else "n/a",
+                *(
+                    x
+                    for s in (s2, s3)
+                    for x in (
+                        (f"{100 * s['success_rate']:.0f}%" if s and s["success_rate"] is not None else "n/a"),
+                        _x(s["geometric_mean_ratio"]) if s else "n/a",
+                        _rho(s) if s else "n/a",
+                    )
+                ),
+                f"{rg['solved']:,}/{rg['genomes']:,} ({100 * rg['solve_rate']:.1f}%)" if rg else "n/a",
+            ]
+        )
+    md.append(
+        table(
+            [
+                "reading",
+                "runs per cell",
+                "headline: ours",
+                "paper",
+                "ours/paper",
+                "II success",
+                "II ratio (geo. mean)",
+                "II Spearman rho",
+                "III success",
+                "III ratio (geo. mean)",
+                "III Spearman rho",
+                "random genomes solved",
+            ],
+            rows,
+        )
+    )
     md.append(
         "\nRatio (geo. mean): the geometric mean over the table's cells of our mean / the paper's mean; failed runs "
         "count at the budget, so with failures it is a lower bound. Spearman rho: rank correlation of our 12 cell "
@@ -285,11 +362,31 @@ def readings_section(out: Path, cells: list, runs: dict, stats: dict, settings, 
         for t, s in summaries[r].items():
             tr = s["trends"]
             p1, p2 = tr["bigger_grid_fewer"]["paper"], tr["four_outputs_no_more"]["paper"]
-            rows.append([r, t, f"{p1['holds']}/{tr['bigger_grid_fewer']['n']}", _trend(tr["bigger_grid_fewer"]),
-                         f"{p2['holds']}/{tr['four_outputs_no_more']['n']}", _trend(tr["four_outputs_no_more"]),
-                         _rho(s)])  # fmt: skip
-    md.append(table(["reading", "table", "paper: bigger grid fewer", "ours reproduces it", "paper: 4 outputs <= 1",
-                     "ours reproduces it", "Spearman rho vs paper"], rows))  # fmt: skip
+            rows.append(
+                [
+                    r,
+                    t,
+                    f"{p1['holds']}/{tr['bigger_grid_fewer']['n']}",
+                    _trend(tr["bigger_grid_fewer"]),
+                    f"{p2['holds']}/{tr['four_outputs_no_more']['n']}",
+                    _trend(tr["four_outputs_no_more"]),
+                    _rho(s),
+                ]
+            )
+    md.append(
+        table(
+            [
+                "reading",
+                "table",
+                "paper: bigger grid fewer",
+                "ours reproduces it",
+                "paper: 4 outputs <= 1",
+                "ours reproduces it",
+                "Spearman rho vs paper",
+            ],
+            rows,
+        )
+    )
     md.append("")
 
     # per reading: the cells
@@ -306,11 +403,33 @@ def readings_section(out: Path, cells: list, runs: dict, stats: dict, settings, 
                 c, st = found[r][t][key]
                 rate = "n/a" if st["success_rate"] is None else f"{st['successes']}/{st['runs']}"
                 g = (st.get("generalization") or {}).get("successful") or {}
-                rows.append([f"{key[0]}x{key[0]} / {key[1]:g} / {key[2]}", _paper(c.paper) + ("*" if c.note else ""),
-                             num(st.get("mean")), ci(st.get("ci95")), num(st.get("median")), rate,
-                             eval_ratio(st, c.paper), num(g.get("mean"))])  # fmt: skip
-            md.append(table(["size / rate / outputs", "paper", "ours: mean", "95% CI", "median", "success",
-                             "ours/paper", "generalization (mean of 625)"], rows))  # fmt: skip
+                rows.append(
+                    [
+                        f"{key[0]}x{key[0]} / {key[1]:g} / {key[2]}",
+                        _paper(c.paper) + ("*" if c.note else ""),
+                        num(st.get("mean")),
+                        ci(st.get("ci95")),
+                        num(st.get("median")),
+                        rate,
+                        eval_ratio(st, c.paper),
+                        num(g.get("mean")),
+                    ]
+                )
+            md.append(
+                table(
+                    [
+                        "size / rate / outputs",
+                        "paper",
+                        "ours: mean",
+                        "95% CI",
+                        "median",
+                        "success",
+                        "ours/paper",
+                        "generalization (mean of 625)",
+                    ],
+                    rows,
+                )
+            )
             notes = [f"{k[0]}x{k[0]} / {k[1]:g} / {k[2]}: {c.note}" for k, (c, _) in found[r][t].items() if c.note]
             if notes:
                 md.append("\n" + "; ".join(f"\\* {n}" for n in notes))
@@ -323,16 +442,49 @@ def readings_section(out: Path, cells: list, runs: dict, stats: dict, settings, 
         for t in TABLE_INITS:
             if t not in found[r]:
                 continue
-            vals = [d["generalization"]["successes"] for c, _ in found[r][t].values()
-                    for d in runs.get(c.id, []) if d.get("generalization") and d["result"]["success"]]  # fmt: skip
+            vals = [
+                d["generalization"]["successes"]
+                for c, _ in found[r][t].values()
+                for d in runs.get(c.id, [])
+                if d.get("generalization") and d["result"]["success"]
+            ]
             head = found[r][t].get(head_key)
-            hv = [d["generalization"]["successes"] for d in runs.get(head[0].id, [])
-                  if d.get("generalization") and d["result"]["success"]] if head else []  # fmt: skip
-            rows.append([r, t, str(len(vals)), num(float(np.mean(vals))) if vals else "n/a",
-                         num(float(np.median(vals))) if vals else "n/a", str(len(hv)),
-                         num(float(np.mean(hv))) if hv else "n/a", str(PAPER_GENERALIZATION)])  # fmt: skip
-    md.append(table(["reading", "table", "champions (successful)", "mean of 625", "median", "headline champions",
-                     "headline mean", "paper (28 champions)"], rows))  # fmt: skip
+            hv = (
+                [
+                    d["generalization"]["successes"]
+                    for d in runs.get(head[0].id, [])
+                    if d.get("generalization") and d["result"]["success"]
+                ]
+                if head
+                else []
+            )
+            rows.append(
+                [
+                    r,
+                    t,
+                    str(len(vals)),
+                    num(float(np.mean(vals))) if vals else "n/a",
+                    num(float(np.median(vals))) if vals else "n/a",
+                    str(len(hv)),
+                    num(float(np.mean(hv))) if hv else "n/a",
+                    str(PAPER_GENERALIZATION),
+                ]
+            )
+    md.append(
+        table(
+            [
+                "reading",
+                "table",
+                "champions (successful)",
+                "mean of 625",
+                "median",
+                "headline champions",
+                "headline mean",
+                "paper (28 champions)",
+            ],
+            rows,
+        )
+    )
     md.append("")
 
     # random genotypes
@@ -344,10 +496,27 @@ def readings_section(out: Path, cells: list, runs: dict, stats: dict, settings, 
     )
     rows = []
     for name, v in rnd["readings"].items():
-        rows.append([name, v["title"], f"{v['solved']:,} ({100 * v['solve_rate']:.1f}%)",
-                     f"{v['balanced_1000']:,}", num(v["median_decisions"])])  # fmt: skip
-    md.append(table(["problem", "what is simulated", f"balance {settings.goal:,}", "balance 1,000",
-                     "median decisions balanced"], rows))  # fmt: skip
+        rows.append(
+            [
+                name,
+                v["title"],
+                f"{v['solved']:,} ({100 * v['solve_rate']:.1f}%)",
+                f"{v['balanced_1000']:,}",
+                num(v["median_decisions"]),
+            ]
+        )
+    md.append(
+        table(
+            [
+                "problem",
+                "what is simulated",
+                f"balance {settings.goal:,}",
+                "balance 1,000",
+                "median decisions balanced",
+            ],
+            rows,
+        )
+    )
     md.append("")
 
     fig_files = {}
@@ -356,8 +525,12 @@ def readings_section(out: Path, cells: list, runs: dict, stats: dict, settings, 
         if readings_figure(out / name, order, found):
             fig_files["readings"] = name
             md.append(f"![Our cell means against the paper's, per reading]({name})\n")
-    doc = {"summaries": summaries, "random_genomes": rnd, "headline_cell": list(head_key),
-           "paper_size_rule": f"geometric-mean ratio ours/paper within [1/{PAPER_SIZE:g}, {PAPER_SIZE:g}]"}  # fmt: skip
+    doc = {
+        "summaries": summaries,
+        "random_genomes": rnd,
+        "headline_cell": list(head_key),
+        "paper_size_rule": f"geometric-mean ratio ours/paper within [1/{PAPER_SIZE:g}, {PAPER_SIZE:g}]",
+    }
     return {"markdown": md, "json": doc, "figures": fig_files}
 
 
@@ -366,26 +539,39 @@ def verdict(order: list[str], summaries: dict, found: dict, head_key: tuple, rnd
     lines = []
     every = [s for r in order for s in summaries[r].values() if s["runs"]]
     if every and all(s["successes"] == s["runs"] for s in every):
-        worst = max(max(s["geometric_mean_ratio"], 1 / s["geometric_mean_ratio"]) for s in every
-                    if s["geometric_mean_ratio"])  # fmt: skip
-        lines.append(f"- Every reading makes the task easy: all {sum(s['runs'] for s in every):,} runs reach the goal, "
-                     f"in every cell, and each table's geometric-mean ratio to the paper is within {worst:.1f}x "
-                     "(on the correct physics the paper's figures are missed by orders of magnitude).")  # fmt: skip
+        worst = max(
+            max(s["geometric_mean_ratio"], 1 / s["geometric_mean_ratio"]) for s in every if s["geometric_mean_ratio"]
+        )
+        lines.append(
+            f"- Every reading makes the task easy: all {sum(s['runs'] for s in every):,} runs reach the goal, "
+            f"in every cell, and each table's geometric-mean ratio to the paper is within {worst:.1f}x "
+            "(on the correct physics the paper's figures are missed by orders of magnitude)."
+        )
     sized = {t: [r for r in order if t in summaries[r] and summaries[r][t]["paper_size"]] for t in TABLE_INITS}
     for t in TABLE_INITS:
         have = [r for r in order if t in summaries[r]]
         if not have:
             continue
-        geo = ", ".join(f"{r} {_x(summaries[r][t]['geometric_mean_ratio'])}"
-                        + (f" (cells {_x(summaries[r][t]['ratio_min'])}-{_x(summaries[r][t]['ratio_max'])}, "
-                           f"{_pct(summaries[r][t]['success_rate'])} of runs succeed)"
-                           if summaries[r][t]["ratio_min"] is not None else "") for r in have)  # fmt: skip
+        geo = ", ".join(
+            f"{r} {_x(summaries[r][t]['geometric_mean_ratio'])}"
+            + (
+                f" (cells {_x(summaries[r][t]['ratio_min'])}-{_x(summaries[r][t]['ratio_max'])}, "
+                f"{_pct(summaries[r][t]['success_rate'])} of runs succeed)"
+                if summaries[r][t]["ratio_min"] is not None
+                else ""
+            )
+            for r in have
+        )
         if sized[t]:
-            lines.append(f"- Table {t}: numbers of the paper's size (geometric-mean ratio within {PAPER_SIZE:g}x) "
-                         f"come from **{', '.join(sized[t])}**; ratios: {geo}.")  # fmt: skip
+            lines.append(
+                f"- Table {t}: numbers of the paper's size (geometric-mean ratio within {PAPER_SIZE:g}x) "
+                f"come from **{', '.join(sized[t])}**; ratios: {geo}."
+            )
         else:
-            lines.append(f"- Table {t}: **no reading** gives numbers of the paper's size (within {PAPER_SIZE:g}x); "
-                         f"ratios: {geo}.")  # fmt: skip
+            lines.append(
+                f"- Table {t}: **no reading** gives numbers of the paper's size (within {PAPER_SIZE:g}x); "
+                f"ratios: {geo}."
+            )
     heads = []
     for r in order:
         h = found[r].get("II", {}).get(head_key)
@@ -393,8 +579,10 @@ def verdict(order: list[str], summaries: dict, found: dict, head_key: tuple, rnd
             heads.append(f"{r} {num(h[1]['mean'])}")
     if heads:
         lines.append(f"- Headline cell (paper: {_paper(PAPER_TABLES['II'].get(head_key))}): {', '.join(heads)}.")
-    for key, label in (("bigger_grid_fewer", "bigger grids need fewer evaluations"),
-                       ("four_outputs_no_more", "4 outputs need no more evaluations than 1")):  # fmt: skip
+    for key, label in (
+        ("bigger_grid_fewer", "bigger grids need fewer evaluations"),
+        ("four_outputs_no_more", "4 outputs need no more evaluations than 1"),
+    ):
         for t in TABLE_INITS:
             have = [r for r in order if t in summaries[r] and summaries[r][t]["trends"][key]["n"]]
             if not have:
@@ -408,21 +596,30 @@ def verdict(order: list[str], summaries: dict, found: dict, head_key: tuple, rnd
         have = [r for r in order if t in summaries[r] and summaries[r][t]["spearman"]["rho"] is not None]
         if not have:
             continue
-        sig = [r for r in have if summaries[r][t]["spearman"]["rho"] > 0 and summaries[r][t]["spearman"]["p"] <
-               SPEARMAN_ALPHA]  # fmt: skip
+        sig = [
+            r
+            for r in have
+            if summaries[r][t]["spearman"]["rho"] > 0 and summaries[r][t]["spearman"]["p"] < SPEARMAN_ALPHA
+        ]
         rhos = ", ".join(f"{r} {summaries[r][t]['spearman']['rho']:+.2f}" for r in have)
         if sig:
-            lines.append(f"- Table {t}, the ranking of the 12 cells: positively rank-correlated with the paper's "
-                         f"(p < {SPEARMAN_ALPHA:g}) for {', '.join(sig)}; rho: {rhos}.")  # fmt: skip
+            lines.append(
+                f"- Table {t}, the ranking of the 12 cells: positively rank-correlated with the paper's "
+                f"(p < {SPEARMAN_ALPHA:g}) for {', '.join(sig)}; rho: {rhos}."
+            )
         else:
-            lines.append(f"- Table {t}, the ranking of the cells: **no reading** reproduces the paper's ranking "
-                         f"(no positive rank correlation at p < {SPEARMAN_ALPHA:g}); rho: {rhos}.")  # fmt: skip
+            lines.append(
+                f"- Table {t}, the ranking of the cells: **no reading** reproduces the paper's ranking "
+                f"(no positive rank correlation at p < {SPEARMAN_ALPHA:g}); rho: {rhos}."
+            )
     rg = rnd["readings"]
     easy = [r for r in order if r in rg]
     if easy:
-        lines.append("- Before any search, random genotypes solve: "
-                     + ", ".join(f"{r} {100 * rg[r]['solve_rate']:.1f}%" for r in [*REFERENCE, *easy] if r in rg)
-                     + " (the first two: the correct physics).")  # fmt: skip
+        lines.append(
+            "- Before any search, random genotypes solve: "
+            + ", ".join(f"{r} {100 * rg[r]['solve_rate']:.1f}%" for r in [*REFERENCE, *easy] if r in rg)
+            + " (the first two: the correct physics)."
+        )
     return lines
 
 
@@ -439,8 +636,11 @@ def readings_figure(path: Path, order: list[str], found: dict) -> bool:
     for ax, t in zip(axes[0], tables, strict=True):
         lo, hi = math.inf, 0.0
         for i, r in enumerate(order):
-            pts = [(c.paper, st["mean"]) for c, st in found[r].get(t, {}).values()
-                   if c.paper and st.get("mean") is not None]  # fmt: skip
+            pts = [
+                (c.paper, st["mean"])
+                for c, st in found[r].get(t, {}).values()
+                if c.paper and st.get("mean") is not None
+            ]
             if not pts:
                 continue
             x, y = np.array(pts, dtype=float).T

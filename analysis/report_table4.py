@@ -25,12 +25,17 @@ RL_DIR = Path(__file__).resolve().parents[1] / "results" / "table4-rl"  # analys
 # paper each comes from.
 PUBLISHED = (
     ("CNE", 22100, None, "conventional neuroevolution; as quoted by Gomez, Schmidhuber & Miikkulainen (JMLR 9, 2008)"),
-    ("SANE", 12600, None, "Moriarty & Miikkulainen; as quoted by Stanley & Miikkulainen (Evol. Comput. 10(2), 2002) "
-                          "and Gomez et al. (2008)"),
+    (
+        "SANE",
+        12600,
+        None,
+        "Moriarty & Miikkulainen; as quoted by Stanley & Miikkulainen (Evol. Comput. 10(2), 2002) "
+        "and Gomez et al. (2008)",
+    ),
     ("ESP", 3800, None, "Gomez & Miikkulainen; as quoted by Stanley & Miikkulainen (2002) and Gomez et al. (2008)"),
     ("NEAT", 3600, "neat", "Stanley & Miikkulainen (2002), Table 1 (double pole, velocities)"),
     ("CoSyNE", 954, "cosyne", "Gomez, Schmidhuber & Miikkulainen (2008), double pole with velocities"),
-)  # fmt: skip
+)
 TASK_TEXT = {
     "paper": "the paper's task: bang-bang +-10 N, Coulomb cart friction, raw inputs (no bias input); start: the "
     "canonical state (long pole at 0.07 rad)",
@@ -42,8 +47,10 @@ TASK_TEXT = {
 def _gen(st: dict) -> tuple[str, str]:
     g = st.get("generalization") or {}
     a, s = g.get("all") or {}, g.get("successful") or {}
-    return (num(a.get("mean")) + (f" ({a['n']})" if a.get("n") else ""),
-            num(s.get("mean")) + (f" ({s['n']})" if s.get("n") else ""))  # fmt: skip
+    return (
+        num(a.get("mean")) + (f" ({a['n']})" if a.get("n") else ""),
+        num(s.get("mean")) + (f" ({s['n']})" if s.get("n") else ""),
+    )
 
 
 def decisions_txt(docs: list[dict]) -> str:
@@ -112,9 +119,18 @@ def _physics(cells: list) -> str:
     return " / ".join(sorted(names)) + (" (the cells differ)" if len(names) > 1 else "")
 
 
-def table4_section(cells: list, stats: dict, runs: dict, planned: int, budget: int, out=None,
-                   figures: bool = False, fig_files: dict | None = None, owners: dict | None = None,
-                   rl_dir: Path | None = RL_DIR) -> list[str]:  # fmt: skip
+def table4_section(
+    cells: list,
+    stats: dict,
+    runs: dict,
+    planned: int,
+    budget: int,
+    out=None,
+    figures: bool = False,
+    fig_files: dict | None = None,
+    owners: dict | None = None,
+    rl_dir: Path | None = RL_DIR,
+) -> list[str]:
     """Markdown lines of the section (empty when the study has no T4-* cells); figures into ``out``."""
     t4 = [c for c in cells if c.group == "T4"]
     if not t4:
@@ -150,23 +166,61 @@ def table4_section(cells: list, stats: dict, runs: dict, planned: int, budget: i
                     rows.append([f"{name} (published)", "", "", "", "", "", "", "", "", "", "", "", num(v), ""])
         for c in cs:
             st = stats[c.id]
-            rate = ("n/a" if st["success_rate"] is None
-                    else f"{st['successes']}/{st['runs']} ({100 * st['success_rate']:.0f}%)")  # fmt: skip
+            rate = (
+                "n/a"
+                if st["success_rate"] is None
+                else f"{st['successes']}/{st['runs']} ({100 * st['success_rate']:.0f}%)"
+            )
             g_all, g_succ = _gen(st)
             pub = c.paper
-            ratio = "" if not pub or st.get("mean") is None else (
-                f"{'>= ' if st['successes'] < st['runs'] else ''}{st['mean'] / pub:,.2f}x")  # fmt: skip
+            ratio = (
+                ""
+                if not pub or st.get("mean") is None
+                else (f"{'>= ' if st['successes'] < st['runs'] else ''}{st['mean'] / pub:,.2f}x")
+            )
             docs = runs.get(c.id, [])
-            rows.append([f"{c.config.method}: {c.label}", runs_txt(st, planned), rate, num(st.get("mean")),
-                         ci(st.get("ci95")), num(st.get("median")), num(st.get("mean_successful")),
-                         num(st.get("evaluations_performed_mean")), decisions_txt(docs), wall_txt(docs), g_all, g_succ,
-                         num(pub) if pub else "", ratio])  # fmt: skip
+            rows.append(
+                [
+                    f"{c.config.method}: {c.label}",
+                    runs_txt(st, planned),
+                    rate,
+                    num(st.get("mean")),
+                    ci(st.get("ci95")),
+                    num(st.get("median")),
+                    num(st.get("mean_successful")),
+                    num(st.get("evaluations_performed_mean")),
+                    decisions_txt(docs),
+                    wall_txt(docs),
+                    g_all,
+                    g_succ,
+                    num(pub) if pub else "",
+                    ratio,
+                ]
+            )
         rl = ppo_row(cs, tname, rl_dir)
         if rl is not None:
             rows.append(rl)
-        md.append(table(["method", "runs", "success", "mean evals", "95% CI of mean", "median", "mean (successful)",
-                         "new evals (mean)", "decisions simulated (mean)", "wall s", "generalization (all)",
-                         "generalization (successful)", "published", "ours/published"], rows))  # fmt: skip
+        md.append(
+            table(
+                [
+                    "method",
+                    "runs",
+                    "success",
+                    "mean evals",
+                    "95% CI of mean",
+                    "median",
+                    "mean (successful)",
+                    "new evals (mean)",
+                    "decisions simulated (mean)",
+                    "wall s",
+                    "generalization (all)",
+                    "generalization (successful)",
+                    "published",
+                    "ours/published",
+                ],
+                rows,
+            )
+        )
         md.append("")
         if figures and out is not None:
             name = f"fig-table4-{tname}.png"
@@ -175,8 +229,10 @@ def table4_section(cells: list, stats: dict, runs: dict, planned: int, budget: i
             if fig_files is not None:
                 fig_files[f"T4-{tname}"] = name
             md.append(f"![Table IV, {tname} task]({name})\n")
-    md.append("Published figures (mean evaluations, double pole with velocities), shown only on the canonical task "
-              "where they were measured:\n")  # fmt: skip
+    md.append(
+        "Published figures (mean evaluations, double pole with velocities), shown only on the canonical task "
+        "where they were measured:\n"
+    )
     md += [f"- {name} {v:,}: {src}" for name, v, _, src in PUBLISHED]
     md.append(
         "\nThese are the figures the CGPANN paper's Table IV prints; the papers' own tables could not be "

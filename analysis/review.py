@@ -60,12 +60,24 @@ def build_parser() -> argparse.ArgumentParser:
         type=Path,
         help="champion file of any method (cgpann-genome/1, cgpann-network/1 or cgpann-fixed-network/1)",
     )
-    ap.add_argument("--backend", choices=("analytic", "mujoco", "both"), default=None,
-                    help="default: the backend the champion was evolved on")  # fmt: skip
-    ap.add_argument("--integrator", choices=("rk4", "euler", "semi-implicit"), default=None,
-                    help="default: the champion's (rk4 where a backend lacks it)")  # fmt: skip
-    ap.add_argument("--init", choices=("champion", "zero", "canonical", "random"), default="champion",
-                    help="start state; champion: the one it was evolved from (zero if it had none)")  # fmt: skip
+    ap.add_argument(
+        "--backend",
+        choices=("analytic", "mujoco", "both"),
+        default=None,
+        help="default: the backend the champion was evolved on",
+    )
+    ap.add_argument(
+        "--integrator",
+        choices=("rk4", "euler", "semi-implicit"),
+        default=None,
+        help="default: the champion's (rk4 where a backend lacks it)",
+    )
+    ap.add_argument(
+        "--init",
+        choices=("champion", "zero", "canonical", "random"),
+        default="champion",
+        help="start state; champion: the one it was evolved from (zero if it had none)",
+    )
     ap.add_argument("--seed", type=nonnegative_int, default=0, help="seed of --init random")
     add_model_option(ap)
     add_task_arguments(ap, with_start=False, preset=None)  # default: the task recorded in the champion file
@@ -92,8 +104,9 @@ def start_state(genome: Genome, init: str, seed: int) -> np.ndarray:
     return fixed_start(init)
 
 
-def backends_for(genome: Genome, which: str | None, integrator: str | None, model: str | None = None,
-                 task: Task | None = None) -> dict:  # fmt: skip
+def backends_for(
+    genome: Genome, which: str | None, integrator: str | None, model: str | None = None, task: Task | None = None
+) -> dict:
     """{name: backend}: the champion's physics options (or ``task``) where they apply to that backend (model: MJCF).
 
     Prints a warning when MuJoCo runs on a model whose SHA-256 differs from the champion's.
@@ -103,8 +116,9 @@ def backends_for(genome: Genome, which: str | None, integrator: str | None, mode
     names = ("analytic", "mujoco") if which == "both" else ((which or home),)
     task = task or task_of_champion(genome.meta)
     if model is not None and "mujoco" not in names:
-        raise PhysicsError(f"--model is the MJCF file of the mujoco backend; this replays on {names[0]} "
-                           "(add --backend mujoco or both)")  # fmt: skip
+        raise PhysicsError(
+            f"--model is the MJCF file of the mujoco backend; this replays on {names[0]} (add --backend mujoco or both)"
+        )
     out = {}
     for name in names:
         integ = integrator or physics.get("integrator", "rk4")
@@ -162,10 +176,17 @@ def difference_lines(d: dict) -> str:
 
 
 def review(
-    genome: Genome, rec, backend: str | None = None, init: str = "champion", steps: int | None = None,
-    integrator: str | None = None, seed: int = 0, sims: dict | None = None, model: str | None = None,
+    genome: Genome,
+    rec,
+    backend: str | None = None,
+    init: str = "champion",
+    steps: int | None = None,
+    integrator: str | None = None,
+    seed: int = 0,
+    sims: dict | None = None,
+    model: str | None = None,
     task: Task | None = None,
-) -> dict:  # fmt: skip
+) -> dict:
     """Simulate and log the champion on one or both backends (``sims``: from backends_for; else built here on
     ``model`` for MuJoCo, on the champion's own task unless ``task``); return a summary dict.
 
@@ -203,8 +224,12 @@ def review(
         runs[name] = (states, forces)
         labels[name] = recording.backend_label(sim)
         ranges.update(recording.trajectory_ranges(name, states))
-        summary["backends"][name] = {"physics": sim.describe(), "task": sim.task.as_dict(), "decisions": len(forces),
-                                     "balanced": len(forces) >= steps}  # fmt: skip
+        summary["backends"][name] = {
+            "physics": sim.describe(),
+            "task": sim.task.as_dict(),
+            "decisions": len(forces),
+            "balanced": len(forces) >= steps,
+        }
     task = next(iter(sims.values())).task
     if together:
         recording.log_network(rec, "", genome, task)
@@ -226,14 +251,21 @@ def review(
             "first_force_value": recording.first_index(differ["value"]),
             "forces_differ": int(np.count_nonzero(differ["any"])),
             "forces_compared": len(differ["any"]),
-        }  # fmt: skip
+        }
         key = " (lines: analytic wide blue, MuJoCo pink)"
     blueprint = recording.build_blueprint(
-        list(runs), together=together, difference="difference" if len(runs) == 2 else None,
-        genomes={"": genome} if together else dict.fromkeys(runs, genome), labels=labels,
-        network="" if together else None, task=task, ranges=ranges, key=key, threshold=DIVERGENCE,
+        list(runs),
+        together=together,
+        difference="difference" if len(runs) == 2 else None,
+        genomes={"": genome} if together else dict.fromkeys(runs, genome),
+        labels=labels,
+        network="" if together else None,
+        task=task,
+        ranges=ranges,
+        key=key,
+        threshold=DIVERGENCE,
         network_tab=not together,
-    )  # fmt: skip
+    )
     recording.send_blueprint(rec, blueprint)
     return summary
 

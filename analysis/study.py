@@ -100,38 +100,74 @@ def define_cells(s: Settings) -> list[Cell]:
         for rate in RATES:
             for size in s.sizes:
                 for outputs in OUTPUTS:
-                    cfg = RunConfig(task=make_task(init=init, init_draw="run", goal=s.goal), backend=s.backend,
-                                    rows=size, cols=size, outputs=outputs, mutation_rate=rate, **common)  # fmt: skip
+                    cfg = RunConfig(
+                        task=make_task(init=init, init_draw="run", goal=s.goal),
+                        backend=s.backend,
+                        rows=size,
+                        cols=size,
+                        outputs=outputs,
+                        mutation_rate=rate,
+                        **common,
+                    )
                     start = "zero start" if init == "zero" else "random start (drawn once per run)"
-                    cells.append(Cell(f"{group}-{size}x{size}-r{rate:g}-o{outputs}", group, cfg,
-                                      f"{size}x{size}, rate {rate:g}, {outputs} output(s), {start}",
-                                      paper.get((size, rate, outputs)), PAPER_NOTES.get((group, size, rate, outputs), "")))  # fmt: skip
+                    cells.append(
+                        Cell(
+                            f"{group}-{size}x{size}-r{rate:g}-o{outputs}",
+                            group,
+                            cfg,
+                            f"{size}x{size}, rate {rate:g}, {outputs} output(s), {start}",
+                            paper.get((size, rate, outputs)),
+                            PAPER_NOTES.get((group, size, rate, outputs), ""),
+                        )
+                    )
     big = max(s.sizes)
     headline = {"rows": big, "cols": big, "outputs": 4, "mutation_rate": 0.1}
     start_canonical = make_task(init="canonical", goal=s.goal)
     canonical = RunConfig(task=start_canonical, backend=s.backend, **headline, **common)
     cells += [
-        Cell("IV-cgpann", "IV", canonical, f"CGPANN (1+4)-ES, {big}x{big}, rate 0.1, 4 outputs",
-             LITERATURE_TABLE_IV["CGPANN"] if big == 15 else None,
-             "the paper's 77 is its zero-start 15x15 cell, not the canonical start"),
-        Cell("IV-random-search", "IV", RunConfig(task=start_canonical, backend=s.backend, method="random-search",
-                                                 **headline, **common),
-             f"random search over the same {big}x{big} CGPANN genotype"),
-        Cell("IV-weights-es", "IV", WeightsESConfig(task=start_canonical, backend=s.backend, hidden=s.hidden,
-                                                    mutation_rate=0.1, **common),
-             f"(1+4)-ES on the weights of a fixed 6-{s.hidden}-1 tanh network, rate 0.1"),
-    ]  # fmt: skip
+        Cell(
+            "IV-cgpann",
+            "IV",
+            canonical,
+            f"CGPANN (1+4)-ES, {big}x{big}, rate 0.1, 4 outputs",
+            LITERATURE_TABLE_IV["CGPANN"] if big == 15 else None,
+            "the paper's 77 is its zero-start 15x15 cell, not the canonical start",
+        ),
+        Cell(
+            "IV-random-search",
+            "IV",
+            RunConfig(task=start_canonical, backend=s.backend, method="random-search", **headline, **common),
+            f"random search over the same {big}x{big} CGPANN genotype",
+        ),
+        Cell(
+            "IV-weights-es",
+            "IV",
+            WeightsESConfig(task=start_canonical, backend=s.backend, hidden=s.hidden, mutation_rate=0.1, **common),
+            f"(1+4)-ES on the weights of a fixed 6-{s.hidden}-1 tanh network, rate 0.1",
+        ),
+    ]
     for backend, integrator in (("mujoco", "rk4"), ("analytic", "euler"), ("analytic", "rk4")):
-        cfg = RunConfig(task=make_task(init="zero", goal=s.goal), backend=backend, integrator=integrator,
-                        **headline, **{**common, "model": s.model if backend == "mujoco" else None})  # fmt: skip
+        cfg = RunConfig(
+            task=make_task(init="zero", goal=s.goal),
+            backend=backend,
+            integrator=integrator,
+            **headline,
+            **{**common, "model": s.model if backend == "mujoco" else None},
+        )
         what = (
             "explicit Euler, 1 step per decision (the paper's)"
             if integrator == "euler"
             else "RK4, 2 steps per decision"
         )
-        cells.append(Cell(f"backend-{backend}-{integrator}", "backend", cfg,
-                          f"{backend} {what}; {big}x{big}, rate 0.1, 4 outputs, zero start",
-                          PAPER_TABLE_II.get((big, 0.1, 4))))  # fmt: skip
+        cells.append(
+            Cell(
+                f"backend-{backend}-{integrator}",
+                "backend",
+                cfg,
+                f"{backend} {what}; {big}x{big}, rate 0.1, 4 outputs, zero start",
+                PAPER_TABLE_II.get((big, 0.1, 4)),
+            )
+        )
     from analysis.cells_table4 import table4_cells
 
     cells += table4_cells(s, Cell)  # Table IV on equal terms: every method on both tasks
@@ -505,8 +541,12 @@ def run_local(tasks: list[Job], workers: int, on_done: OnDone, on_error: OnError
     import multiprocessing
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
-    pool = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
-                               initializer=pool_worker, initargs=(os.getpid(),))  # a killed driver leaves no workers behind; Ctrl-C is ours  # fmt: skip
+    pool = ProcessPoolExecutor(
+        max_workers=workers,
+        mp_context=multiprocessing.get_context("spawn"),
+        initializer=pool_worker,
+        initargs=(os.getpid(),),
+    )  # a killed driver leaves no workers behind; Ctrl-C is ours
     try:
         pending = {pool.submit(execute, t): t for t in tasks}
         while pending:
@@ -579,8 +619,9 @@ def run_ray(tasks: list[Job], address: str | None, workers: int, on_done: OnDone
             ray.init(address=address, log_to_driver=False)
     except (ConnectionError, RuntimeError, TimeoutError, ValueError) as err:
         where = "a local Ray instance" if address is None else f"a Ray cluster at --address {address}"
-        raise StudyError(f"cannot connect to {where}: {str(err).strip().splitlines()[0]}"
-                         f"{hint if address is not None else ''}") from None  # fmt: skip
+        raise StudyError(
+            f"cannot connect to {where}: {str(err).strip().splitlines()[0]}{hint if address is not None else ''}"
+        ) from None
     remote = ray.remote(num_cpus=1, max_retries=2)(execute)
     refs = {remote.remote(t): t for t in tasks}
     try:
@@ -609,8 +650,14 @@ def run_ray(tasks: list[Job], address: str | None, workers: int, on_done: OnDone
 # ---------------------------------------------------------------------------------------
 
 QUICK = {"sizes": (5,), "runs": 3, "goal": 200, "max_evals": 1000}
-DEFAULTS = {"backend": "analytic", "sizes": SIZES, "max_evals": 100_000, "goal": TASK.goal, "hidden": 5,
-            "readings": False}  # fmt: skip
+DEFAULTS = {
+    "backend": "analytic",
+    "sizes": SIZES,
+    "max_evals": 100_000,
+    "goal": TASK.goal,
+    "hidden": 5,
+    "readings": False,
+}
 SHAPING = tuple(DEFAULTS)  # the settings that shape every cell's configuration; fixed for a study folder
 
 
@@ -627,19 +674,30 @@ def size_list(text: str) -> tuple[int, ...]:
 
 def build_parser() -> argparse.ArgumentParser:
     """The command-line interface."""
-    ap = argparse.ArgumentParser(prog="python -m analysis.study", description=__doc__.splitlines()[0],
-                                 formatter_class=HelpFormatter)  # fmt: skip
-    ap.add_argument("--backend", choices=("analytic", "mujoco"), default=None,
-                    help="physics of the Table II/III/IV cells (the backend-* cells fix their own; default analytic)")  # fmt: skip
+    ap = argparse.ArgumentParser(
+        prog="python -m analysis.study", description=__doc__.splitlines()[0], formatter_class=HelpFormatter
+    )
+    ap.add_argument(
+        "--backend",
+        choices=("analytic", "mujoco"),
+        default=None,
+        help="physics of the Table II/III/IV cells (the backend-* cells fix their own; default analytic)",
+    )
     ap.add_argument("--runs", type=positive_int, default=None, help="runs per cell (default 50; --quick: 3)")
-    ap.add_argument("--seed", type=nonnegative_int, default=None,
-                    help="first seed; cell runs use seeds S .. S+runs-1 (default 0)")  # fmt: skip
+    ap.add_argument(
+        "--seed", type=nonnegative_int, default=None, help="first seed; cell runs use seeds S .. S+runs-1 (default 0)"
+    )
     ap.add_argument("--workers", type=positive_int, default=min(2, os.cpu_count() or 1))
     ap.add_argument("--cells", nargs="+", default=None, metavar="GLOB", help="cell ids to run, e.g. 'II-15x15-*'")
-    ap.add_argument("--out", type=Path, default=None,
-                    help="default: results/study-<backend>; with --quick runs/study-<backend>-quick")  # fmt: skip
-    ap.add_argument("--resume", action="store_true",
-                    help="require DIR to hold a study already (running again resumes in any case)")  # fmt: skip
+    ap.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        help="default: results/study-<backend>; with --quick runs/study-<backend>-quick",
+    )
+    ap.add_argument(
+        "--resume", action="store_true", help="require DIR to hold a study already (running again resumes in any case)"
+    )
     ap.add_argument("--max-evals", type=positive_int, default=None, help="budget per run (default 100000)")
     ap.add_argument("--goal", type=positive_int, default=None, help=f"decisions to balance (default {TASK.goal})")
     ap.add_argument("--sizes", type=size_list, default=None, help="grid sizes of Tables II/III (default 5,10,15)")
@@ -647,16 +705,22 @@ def build_parser() -> argparse.ArgumentParser:
         "--hidden", type=positive_int, default=None, help="hidden neurons of the weight-only baseline (default 5)"
     )
     add_model_option(ap)
-    ap.add_argument("--quick", action="store_true",
-                    help=f"smoke-test settings: {QUICK} (explicit options override them)")  # fmt: skip
+    ap.add_argument(
+        "--quick", action="store_true", help=f"smoke-test settings: {QUICK} (explicit options override them)"
+    )
     ap.add_argument("--no-generalize", action="store_true", help="skip the 625-state test of the champions")
     ap.add_argument("--executor", choices=("local", "ray"), default="local")
     ap.add_argument("--address", default=None, help="Ray cluster: auto or HOST:PORT (default: start a local Ray)")
     ap.add_argument("--list", action="store_true", help="list the selected cells and exit")
-    ap.add_argument("--readings", action="store_const", const=True, default=None,
-                    help="the paper's alternative readings (printed equations, no angle limit; "
-                         "analysis/cells_readings.py) instead of its cells; default --out results/study-readings "
-                         "(a folder keeps the kind it was made with)")  # fmt: skip
+    ap.add_argument(
+        "--readings",
+        action="store_const",
+        const=True,
+        default=None,
+        help="the paper's alternative readings (printed equations, no angle limit; "
+        "analysis/cells_readings.py) instead of its cells; default --out results/study-readings "
+        "(a folder keeps the kind it was made with)",
+    )
     ap.add_argument("--report-only", action="store_true", help="write the report from the run files; run nothing")
     ap.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     ap.add_argument(
@@ -725,8 +789,11 @@ def resolve(args: argparse.Namespace, stored: dict | None = None) -> tuple[Setti
         else:
             values[key] = DEFAULTS[key]
     if conflicts:
-        raise StudyError("these options contradict the settings stored in study.json: " + "; ".join(conflicts)
-                         + ". Leave them out to use the stored settings, or use another --out for other settings")  # fmt: skip
+        raise StudyError(
+            "these options contradict the settings stored in study.json: "
+            + "; ".join(conflicts)
+            + ". Leave them out to use the stored settings, or use another --out for other settings"
+        )
     model = args.model if args.model is not None else saved_model_path(saved)
     settings = Settings(**values, model=model)
     runs = args.runs or saved.get("runs") or q.get("runs", 50)
@@ -757,9 +824,11 @@ def model_settings(settings: Settings, saved: dict, mujoco_cells: bool) -> dict:
         hint = f" (the study was made with model {old.get('model')}: pass --model PATH)" if old else ""
         raise StudyError(f"{err}{hint}") from None
     if old and old.get("model_sha256") != ident["model_sha256"]:
-        raise StudyError(f"the study was made with MuJoCo model {old.get('model')} (sha256 {str(old.get('model_sha256'))[:12]}...), "
-                         f"but this command uses {ident['model']} (sha256 {ident['model_sha256'][:12]}...); its runs "
-                         "would mix two models: pass --model with the study's file, or use another --out")  # fmt: skip
+        raise StudyError(
+            f"the study was made with MuJoCo model {old.get('model')} (sha256 {str(old.get('model_sha256'))[:12]}...), "
+            f"but this command uses {ident['model']} (sha256 {ident['model_sha256'][:12]}...); its runs "
+            "would mix two models: pass --model with the study's file, or use another --out"
+        )
     return {"model": ident, "model_path": None if settings.model is None else str(Path(settings.model).resolve())}
 
 
@@ -811,8 +880,15 @@ def record_invocation(
             doc = {}
     cell_docs = dict(doc.get("cells", {}))
     for c in cells:
-        cell_docs[c.id] = {"group": c.group, "label": c.label, "storage": owners[c.id], "method": c.method,
-                           "paper": c.paper, "note": c.note, "config": normalized(c.config)}  # fmt: skip
+        cell_docs[c.id] = {
+            "group": c.group,
+            "label": c.label,
+            "storage": owners[c.id],
+            "method": c.method,
+            "paper": c.paper,
+            "note": c.note,
+            "config": normalized(c.config),
+        }
     invocations = list(doc.get("invocations", []))
     if argv is not None:
         invocations.append(
@@ -824,24 +900,46 @@ def record_invocation(
                 "versions": versions(),
             }
         )
-    doc = {"format": STUDY_FORMAT,
-           "settings": {**normalized_settings(settings), "runs": len(seeds), "seeds": seeds, **(model or {})},
-           "cells": cell_docs, "invocations": invocations}  # fmt: skip
+    doc = {
+        "format": STUDY_FORMAT,
+        "settings": {**normalized_settings(settings), "runs": len(seeds), "seeds": seeds, **(model or {})},
+        "cells": cell_docs,
+        "invocations": invocations,
+    }
     return doc, update_json(path, doc)
 
 
 def normalized_settings(s: Settings) -> dict:
     """The study settings as they read back from JSON (the model is recorded by model_settings)."""
-    return {"backend": s.backend, "sizes": list(s.sizes), "max_evals": s.max_evals, "goal": s.goal,
-            "hidden": s.hidden, "readings": s.readings}  # fmt: skip
+    return {
+        "backend": s.backend,
+        "sizes": list(s.sizes),
+        "max_evals": s.max_evals,
+        "goal": s.goal,
+        "hidden": s.hidden,
+        "readings": s.readings,
+    }
 
 
 # Errors a second attempt would repeat: a run is fixed by its seed and configuration, so
 # anything the computation itself raises comes back; only infrastructure failures
 # (a killed worker, a lost Ray node, memory, the disk) may pass on a retry.
-RETRYABLE = ("BrokenProcessPool", "BrokenExecutor", "MemoryError", "OSError", "WorkerCrashedError", "NodeDiedError",
-             "ObjectLostError", "OwnerDiedError", "RaySystemError", "TaskCancelledError", "GetTimeoutError",
-             "LocalRayletDiedError", "OutOfMemoryError", "TimeoutError")  # fmt: skip
+RETRYABLE = (
+    "BrokenProcessPool",
+    "BrokenExecutor",
+    "MemoryError",
+    "OSError",
+    "WorkerCrashedError",
+    "NodeDiedError",
+    "ObjectLostError",
+    "OwnerDiedError",
+    "RaySystemError",
+    "TaskCancelledError",
+    "GetTimeoutError",
+    "LocalRayletDiedError",
+    "OutOfMemoryError",
+    "TimeoutError",
+)
 
 
 def retry_advice(err: BaseException) -> str:
@@ -956,9 +1054,12 @@ def _run_study(
     config_of = {owners[c.id]: c.config for c in cells}
     tasks = [Job(storage, s, config_of[storage], not args.no_generalize) for storage, s in todo]
     n_done = sum(len(v) for v in finished.values())
-    print(f"study in {out}: {len(set(owners[c.id] for c in cells))} cell folder(s) x {runs} runs; "
-          f"{n_done} finished, {len(tasks)} to run on {args.executor} ({args.workers} workers); budget "
-          f"{settings.max_evals} evaluations, goal {settings.goal} decisions", file=sys.stderr)  # fmt: skip
+    print(
+        f"study in {out}: {len(set(owners[c.id] for c in cells))} cell folder(s) x {runs} runs; "
+        f"{n_done} finished, {len(tasks)} to run on {args.executor} ({args.workers} workers); budget "
+        f"{settings.max_evals} evaluations, goal {settings.goal} decisions",
+        file=sys.stderr,
+    )
 
     per_cell_total = {st: len(seeds) for st in finished}
     per_cell_done = {st: len(v) for st, v in finished.items()}
@@ -976,10 +1077,13 @@ def _run_study(
         status = "success" if r["success"] else f"FAILED at budget (best {r['best_fitness']})"
         gen = docs["run"]["generalization"]
         gtxt = f", {gen['successes']}/625 general" if gen else ""
-        print(f"[{session['done']}/{len(tasks)}] {job.storage} seed {job.seed}: {status} after "
-              f"{r['evaluations']} evals, {r['wall_time']:.1f} s{gtxt}; cell {per_cell_done[job.storage]}/"
-              f"{per_cell_total[job.storage]}; elapsed {fmt_time(elapsed)}, ETA {fmt_time(eta)}",
-              file=sys.stderr, flush=True)  # fmt: skip
+        print(
+            f"[{session['done']}/{len(tasks)}] {job.storage} seed {job.seed}: {status} after "
+            f"{r['evaluations']} evals, {r['wall_time']:.1f} s{gtxt}; cell {per_cell_done[job.storage]}/"
+            f"{per_cell_total[job.storage]}; elapsed {fmt_time(elapsed)}, ETA {fmt_time(eta)}",
+            file=sys.stderr,
+            flush=True,
+        )
 
     def on_error(job: Job, err: BaseException) -> None:
         session["errors"] += 1
@@ -1001,12 +1105,18 @@ def _run_study(
         print(f"error: {err}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print(f"interrupted: {session['done']} runs finished in this session are kept in {out}; "
-              f"run the same command again to resume", file=sys.stderr)  # fmt: skip
+        print(
+            f"interrupted: {session['done']} runs finished in this session are kept in {out}; "
+            f"run the same command again to resume",
+            file=sys.stderr,
+        )
         return 130
     errors = f", {session['errors']} raised (recorded as seed-<S>.error.json)" if session["errors"] else ""
-    print(f"{session['done']} runs finished in {fmt_time(time.perf_counter() - t0)}{errors}; wrote "
-          f"{2 * session['done']} run and champion files under {out / 'runs'}", file=sys.stderr)  # fmt: skip
+    print(
+        f"{session['done']} runs finished in {fmt_time(time.perf_counter() - t0)}{errors}; wrote "
+        f"{2 * session['done']} run and champion files under {out / 'runs'}",
+        file=sys.stderr,
+    )
     failed: dict[str, list[dict]] = {}
     runs_found = load_finished(out, report_cells, report_seeds, owners, failed)
     lost = lost_runs(out, runs_found)

@@ -105,14 +105,23 @@ class Setting:
     def text(self) -> str:
         """The setting in words."""
         lb = "" if self.levels_back is None else f", levels-back {self.levels_back}"
-        return (f"{self.rows}x{self.cols}{lb}, arity {self.arity}, {self.outputs} output(s), "
-                f"{'+'.join(self.functions)}, {self.mode} mode rate {self.rate:g}")  # fmt: skip
+        return (
+            f"{self.rows}x{self.cols}{lb}, arity {self.arity}, {self.outputs} output(s), "
+            f"{'+'.join(self.functions)}, {self.mode} mode rate {self.rate:g}"
+        )
 
     def options(self) -> dict:
         """The RunConfig fields of this setting (also what ``--preset tuned`` applies)."""
-        return {"rows": self.rows, "cols": self.cols, "levels_back": self.levels_back, "arity": self.arity,
-                "outputs": self.outputs, "functions": list(self.functions), "mutation_mode": self.mode,
-                "mutation_rate": self.rate}  # fmt: skip
+        return {
+            "rows": self.rows,
+            "cols": self.cols,
+            "levels_back": self.levels_back,
+            "arity": self.arity,
+            "outputs": self.outputs,
+            "functions": list(self.functions),
+            "mutation_mode": self.mode,
+            "mutation_rate": self.rate,
+        }
 
     def config(self, task: Task, budget: int) -> RunConfig:
         """The run configuration of this setting on a task and budget."""
@@ -156,9 +165,21 @@ class Grid:
 
 
 FULL = Grid()
-QUICK = Grid(rates=(0.03, 0.1), modes=("count",), shapes=((3, 3, None), (1, 9, 3)), arities=(3, 6), outputs=(1,),
-             function_sets=(("sigmoid", "tanh"),), screen_seeds=(0, 1), screen_budget=300, confirm_top=2,
-             confirm_seeds=(0, 1, 2), heldout_seeds=(1000, 1001, 1002), budget=600, goal=200)  # fmt: skip
+QUICK = Grid(
+    rates=(0.03, 0.1),
+    modes=("count",),
+    shapes=((3, 3, None), (1, 9, 3)),
+    arities=(3, 6),
+    outputs=(1,),
+    function_sets=(("sigmoid", "tanh"),),
+    screen_seeds=(0, 1),
+    screen_budget=300,
+    confirm_top=2,
+    confirm_seeds=(0, 1, 2),
+    heldout_seeds=(1000, 1001, 1002),
+    budget=600,
+    goal=200,
+)
 
 CONTEXT_TEXT = {
     "paper-zero": "paper task, zero start (Table II)",
@@ -262,8 +283,12 @@ def heldout_groups(grid: Grid, tuned: dict[str, Setting]) -> list[Group]:
 def rates_groups(grid: Grid, tuned: dict[str, Setting]) -> list[Group]:
     """Every rate x mode at each context's tuned setting (the screen's seeds and budget): the rate's effect
     with the tuned grid, arity, outputs and function set, which the screen did not vary together."""
-    return [Group("rates", ctx, s.replace(mode=mode, rate=rate), grid.screen_budget, grid.screen_seeds)
-            for ctx, s in tuned.items() for mode in grid.modes for rate in grid.rates]  # fmt: skip
+    return [
+        Group("rates", ctx, s.replace(mode=mode, rate=rate), grid.screen_budget, grid.screen_seeds)
+        for ctx, s in tuned.items()
+        for mode in grid.modes
+        for rate in grid.rates
+    ]
 
 
 def rank_key(stats: dict, setting: Setting) -> tuple:
@@ -345,9 +370,13 @@ def run_groups(out: Path, groups: list[Group], grid: Grid, workers: int) -> list
         r = docs["run"]["result"]
         n = len(written)
         if n % 25 == 0 or n == len(tasks):
-            print(f"  [{n}/{len(tasks)}] {job.storage} seed {job.seed}: "
-                  f"{'success' if r['success'] else 'failure'} after {r['evaluations']} "
-                  f"({time.perf_counter() - t0:.0f} s)", file=sys.stderr, flush=True)  # fmt: skip
+            print(
+                f"  [{n}/{len(tasks)}] {job.storage} seed {job.seed}: "
+                f"{'success' if r['success'] else 'failure'} after {r['evaluations']} "
+                f"({time.perf_counter() - t0:.0f} s)",
+                file=sys.stderr,
+                flush=True,
+            )
 
     def on_error(job: Job, err: BaseException) -> None:
         errors.append(f"{job.storage} seed {job.seed}: {type(err).__name__}: {err}")
@@ -444,8 +473,11 @@ def fmt(v: float | None, digits: int = 0) -> str:
 
 def stage_stats(sw: Sweep, stage: str, ctx: str) -> list[tuple[Group, dict]]:
     """(group, stats) of a stage's complete groups on a context, best first."""
-    rows = [(g, sw.stats[f"{stage}:{g.storage}"]) for g in sw.groups
-            if g.stage == stage and g.context == ctx and f"{stage}:{g.storage}" in sw.stats]  # fmt: skip
+    rows = [
+        (g, sw.stats[f"{stage}:{g.storage}"])
+        for g in sw.groups
+        if g.stage == stage and g.context == ctx and f"{stage}:{g.storage}" in sw.stats
+    ]
     return sorted(rows, key=lambda r: rank_key(r[1], r[0].setting))
 
 
@@ -468,11 +500,19 @@ def heldout_comparison(out: Path, sw: Sweep) -> list[dict]:
         st_p = group_stats([docs_p[s] for s in p.seeds])
         ev_t = [docs_t[s]["result"]["evaluations"] for s in t.seeds]
         ev_p = [docs_p[s]["result"]["evaluations"] for s in p.seeds]
-        rows.append({"context": ctx, "tuned_from": src, "tuned": sw.tuned[src].options(),
-                     "tuned_text": sw.tuned[src].text(), "tuned_stats": st_t, "paper_stats": st_p,
-                     "fisher_p": fisher_exact(st_t["successes"], st_t["runs"], st_p["successes"], st_p["runs"]),
-                     "permutation_p": permutation_test_means(ev_t, ev_p),
-                     "seeds": [min(t.seeds), max(t.seeds)]})  # fmt: skip
+        rows.append(
+            {
+                "context": ctx,
+                "tuned_from": src,
+                "tuned": sw.tuned[src].options(),
+                "tuned_text": sw.tuned[src].text(),
+                "tuned_stats": st_t,
+                "paper_stats": st_p,
+                "fisher_p": fisher_exact(st_t["successes"], st_t["runs"], st_p["successes"], st_p["runs"]),
+                "permutation_p": permutation_test_means(ev_t, ev_p),
+                "seeds": [min(t.seeds), max(t.seeds)],
+            }
+        )
     return rows
 
 
@@ -483,16 +523,29 @@ def sensitivity(sw: Sweep, ctx: str) -> list[dict]:
         return []
     best = min(st["mean"] for _, st in rows)
     out = []
-    for opt, get in (("rate", lambda s: f"{s.rate:g}"), ("mode", lambda s: s.mode), ("shape", lambda s: s.shape),
-                     ("arity", lambda s: str(s.arity)), ("outputs", lambda s: str(s.outputs)),
-                     ("functions", lambda s: "+".join(s.functions))):  # fmt: skip
+    for opt, get in (
+        ("rate", lambda s: f"{s.rate:g}"),
+        ("mode", lambda s: s.mode),
+        ("shape", lambda s: s.shape),
+        ("arity", lambda s: str(s.arity)),
+        ("outputs", lambda s: str(s.outputs)),
+        ("functions", lambda s: "+".join(s.functions)),
+    ):
         values: dict[str, list] = {}
         for g, st in rows:
             values.setdefault(get(g.setting), []).append(st)
         for v, sts in values.items():
             b = min(sts, key=lambda x: (x["mean"], -x["successes"]))
-            out.append({"option": opt, "value": v, "best_mean": b["mean"], "best_successes": b["successes"],
-                        "runs": b["runs"], "x_best": b["mean"] / best})  # fmt: skip
+            out.append(
+                {
+                    "option": opt,
+                    "value": v,
+                    "best_mean": b["mean"],
+                    "best_successes": b["successes"],
+                    "runs": b["runs"],
+                    "x_best": b["mean"] / best,
+                }
+            )
     return out
 
 
@@ -508,18 +561,36 @@ def table4_rows(sw: Sweep, heldout: list[dict]) -> list[dict]:
         if ctx not in by_ctx:
             continue
         r = by_ctx[ctx]
-        out.append({"task": tname, "method": f"CGPANN tuned ({r['tuned_text']})", "stats": r["tuned_stats"],
-                    "seeds": "held-out " + "-".join(map(str, r["seeds"]))})  # fmt: skip
-        out.append({"task": tname, "method": "CGPANN paper settings", "stats": r["paper_stats"],
-                    "seeds": "held-out " + "-".join(map(str, r["seeds"]))})  # fmt: skip
+        out.append(
+            {
+                "task": tname,
+                "method": f"CGPANN tuned ({r['tuned_text']})",
+                "stats": r["tuned_stats"],
+                "seeds": "held-out " + "-".join(map(str, r["seeds"])),
+            }
+        )
+        out.append(
+            {
+                "task": tname,
+                "method": "CGPANN paper settings",
+                "stats": r["paper_stats"],
+                "seeds": "held-out " + "-".join(map(str, r["seeds"])),
+            }
+        )
         for cid, c in cells.items():
             cfg = c.get("config", {})
             same_terms = cfg.get("max_evals") == sw.grid.budget and cfg.get("task", {}).get("goal") == sw.grid.goal
             if cid.startswith(f"T4-{tname}-") and c.get("stats", {}).get("runs") and same_terms:
                 s = c["stats"]
                 gen = (s.get("generalization") or {}).get("all", {}).get("mean")
-                out.append({"task": tname, "method": c["label"], "seeds": "0-49 (results/table4-analytic)",
-                            "stats": {**s, "generalization_mean": gen}})  # fmt: skip
+                out.append(
+                    {
+                        "task": tname,
+                        "method": c["label"],
+                        "seeds": "0-49 (results/table4-analytic)",
+                        "stats": {**s, "generalization_mean": gen},
+                    }
+                )
     return out
 
 
@@ -527,8 +598,10 @@ def stats_cells(st: dict) -> str:
     """successes | mean [CI] | median | mean of successful | generalization, as table cells."""
     ci = st.get("ci95")
     ci_t = f" [{fmt(ci[0])}, {fmt(ci[1])}]" if ci else ""
-    return (f"{st['successes']}/{st['runs']} | {fmt(st['mean'])}{ci_t} | {fmt(st['median'])} | "
-            f"{fmt(st.get('mean_successful'))} | {fmt(st.get('generalization_mean'))}")  # fmt: skip
+    return (
+        f"{st['successes']}/{st['runs']} | {fmt(st['mean'])}{ci_t} | {fmt(st['median'])} | "
+        f"{fmt(st.get('mean_successful'))} | {fmt(st.get('generalization_mean'))}"
+    )
 
 
 def write_report(out: Path, sw: Sweep, figures: bool = True) -> list[Path]:
@@ -536,40 +609,55 @@ def write_report(out: Path, sw: Sweep, figures: bool = True) -> list[Path]:
     g = sw.grid
     heldout = heldout_comparison(out, sw)
     t4 = table4_rows(sw, heldout)
-    L = ["# CGPANN settings sweep on correct physics (analytic backend, RK4)", "",
-         f"Generated {time.strftime('%Y-%m-%d %H:%M')} by `python -m analysis.sweep` from the run files in this folder. "
-         "Every mean counts a failed run at its budget; CIs are 95% bootstrap intervals of the mean.", "",
-         "## How the settings were chosen", "",
-         f"- screen: every rate in {list(g.rates)} x mode {list(g.modes)} x shape "
-         f"{[Setting(rows=r, cols=c, levels_back=lb).shape for r, c, lb in g.shapes]}, at arity 6, 4 outputs, "
-         f"sigmoid+tanh; tuning seeds {g.screen_seeds[0]}-{g.screen_seeds[-1]}, budget {g.screen_budget:,};",
-         f"- refine: arity {list(g.arities)} x outputs {list(g.outputs)} x function sets "
-         f"{['+'.join(f) for f in g.function_sets]} around each context's best screened setting; same seeds and budget;",
-         f"- confirm: the {g.confirm_top} best of screen and refine on tuning seeds {g.confirm_seeds[0]}-"
-         f"{g.confirm_seeds[-1]} at the full budget {g.budget:,}; the best is the tuned setting;",
-         f"- held out: tuned and paper settings on seeds {g.heldout_seeds[0]}-{g.heldout_seeds[-1]}, which took no "
-         "part in any choice; full budget; champions tested on the 625 starts.",
-         "- ranking: lowest mean evaluations (failures at the budget), then most successes, then further progress "
-         "(mean log10(1 + best fitness) of the runs: where no setting succeeds within the budget, how far the runs "
-         "got is the only signal left), then the setting id.",
-         "- the paper task from the canonical start (Table IV's paper column) is held out with the paper-zero "
-         "context's tuned setting: only the start differs, it was not tuned separately.", ""]  # fmt: skip
-    L += ["## Held-out comparison: tuned vs the paper's settings on the same fresh seeds", "",
-          "| context | settings | successes | mean [95% CI] | median | mean of successful | generalization (of 625) |",
-          "| --- | --- | --- | --- | --- | --- | --- |"]  # fmt: skip
+    L = [
+        "# CGPANN settings sweep on correct physics (analytic backend, RK4)",
+        "",
+        f"Generated {time.strftime('%Y-%m-%d %H:%M')} by `python -m analysis.sweep` from the run files in this folder. "
+        "Every mean counts a failed run at its budget; CIs are 95% bootstrap intervals of the mean.",
+        "",
+        "## How the settings were chosen",
+        "",
+        f"- screen: every rate in {list(g.rates)} x mode {list(g.modes)} x shape "
+        f"{[Setting(rows=r, cols=c, levels_back=lb).shape for r, c, lb in g.shapes]}, at arity 6, 4 outputs, "
+        f"sigmoid+tanh; tuning seeds {g.screen_seeds[0]}-{g.screen_seeds[-1]}, budget {g.screen_budget:,};",
+        f"- refine: arity {list(g.arities)} x outputs {list(g.outputs)} x function sets "
+        f"{['+'.join(f) for f in g.function_sets]} around each context's best screened setting; same seeds and budget;",
+        f"- confirm: the {g.confirm_top} best of screen and refine on tuning seeds {g.confirm_seeds[0]}-"
+        f"{g.confirm_seeds[-1]} at the full budget {g.budget:,}; the best is the tuned setting;",
+        f"- held out: tuned and paper settings on seeds {g.heldout_seeds[0]}-{g.heldout_seeds[-1]}, which took no "
+        "part in any choice; full budget; champions tested on the 625 starts.",
+        "- ranking: lowest mean evaluations (failures at the budget), then most successes, then further progress "
+        "(mean log10(1 + best fitness) of the runs: where no setting succeeds within the budget, how far the runs "
+        "got is the only signal left), then the setting id.",
+        "- the paper task from the canonical start (Table IV's paper column) is held out with the paper-zero "
+        "context's tuned setting: only the start differs, it was not tuned separately.",
+        "",
+    ]
+    L += [
+        "## Held-out comparison: tuned vs the paper's settings on the same fresh seeds",
+        "",
+        "| context | settings | successes | mean [95% CI] | median | mean of successful | generalization (of 625) |",
+        "| --- | --- | --- | --- | --- | --- | --- |",
+    ]
     for r in heldout:
         L.append(f"| {CONTEXT_TEXT[r['context']]} | tuned: {r['tuned_text']} | {stats_cells(r['tuned_stats'])} |")
         L.append(f"| | paper: {PAPER_SETTING.text()} | {stats_cells(r['paper_stats'])} |")
-        L.append(f"| | tests | successes Fisher p = {r['fisher_p']:.2g} | means permutation p = "
-                 f"{r['permutation_p']:.2g} | | | |")  # fmt: skip
+        L.append(
+            f"| | tests | successes Fisher p = {r['fisher_p']:.2g} | means permutation p = "
+            f"{r['permutation_p']:.2g} | | | |"
+        )
     if not heldout:
         L.append("| (held-out stage not complete) | | | | | | |")
     L.append("")
     if t4:
-        L += ["## Where a tuned CGPANN stands in Table IV (same task, start, goal and budget)", "",
-              "The other methods are the committed Table IV cells (seeds 0-49); CGPANN's rows are the held-out seeds.",
-              "", "| task | method | seeds | successes | mean [95% CI] | median | mean of successful | "
-              "generalization |", "| --- | --- | --- | --- | --- | --- | --- | --- |"]  # fmt: skip
+        L += [
+            "## Where a tuned CGPANN stands in Table IV (same task, start, goal and budget)",
+            "",
+            "The other methods are the committed Table IV cells (seeds 0-49); CGPANN's rows are the held-out seeds.",
+            "",
+            "| task | method | seeds | successes | mean [95% CI] | median | mean of successful | generalization |",
+            "| --- | --- | --- | --- | --- | --- | --- | --- |",
+        ]
         L += [f"| {r['task']} | {r['method']} | {r['seeds']} | {stats_cells(r['stats'])} |" for r in t4]
         L.append("")
     for ctx in TUNED_CONTEXTS:
@@ -578,29 +666,47 @@ def write_report(out: Path, sw: Sweep, figures: bool = True) -> list[Path]:
             L += [f"Tuned: **{sw.tuned[ctx].text()}**.", ""]
         conf = stage_stats(sw, "confirm", ctx)
         if conf:
-            L += [f"Confirm ({len(g.confirm_seeds)} tuning seeds, budget {g.budget:,}):", "",
-                  "| setting | successes | mean [95% CI] | median | mean of successful | generalization |",
-                  "| --- | --- | --- | --- | --- | --- |"]  # fmt: skip
+            L += [
+                f"Confirm ({len(g.confirm_seeds)} tuning seeds, budget {g.budget:,}):",
+                "",
+                "| setting | successes | mean [95% CI] | median | mean of successful | generalization |",
+                "| --- | --- | --- | --- | --- | --- |",
+            ]
             L += [f"| {gr.setting.text()} | {stats_cells(st)} |" for gr, st in conf]
             L.append("")
         rates = stage_stats(sw, "rates", ctx)
         if rates:
             by = {(gr.setting.mode, gr.setting.rate): st for gr, st in rates}
-            L += [f"Mutation rate at the tuned setting ({len(g.screen_seeds)} seeds, budget {g.screen_budget:,}; "
-                  "successes, mean evaluations):", "", "| rate | " + " | ".join(f"{m} mode" for m in g.modes) + " |",
-                  "| --- |" + " --- |" * len(g.modes)]  # fmt: skip
+            L += [
+                f"Mutation rate at the tuned setting ({len(g.screen_seeds)} seeds, budget {g.screen_budget:,}; "
+                "successes, mean evaluations):",
+                "",
+                "| rate | " + " | ".join(f"{m} mode" for m in g.modes) + " |",
+                "| --- |" + " --- |" * len(g.modes),
+            ]
             for r in g.rates:
-                cells = [f"{by[(m, r)]['successes']}/{by[(m, r)]['runs']}, {fmt(by[(m, r)]['mean'])}"
-                         if (m, r) in by else "-" for m in g.modes]  # fmt: skip
+                cells = [
+                    f"{by[(m, r)]['successes']}/{by[(m, r)]['runs']}, {fmt(by[(m, r)]['mean'])}"
+                    if (m, r) in by
+                    else "-"
+                    for m in g.modes
+                ]
                 L.append(f"| {r:g} | " + " | ".join(cells) + " |")
             L.append("")
         sens = sensitivity(sw, ctx)
         if sens:
-            L += [f"Sensitivity (screen and refine, {len(g.screen_seeds)} seeds, budget {g.screen_budget:,}): the "
-                  "best mean any setting with that option value reached, as a multiple of the best overall.", "",
-                  "| option | value | best mean | successes | x best |", "| --- | --- | --- | --- | --- |"]  # fmt: skip
-            L += [f"| {r['option']} | {r['value']} | {fmt(r['best_mean'])} | {r['best_successes']}/{r['runs']} | "
-                  f"{r['x_best']:.2f} |" for r in sens]  # fmt: skip
+            L += [
+                f"Sensitivity (screen and refine, {len(g.screen_seeds)} seeds, budget {g.screen_budget:,}): the "
+                "best mean any setting with that option value reached, as a multiple of the best overall.",
+                "",
+                "| option | value | best mean | successes | x best |",
+                "| --- | --- | --- | --- | --- |",
+            ]
+            L += [
+                f"| {r['option']} | {r['value']} | {fmt(r['best_mean'])} | {r['best_successes']}/{r['runs']} | "
+                f"{r['x_best']:.2f} |"
+                for r in sens
+            ]
             L.append("")
         scr = stage_stats(sw, "screen", ctx)
         ref = stage_stats(sw, "refine", ctx)
@@ -608,13 +714,18 @@ def write_report(out: Path, sw: Sweep, figures: bool = True) -> list[Path]:
         for name, rows in (("Screen", scr), ("Refine", ref)):
             if not rows:
                 continue
-            L += [f"{name}, all {len(rows)} settings, best first (x best: mean / the best mean of screen and refine; "
-                  "progress: mean log10(1 + best fitness)):", "",
-                  "| setting | successes | mean | median | median best fitness | progress | x best |",
-                  "| --- | --- | --- | --- | --- | --- | --- |"]  # fmt: skip
-            L += [f"| {gr.setting.text()} | {st['successes']}/{st['runs']} | {fmt(st['mean'])} | {fmt(st['median'])} | "
-                  f"{fmt(st['best_fitness_median'])} | {st['progress']:.2f} | {st['mean'] / best:.2f} |"
-                  for gr, st in rows]  # fmt: skip
+            L += [
+                f"{name}, all {len(rows)} settings, best first (x best: mean / the best mean of screen and refine; "
+                "progress: mean log10(1 + best fitness)):",
+                "",
+                "| setting | successes | mean | median | median best fitness | progress | x best |",
+                "| --- | --- | --- | --- | --- | --- | --- |",
+            ]
+            L += [
+                f"| {gr.setting.text()} | {st['successes']}/{st['runs']} | {fmt(st['mean'])} | {fmt(st['median'])} | "
+                f"{fmt(st['best_fitness_median'])} | {st['progress']:.2f} | {st['mean'] / best:.2f} |"
+                for gr, st in rows
+            ]
             L.append("")
     written = []
     figs = plot_figures(out, sw) if figures else []
@@ -623,14 +734,30 @@ def write_report(out: Path, sw: Sweep, figures: bool = True) -> list[Path]:
     cpu = sum({k.split(":", 1)[1]: st["cpu_time_total"] for k, st in sw.stats.items()}.values())  # each folder once
     L += [f"Run time in the complete groups: {cpu / 60:,.1f} min of run time in all (per-run wall time, summed).", ""]
     (out / "report.md").write_text("\n".join(L))
-    doc = {"format": SWEEP_FORMAT, "generated_at": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "grid": grid_doc(g),
-           "versions": versions(), "best_screen": {k: v.options() for k, v in sw.best_screen.items()},
-           "finalists": {k: [s.options() for s in v] for k, v in sw.finalists.items()},
-           "tuned": {k: v.options() for k, v in sw.tuned.items()}, "heldout": heldout, "table4": t4,
-           "groups": [{"stage": gr.stage, "context": gr.context, "setting": gr.setting.options(),
-                       "budget": gr.budget, "seeds": list(gr.seeds), "storage": gr.storage,
-                       "stats": sw.stats.get(f"{gr.stage}:{gr.storage}")} for gr in sw.groups],
-           "sensitivity": {ctx: sensitivity(sw, ctx) for ctx in TUNED_CONTEXTS}}  # fmt: skip
+    doc = {
+        "format": SWEEP_FORMAT,
+        "generated_at": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+        "grid": grid_doc(g),
+        "versions": versions(),
+        "best_screen": {k: v.options() for k, v in sw.best_screen.items()},
+        "finalists": {k: [s.options() for s in v] for k, v in sw.finalists.items()},
+        "tuned": {k: v.options() for k, v in sw.tuned.items()},
+        "heldout": heldout,
+        "table4": t4,
+        "groups": [
+            {
+                "stage": gr.stage,
+                "context": gr.context,
+                "setting": gr.setting.options(),
+                "budget": gr.budget,
+                "seeds": list(gr.seeds),
+                "storage": gr.storage,
+                "stats": sw.stats.get(f"{gr.stage}:{gr.storage}"),
+            }
+            for gr in sw.groups
+        ],
+        "sensitivity": {ctx: sensitivity(sw, ctx) for ctx in TUNED_CONTEXTS},
+    }
     write_json(out / "report.json", doc)
     written += [out / "report.md", out / "report.json", *figs]
     return written
@@ -658,13 +785,20 @@ def plot_figures(out: Path, sw: Sweep) -> list[Path]:
         colors = dict(zip(shapes, plt.rcParams["axes.prop_cycle"].by_key()["color"], strict=False))
         for shape in shapes:
             for mode, style in (("count", "-"), ("probability", "--")):
-                pts = sorted((gr.setting.rate, st) for gr, st in rows if gr.setting.shape == shape
-                             and gr.setting.mode == mode)  # fmt: skip
+                pts = sorted(
+                    (gr.setting.rate, st) for gr, st in rows if gr.setting.shape == shape and gr.setting.mode == mode
+                )
                 if not pts:
                     continue
                 x = [p[0] for p in pts]
-                axes[0].plot(x, [p[1]["success_rate"] for p in pts], style, marker="o", color=colors[shape],
-                             label=f"{shape}, {mode}")  # fmt: skip
+                axes[0].plot(
+                    x,
+                    [p[1]["success_rate"] for p in pts],
+                    style,
+                    marker="o",
+                    color=colors[shape],
+                    label=f"{shape}, {mode}",
+                )
                 axes[1].plot(x, [p[1]["mean"] for p in pts], style, marker="o", color=colors[shape])
                 axes[2].plot(x, [p[1]["best_fitness_median"] for p in pts], style, marker="o", color=colors[shape])
         for ax, yl in (
@@ -681,8 +815,11 @@ def plot_figures(out: Path, sw: Sweep) -> list[Path]:
         axes[2].set_yscale("log")
         axes[0].legend(fontsize=7, ncol=2)
         g = sw.grid
-        fig.suptitle(f"Screen: {CONTEXT_TEXT[ctx]}; arity 6, 4 outputs, sigmoid+tanh; "
-                     f"{len(g.screen_seeds)} seeds, budget {g.screen_budget:,}", fontsize=10)  # fmt: skip
+        fig.suptitle(
+            f"Screen: {CONTEXT_TEXT[ctx]}; arity 6, 4 outputs, sigmoid+tanh; "
+            f"{len(g.screen_seeds)} seeds, budget {g.screen_budget:,}",
+            fontsize=10,
+        )
         fig.tight_layout()
         p = out / f"fig-sweep-{ctx}.png"
         fig.savefig(p, dpi=110)
@@ -704,8 +841,11 @@ def plot_figures(out: Path, sw: Sweep) -> list[Path]:
             tuned = sw.tuned.get(ctx)
             ax.set_title(f"{CONTEXT_TEXT[ctx]}\nat {tuned.text() if tuned else '-'}", fontsize=8)
             ax.legend(fontsize=7)
-        fig.suptitle(f"Mutation rate at each tuned setting ({len(sw.grid.screen_seeds)} seeds, budget "
-                     f"{sw.grid.screen_budget:,})", fontsize=10)  # fmt: skip
+        fig.suptitle(
+            f"Mutation rate at each tuned setting ({len(sw.grid.screen_seeds)} seeds, budget "
+            f"{sw.grid.screen_budget:,})",
+            fontsize=10,
+        )
         fig.tight_layout()
         p = out / "fig-sweep-rates.png"
         fig.savefig(p, dpi=110)
@@ -721,10 +861,16 @@ def plot_figures(out: Path, sw: Sweep) -> list[Path]:
 
 def build_parser() -> argparse.ArgumentParser:
     """The command-line interface."""
-    ap = argparse.ArgumentParser(prog="python -m analysis.sweep", description=__doc__.splitlines()[0],
-                                 formatter_class=HelpFormatter)  # fmt: skip
-    ap.add_argument("--stages", nargs="+", choices=STAGES, default=list(STAGES),
-                    help="stages to run, in order (each needs the ones before it complete)")  # fmt: skip
+    ap = argparse.ArgumentParser(
+        prog="python -m analysis.sweep", description=__doc__.splitlines()[0], formatter_class=HelpFormatter
+    )
+    ap.add_argument(
+        "--stages",
+        nargs="+",
+        choices=STAGES,
+        default=list(STAGES),
+        help="stages to run, in order (each needs the ones before it complete)",
+    )
     ap.add_argument("--workers", type=positive_int, default=min(2, os.cpu_count() or 1))
     ap.add_argument("--out", type=Path, default=None, help="default results/sweep; --quick: runs/sweep-quick")
     ap.add_argument("--quick", action="store_true", help="a tiny grid for a smoke test (never in results/)")
@@ -751,8 +897,10 @@ def main(argv: list[str] | None = None) -> int:
         except (OSError, json.JSONDecodeError) as err:
             ap.error(f"{marker} is unreadable ({err}); it records the sweep's grid: restore it or use another --out")
         if saved.get("grid") != kind["grid"]:
-            ap.error(f"{out} holds a sweep made with another grid ({'--quick' if not args.quick else 'the full one'}?);"
-                     " use another --out")  # fmt: skip
+            ap.error(
+                f"{out} holds a sweep made with another grid ({'--quick' if not args.quick else 'the full one'}?);"
+                " use another --out"
+            )
     lock = FolderLock(out, "sweep.lock")
     try:
         lock.acquire()
@@ -785,8 +933,11 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         lock.release()
     n_runs = sum(1 for w in written if w.endswith(".json") and "/runs/" in w)
-    print(f"wrote {n_runs} run file(s) (with champions) under {out / 'runs'}; "
-          f"{', '.join(w for w in written if '/runs/' not in w)}", file=sys.stderr)  # fmt: skip
+    print(
+        f"wrote {n_runs} run file(s) (with champions) under {out / 'runs'}; "
+        f"{', '.join(w for w in written if '/runs/' not in w)}",
+        file=sys.stderr,
+    )
     for ctx, s in sw.tuned.items():
         print(f"tuned for {CONTEXT_TEXT[ctx]}: {s.text()}")
     return 0

@@ -206,8 +206,10 @@ class FixedNetwork:
         missing = [k for k in ("hidden_weights", "output_weights") if k not in doc]
         if missing:
             raise ValueError(f"missing keys {missing}")
-        ow = [json_real(v, f"output_weights[{j}]", ValueError)
-              for j, v in enumerate(json_list(doc["output_weights"], "output_weights", error=ValueError))]  # fmt: skip
+        ow = [
+            json_real(v, f"output_weights[{j}]", ValueError)
+            for j, v in enumerate(json_list(doc["output_weights"], "output_weights", error=ValueError))
+        ]
         h = len(ow)
         if "hidden" in doc and json_int(doc["hidden"], "hidden", ValueError) != h:
             raise ValueError(f"hidden is {doc['hidden']}, but output_weights has {h} entries")
@@ -216,11 +218,16 @@ class FixedNetwork:
         rows = json_list(doc["hidden_weights"], "hidden_weights", h, "hidden", ValueError)
         width = len(json_list(rows[0], "hidden_weights[0]", error=ValueError))
         if width not in (N_INPUTS, N_INPUTS + 1):
-            raise ValueError(f"hidden_weights[0] has {width} entries, expected {N_INPUTS} inputs "
-                             f"({N_INPUTS + 1} with a bias input)")  # fmt: skip
-        hw = [[json_real(v, f"hidden_weights[{j}][{i}]", ValueError)
-               for i, v in enumerate(json_list(row, f"hidden_weights[{j}]", width, "the inputs of row 0", ValueError))]
-              for j, row in enumerate(rows)]  # fmt: skip
+            raise ValueError(
+                f"hidden_weights[0] has {width} entries, expected {N_INPUTS} inputs ({N_INPUTS + 1} with a bias input)"
+            )
+        hw = [
+            [
+                json_real(v, f"hidden_weights[{j}][{i}]", ValueError)
+                for i, v in enumerate(json_list(row, f"hidden_weights[{j}]", width, "the inputs of row 0", ValueError))
+            ]
+            for j, row in enumerate(rows)
+        ]
         hw_arr, ow_arr = np.array(hw, dtype=np.float64).reshape(h, width), np.array(ow, dtype=np.float64)
         for name, arr in (("hidden_weights", hw_arr), ("output_weights", ow_arr)):
             bad = ~(np.abs(arr) <= 1.0)  # also catches NaN
@@ -247,8 +254,12 @@ class FixedNetwork:
 def weight_genotypes(config: WeightsESConfig) -> Genotypes:
     """The baseline as a compiled-loop search: the fixed network's genome with only its weights varying."""
     template = FixedNetwork.from_flat(config.hidden, np.zeros(config.n_weights), config.n_inputs).to_genome()
-    return Genotypes(template.spec, Mutation(config.mutation_rate, "count"), template,
-                     FixedNetwork.weight_genes(config.hidden, config.n_inputs))  # fmt: skip
+    return Genotypes(
+        template.spec,
+        Mutation(config.mutation_rate, "count"),
+        template,
+        FixedNetwork.weight_genes(config.hidden, config.n_inputs),
+    )
 
 
 def run_weights_es(config: WeightsESConfig, seed: int) -> RunResult:
@@ -257,11 +268,33 @@ def run_weights_es(config: WeightsESConfig, seed: int) -> RunResult:
     sim = backend_for(config.physics_config())
     rng, start_rng, start, _ = seeded_start(config.init, config.init_draw, seed)  # as run_evolution
     # a weight mutation always changes the network, so nothing is skipped
-    out = run_search(weight_genotypes(config), sim, config.goal, config.max_evals, start, rng, start_rng,
-                     skip_identical=False, offspring=config.offspring, initial=config.initial, seed=seed)  # fmt: skip
+    out = run_search(
+        weight_genotypes(config),
+        sim,
+        config.goal,
+        config.max_evals,
+        start,
+        rng,
+        start_rng,
+        skip_identical=False,
+        offspring=config.offspring,
+        initial=config.initial,
+        seed=seed,
+    )
     champion = FixedNetwork.from_genome(out.best, config.hidden)
-    return _weights_result(config, sim, seed, start, out.evaluations, out.best_fitness, champion, out.generations,
-                           out.history, t0, out.decisions)  # fmt: skip
+    return _weights_result(
+        config,
+        sim,
+        seed,
+        start,
+        out.evaluations,
+        out.best_fitness,
+        champion,
+        out.generations,
+        out.history,
+        t0,
+        out.decisions,
+    )
 
 
 def run_weights_es_reference(config: WeightsESConfig, seed: int) -> RunResult:
@@ -269,24 +302,47 @@ def run_weights_es_reference(config: WeightsESConfig, seed: int) -> RunResult:
     t0 = time.perf_counter()
     sim = backend_for(config.physics_config())
     rng, start_rng, start, _ = seeded_start(config.init, config.init_draw, seed)
-    optimizer = OnePlusLambda(lambda r: FixedNetwork.random(config.hidden, r, config.n_inputs),
-                              lambda parent, r: parent.mutated(config.n_mutated, r), rng,
-                              config.offspring, config.initial)  # fmt: skip
+    optimizer = OnePlusLambda(
+        lambda r: FixedNetwork.random(config.hidden, r, config.n_inputs),
+        lambda parent, r: parent.mutated(config.n_mutated, r),
+        rng,
+        config.offspring,
+        config.initial,
+    )
     counting = CountingBackend(sim)
-    counted, _, best, best_net, history = search(optimizer, counting, config.goal, config.max_evals, start, start_rng,
-                                                 skip_identical=False, seed=seed)  # fmt: skip
+    counted, _, best, best_net, history = search(
+        optimizer, counting, config.goal, config.max_evals, start, start_rng, skip_identical=False, seed=seed
+    )
     champion = FixedNetwork(best_net.hidden_weights.copy(), best_net.output_weights.copy())
     return _weights_result(
         config, sim, seed, start, counted, best, champion, optimizer.generation, history, t0, counting.decisions
     )
 
 
-def _weights_result(config: WeightsESConfig, sim, seed: int, start, counted: int, best: int, champion: FixedNetwork,
-                    generations: int, history: list[list[int]], t0: float, decisions: int | None = None) -> RunResult:  # fmt: skip
+def _weights_result(
+    config: WeightsESConfig,
+    sim,
+    seed: int,
+    start,
+    counted: int,
+    best: int,
+    champion: FixedNetwork,
+    generations: int,
+    history: list[list[int]],
+    t0: float,
+    decisions: int | None = None,
+) -> RunResult:
     champion.meta = champion_meta(sim, config, start, seed, best, counted, counted)
     return RunResult(
-        seed=int(seed), success=bool(best >= config.goal), evaluations=int(counted), evaluations_performed=int(counted),
-        generations=int(generations), best_fitness=int(best),
+        seed=int(seed),
+        success=bool(best >= config.goal),
+        evaluations=int(counted),
+        evaluations_performed=int(counted),
+        generations=int(generations),
+        best_fitness=int(best),
         start_state=None if start is None else [float(v) for v in start],
-        history=history, wall_time=time.perf_counter() - t0, champion=champion, decisions=decisions,
-    )  # fmt: skip
+        history=history,
+        wall_time=time.perf_counter() - t0,
+        champion=champion,
+        decisions=decisions,
+    )

@@ -78,11 +78,15 @@ class NetworkChampion:
         """The champion as a ``cgpann-network/1`` document (``meta`` merged in)."""
         n = self.net
         nodes = [
-            {"function": ALL_FUNCTION_NAMES[int(n.functions[j])], "bias": float(n.biases[j]),
-             "response": float(n.responses[j]), "sources": [int(v) for v in n.sources[j, : n.fan_in[j]]],
-             "weights": [float(v) for v in n.weights[j, : n.fan_in[j]]]}
+            {
+                "function": ALL_FUNCTION_NAMES[int(n.functions[j])],
+                "bias": float(n.biases[j]),
+                "response": float(n.responses[j]),
+                "sources": [int(v) for v in n.sources[j, : n.fan_in[j]]],
+                "weights": [float(v) for v in n.weights[j, : n.fan_in[j]]],
+            }
             for j in range(n.n_nodes)
-        ]  # fmt: skip
+        ]
         doc = {
             "format": FORMAT,
             "method": self.method,
@@ -117,11 +121,13 @@ class NetworkChampion:
             fan_in = np.zeros(k, dtype=np.int64)
             for j, nd in enumerate(nodes):
                 if nd["function"] not in ALL_FUNCTION_NAMES:
-                    raise ChampionError(f"{source}: node {j} has unknown function {nd['function']!r}; "
-                                        f"known {list(ALL_FUNCTION_NAMES)}")  # fmt: skip
+                    raise ChampionError(
+                        f"{source}: node {j} has unknown function {nd['function']!r}; known {list(ALL_FUNCTION_NAMES)}"
+                    )
                 if len(nd["sources"]) != len(nd["weights"]):
-                    raise ChampionError(f"{source}: node {j} has {len(nd['sources'])} sources but "
-                                        f"{len(nd['weights'])} weights")  # fmt: skip
+                    raise ChampionError(
+                        f"{source}: node {j} has {len(nd['sources'])} sources but {len(nd['weights'])} weights"
+                    )
                 fan_in[j] = len(nd["sources"])
                 sources[j, : fan_in[j]] = nd["sources"]
                 weights[j, : fan_in[j]] = nd["weights"]
@@ -132,8 +138,17 @@ class NetworkChampion:
             values = np.concatenate([weights.ravel(), biases, responses, omap])
             if not np.all(np.isfinite(values)):
                 raise ChampionError(f"{source}: a weight, bias, response or output map value is not finite")
-            net = Network(int(doc["n_inputs"]), functions, fan_in, sources, weights,
-                          np.array(doc["outputs"], dtype=np.int64), biases, responses, omap)  # fmt: skip
+            net = Network(
+                int(doc["n_inputs"]),
+                functions,
+                fan_in,
+                sources,
+                weights,
+                np.array(doc["outputs"], dtype=np.int64),
+                biases,
+                responses,
+                omap,
+            )
         except ChampionError:
             raise
         except (TypeError, ValueError, KeyError, IndexError) as err:

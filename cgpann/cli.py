@@ -94,13 +94,21 @@ def add_task_arguments(ap: argparse.ArgumentParser, with_start: bool = True, pre
     from cgpann.task import CART_FRICTIONS, EQUATIONS, FORCES, INPUTS, TASKS
 
     g = ap.add_argument_group("task (what is simulated and what counts; see cgpann/task.py)")
-    g.add_argument("--task", choices=tuple(TASKS), default=preset,
-                   help="paper: bang-bang, Coulomb friction, raw inputs, zero start; canonical: the NEAT 1.2 "
-                        "benchmark (continuous force, no cart friction, scaled inputs + 0.5 bias, 0.07 rad start)"
-                        + ("" if preset else "; default: the champion's recorded task"))  # fmt: skip
-    g.add_argument("--equations", choices=EQUATIONS, default=None,
-                   help="correct; printed: (2) and (4) as the paper prints them with g=+9.8 (reversed gravity); "
-                        "printed-2: only (2) as printed (analytic only)")  # fmt: skip
+    g.add_argument(
+        "--task",
+        choices=tuple(TASKS),
+        default=preset,
+        help="paper: bang-bang, Coulomb friction, raw inputs, zero start; canonical: the NEAT 1.2 "
+        "benchmark (continuous force, no cart friction, scaled inputs + 0.5 bias, 0.07 rad start)"
+        + ("" if preset else "; default: the champion's recorded task"),
+    )
+    g.add_argument(
+        "--equations",
+        choices=EQUATIONS,
+        default=None,
+        help="correct; printed: (2) and (4) as the paper prints them with g=+9.8 (reversed gravity); "
+        "printed-2: only (2) as printed (analytic only)",
+    )
     g.add_argument(
         "--cart-friction",
         choices=CART_FRICTIONS,
@@ -171,8 +179,12 @@ def nonnegative_int(text: str) -> int:
 
 def add_model_option(ap: argparse.ArgumentParser) -> None:
     """The --model PATH option of every command that simulates on MuJoCo."""
-    ap.add_argument("--model", default=None, metavar="PATH",
-                    help="MJCF model file for the mujoco backend (default: the packaged cgpann.models/double_pole.xml)")  # fmt: skip
+    ap.add_argument(
+        "--model",
+        default=None,
+        metavar="PATH",
+        help="MJCF model file for the mujoco backend (default: the packaged cgpann.models/double_pole.xml)",
+    )
 
 
 class OutputError(Exception):

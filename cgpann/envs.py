@@ -121,9 +121,13 @@ def _headless_gl_default() -> None:
 
     MuJoCo reads MUJOCO_GL once, when it is first imported; its default (GLFW) needs a display.
     """
-    if (sys.platform.startswith("linux") and "MUJOCO_GL" not in os.environ and "mujoco" not in sys.modules
-            and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
-            and ctypes.util.find_library("EGL")):  # fmt: skip
+    if (
+        sys.platform.startswith("linux")
+        and "MUJOCO_GL" not in os.environ
+        and "mujoco" not in sys.modules
+        and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+        and ctypes.util.find_library("EGL")
+    ):
         os.environ["MUJOCO_GL"] = "egl"
 
 
@@ -363,8 +367,9 @@ class DoublePoleEnv(gym.Env):
             self._log_episode()
             if self._own_rec:
                 if self._prefixes:
-                    layout = recording.build_blueprint(self._prefixes, labels=self._labels, task=self.task,
-                                                       ranges=self._ranges)  # fmt: skip
+                    layout = recording.build_blueprint(
+                        self._prefixes, labels=self._labels, task=self.task, ranges=self._ranges
+                    )
                     recording.send_blueprint(self._rec, layout)
                 recording.close(self._rec)
             self._rec = None
@@ -459,8 +464,9 @@ class DoublePoleEnv(gym.Env):
         except (TypeError, ValueError):
             raise ActionError(f"action must be a float array of shape (1,) in [-1, 1]; got {action!r}") from None
         if a.shape != (1,) or not (-1.0 <= a[0] <= 1.0):
-            raise ActionError(f"action must be an array of shape (1,) with a value in [-1, 1] (force = {f:g} N x a); "
-                              f"got {action!r}")  # fmt: skip
+            raise ActionError(
+                f"action must be an array of shape (1,) with a value in [-1, 1] (force = {f:g} N x a); got {action!r}"
+            )
         return f * float(a[0])
 
     def _start(self, options: dict | None, seeded: bool) -> np.ndarray:
@@ -493,8 +499,10 @@ class DoublePoleEnv(gym.Env):
             except (TypeError, ValueError):
                 raise ValueError(f"options['start'] must be one of {INITS} or a (6,) state; got {spec!r}") from None
             if s.shape != (6,):
-                raise ValueError(f"options['start'] must have shape (6,) as (x, x_dot, theta1, theta1_dot, theta2, "
-                                 f"theta2_dot); got shape {s.shape}")  # fmt: skip
+                raise ValueError(
+                    f"options['start'] must have shape (6,) as (x, x_dot, theta1, theta1_dot, theta2, "
+                    f"theta2_dot); got shape {s.shape}"
+                )
             if not np.all(np.isfinite(s)):
                 raise ValueError(f"options['start'] has a non-finite value at index {int(np.argmax(~np.isfinite(s)))}")
         if failed(s, self._ctrl):
@@ -515,8 +523,10 @@ class DoublePoleEnv(gym.Env):
 
             m = load_model(DEFAULT_MODEL_PATH if model is None else model)
         if not (0 < width <= m.vis.global_.offwidth and 0 < height <= m.vis.global_.offheight):
-            raise ValueError(f"render width x height must be within the model's offscreen buffer "
-                             f"{m.vis.global_.offwidth} x {m.vis.global_.offheight}; got {width} x {height}")  # fmt: skip
+            raise ValueError(
+                f"render width x height must be within the model's offscreen buffer "
+                f"{m.vis.global_.offwidth} x {m.vis.global_.offheight}; got {width} x {height}"
+            )
         try:
             self._renderer = mujoco.Renderer(m, height=height, width=width)
         except Exception as err:  # ImportError, mujoco.FatalError, AttributeError: no usable GL library
@@ -547,8 +557,9 @@ class DoublePoleEnv(gym.Env):
         prefix, t = f"episodes/{self._episode}", self.task
         states, forces = np.array(self._states), np.array(self._forces)
         label = f"episode {self._episode}"
-        recording.log_trajectory(self._rec, prefix, states, forces, label=label, force_mode=t.force,
-                                 force_magnitude=t.force_magnitude)  # fmt: skip
+        recording.log_trajectory(
+            self._rec, prefix, states, forces, label=label, force_mode=t.force, force_magnitude=t.force_magnitude
+        )
         recording.log_scene(self._rec, prefix, states, forces, force_magnitude=t.force_magnitude)
         self._prefixes.append(prefix)
         self._labels[prefix] = f"{label}: {self._decisions} decisions"

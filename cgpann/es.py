@@ -34,9 +34,13 @@ class OnePlusLambda:
     """(1 + lambda)-ES with ask/tell."""
 
     def __init__(
-        self, random_genotype: RandomFn, mutate: MutateFn, rng: np.random.Generator, offspring: int = 4,
+        self,
+        random_genotype: RandomFn,
+        mutate: MutateFn,
+        rng: np.random.Generator,
+        offspring: int = 4,
         initial: int = 5,
-    ) -> None:  # fmt: skip
+    ) -> None:
         if offspring < 1 or initial < 1:
             raise ValueError(f"offspring and initial must be >= 1; got {offspring}, {initial}")
         self.random_genotype, self.mutate, self.rng = random_genotype, mutate, rng

@@ -53,8 +53,9 @@ ALL_OPTIONS = sorted({o for m in METHODS.values() for o in m.options})
 
 def build_parser() -> argparse.ArgumentParser:
     """The command-line interface."""
-    ap = argparse.ArgumentParser(prog="python -m cgpann.evolve", description=__doc__.splitlines()[0],
-                                 formatter_class=HelpFormatter)  # fmt: skip
+    ap = argparse.ArgumentParser(
+        prog="python -m cgpann.evolve", description=__doc__.splitlines()[0], formatter_class=HelpFormatter
+    )
     ap.add_argument("--backend", choices=BACKENDS, default="analytic")
     ap.add_argument(
         "--integrator",
@@ -62,19 +63,31 @@ def build_parser() -> argparse.ArgumentParser:
         default="rk4",
         help="euler (the paper's explicit scheme) exists on the analytic backend only",
     )
-    ap.add_argument("--preset", choices=PRESETS, default="paper",
-                    help="CGPANN settings: paper (the paper's headline cell, the defaults) or tuned (chosen by "
-                         "analysis.sweep for the task and start; results/sweep/report.md); explicit options override it")  # fmt: skip
-    ap.add_argument("--method", choices=tuple(METHODS), default="cgpann",
-                    help="; ".join(f"{m.name}: {m.summary}" for m in METHODS.values()))  # fmt: skip
+    ap.add_argument(
+        "--preset",
+        choices=PRESETS,
+        default="paper",
+        help="CGPANN settings: paper (the paper's headline cell, the defaults) or tuned (chosen by "
+        "analysis.sweep for the task and start; results/sweep/report.md); explicit options override it",
+    )
+    ap.add_argument(
+        "--method",
+        choices=tuple(METHODS),
+        default="cgpann",
+        help="; ".join(f"{m.name}: {m.summary}" for m in METHODS.values()),
+    )
     g = ap.add_argument_group("method options (each applies to the methods named; others reject it)")
 
     def opt(flag: str, help: str, **kw) -> None:
         dest = flag[2:].replace("-", "_")
         users = [m.name for m in METHODS.values() if dest in m.options]
         defaults = "; ".join(f"{k}: {v}" for k, v in METHOD_DEFAULTS.get(dest, {}).items())
-        g.add_argument(flag, default=argparse.SUPPRESS, help=f"{help} [{', '.join(users)}]" + (f" (default {defaults})"
-                                                                                 if defaults else ""), **kw)  # fmt: skip
+        g.add_argument(
+            flag,
+            default=argparse.SUPPRESS,
+            help=f"{help} [{', '.join(users)}]" + (f" (default {defaults})" if defaults else ""),
+            **kw,
+        )
 
     opt("--rows", "CGPANN grid rows", type=positive_int)
     opt("--cols", "CGPANN grid columns", type=positive_int)
@@ -120,8 +133,12 @@ def build_parser() -> argparse.ArgumentParser:
     rr_group = ap.add_argument_group("Rerun logging (progress and each champion; see cgpann/recording.py)")
     rr_group.add_argument("--rerun", type=Path, default=None, metavar="PATH.rrd", help="save a recording to this file")
     rr_group.add_argument("--rerun-spawn", action="store_true", help="stream to a newly spawned local viewer")
-    rr_group.add_argument("--rerun-connect", default=None, metavar="URL",
-                          help="stream to a running viewer, e.g. rerun+http://127.0.0.1:9876/proxy")  # fmt: skip
+    rr_group.add_argument(
+        "--rerun-connect",
+        default=None,
+        metavar="URL",
+        help="stream to a running viewer, e.g. rerun+http://127.0.0.1:9876/proxy",
+    )
     return ap
 
 
@@ -158,8 +175,9 @@ def open_rerun_logger(args, config: RunConfig):
             print(f"warning: {err}; evolving without that viewer", file=sys.stderr)
             spawn, connect = (False, connect) if err.sink == "spawn" else (spawn, None)
         except OSError as err:
-            print(f"warning: cannot write the Rerun recording {args.rerun}: {err}; evolving without it",
-                  file=sys.stderr)  # fmt: skip
+            print(
+                f"warning: cannot write the Rerun recording {args.rerun}: {err}; evolving without it", file=sys.stderr
+            )
             return None
     return None
 
@@ -186,8 +204,10 @@ def method_text(config) -> str:
     d = config.as_dict()
     if "rows" in d:
         lb = "" if d.get("levels_back") is None else f" levels-back {d['levels_back']}"
-        return (f"{d['rows']}x{d['cols']}{lb}, arity {d['arity']}, {d['outputs']} outputs, "
-                f"{'+'.join(d['functions'])}, {d['mutation_mode']} rate {d['mutation_rate']}")  # fmt: skip
+        return (
+            f"{d['rows']}x{d['cols']}{lb}, arity {d['arity']}, {d['outputs']} outputs, "
+            f"{'+'.join(d['functions'])}, {d['mutation_mode']} rate {d['mutation_rate']}"
+        )
     skip = {"task", "backend", "integrator", "max_evals", "method"}
     return ", ".join(f"{k} {v}" for k, v in d.items() if k not in skip)
 
@@ -307,8 +327,15 @@ def main(argv: list[str] | None = None) -> int:
             for k, v in preset_options("tuned", task).items():
                 if options.get(k) is None:  # explicit options override the preset
                     options[k] = v
-        config = make_config(args.method, task=task, backend=args.backend, integrator=args.integrator,
-                             max_evals=args.max_evals, model=args.model, **options)  # fmt: skip
+        config = make_config(
+            args.method,
+            task=task,
+            backend=args.backend,
+            integrator=args.integrator,
+            max_evals=args.max_evals,
+            model=args.model,
+            **options,
+        )
         from cgpann.experiment import backend_for
 
         backend_for(config)  # fail now on a bad backend, integrator or model
@@ -401,8 +428,12 @@ def _evolve(ap: argparse.ArgumentParser, args: argparse.Namespace, config, task,
         gen = r.champion.meta.get("generalization")
         gtxt = f", generalizes to {gen['successes']}/625" if gen else ""
         status = "success" if r.success else f"FAILED (best {r.best_fitness})"
-        print(f"[{len(kept) + len(results)}/{len(seeds)}] seed {r.seed}: {status} after {r.evaluations} evaluations "
-              f"({r.evaluations_performed} simulated), {r.wall_time:.1f} s{gtxt}", file=sys.stderr, flush=True)  # fmt: skip
+        print(
+            f"[{len(kept) + len(results)}/{len(seeds)}] seed {r.seed}: {status} after {r.evaluations} evaluations "
+            f"({r.evaluations_performed} simulated), {r.wall_time:.1f} s{gtxt}",
+            file=sys.stderr,
+            flush=True,
+        )
         write_json(target / "summary.json", summary(False))
         if rerun_log is not None:
             rerun_log.run_finished(r)

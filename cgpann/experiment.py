@@ -97,9 +97,15 @@ class RunConfig:
 
     def spec(self) -> GenomeSpec:
         """The genotype shape of this run."""
-        return GenomeSpec(rows=self.rows, cols=self.cols, arity=self.arity, outputs=self.outputs,
-                          levels_back=self.levels_back, n_inputs=self.task.n_inputs,
-                          functions=self.functions)  # fmt: skip
+        return GenomeSpec(
+            rows=self.rows,
+            cols=self.cols,
+            arity=self.arity,
+            outputs=self.outputs,
+            levels_back=self.levels_back,
+            n_inputs=self.task.n_inputs,
+            functions=self.functions,
+        )
 
     def mutation(self) -> Mutation:
         """The mutation operator of this run."""
@@ -181,13 +187,15 @@ def backend_for(config) -> Backend:
     """A backend for this config's backend, integrator, task and model, built once per process and reused."""
     key = (config.backend, config.integrator, config.task, config.model)
     if key not in _BACKENDS:
-        _BACKENDS[key] = make_backend(config.backend, integrator=config.integrator, task=config.task,
-                                      model=config.model)  # fmt: skip
+        _BACKENDS[key] = make_backend(
+            config.backend, integrator=config.integrator, task=config.task, model=config.model
+        )
     return _BACKENDS[key]
 
 
-def champion_meta(sim: Backend, config, start: np.ndarray | None, seed: int, fitness: int, evaluations: int,
-                  performed: int) -> dict:  # fmt: skip
+def champion_meta(
+    sim: Backend, config, start: np.ndarray | None, seed: int, fitness: int, evaluations: int, performed: int
+) -> dict:
     """What a champion file records beside the genes: physics, task, start, seed, fitness, counts, config, versions."""
     return {
         "physics": sim.describe(),
@@ -226,9 +234,17 @@ def seeded_start(init: str, init_draw: str, seed: int):
 ProgressFn = Callable[[int, int, float], None]  # (seed, evaluations, best fitness)
 
 
-def search(optimizer: OnePlusLambda, sim: Backend, goal: int, max_evals: int, start: np.ndarray | None,
-           start_rng: np.random.Generator, skip_identical: bool, seed: int = 0,
-           progress: ProgressFn | None = None) -> tuple[int, int, int, object, list[list[int]]]:  # fmt: skip
+def search(
+    optimizer: OnePlusLambda,
+    sim: Backend,
+    goal: int,
+    max_evals: int,
+    start: np.ndarray | None,
+    start_rng: np.random.Generator,
+    skip_identical: bool,
+    seed: int = 0,
+    progress: ProgressFn | None = None,
+) -> tuple[int, int, int, object, list[list[int]]]:
     """Ask and tell until a genotype reaches the goal or max_evals are counted (the module's counting rules).
 
     The plain-Python reference of :func:`cgpann.loop.run_search` (one evaluate call per genotype).
@@ -275,8 +291,9 @@ def search(optimizer: OnePlusLambda, sim: Backend, goal: int, max_evals: int, st
     return counted, performed, best, best_genotype, history
 
 
-def run_evolution(config: RunConfig, seed: int, progress: ProgressFn | None = None,
-                  draw: str = "compiled") -> RunResult:  # fmt: skip
+def run_evolution(
+    config: RunConfig, seed: int, progress: ProgressFn | None = None, draw: str = "compiled"
+) -> RunResult:
     """One independent run from a seed, in the compiled loop; see the module docstring for the counting rules.
 
     ``draw="python-loop"``: the initial genotypes are drawn as the Python loop drew them
@@ -299,11 +316,36 @@ def run_evolution(config: RunConfig, seed: int, progress: ProgressFn | None = No
     population = None
     if draw == "python-loop":  # drawn first, as OnePlusLambda's first ask draws them
         population = [Genome.random_python_loop(config.spec(), rng) for _ in range(config.initial)]
-    out = run_search(Genotypes(config.spec(), config.mutation()), sim, config.goal, config.max_evals, start, rng,
-                     start_rng, config.skip_identical, config.offspring, config.initial,
-                     random_search=random_search, seed=seed, progress=progress, population=population)  # fmt: skip
-    return _result(config, sim, seed, start, out.evaluations, out.performed, out.best_fitness, out.best,
-                   out.generations, out.history, t0, out.decisions)  # fmt: skip
+    out = run_search(
+        Genotypes(config.spec(), config.mutation()),
+        sim,
+        config.goal,
+        config.max_evals,
+        start,
+        rng,
+        start_rng,
+        config.skip_identical,
+        config.offspring,
+        config.initial,
+        random_search=random_search,
+        seed=seed,
+        progress=progress,
+        population=population,
+    )
+    return _result(
+        config,
+        sim,
+        seed,
+        start,
+        out.evaluations,
+        out.performed,
+        out.best_fitness,
+        out.best,
+        out.generations,
+        out.history,
+        t0,
+        out.decisions,
+    )
 
 
 def run_evolution_reference(config: RunConfig, seed: int, draw: str = "compiled") -> RunResult:
@@ -330,24 +372,54 @@ def run_evolution_reference(config: RunConfig, seed: int, draw: str = "compiled"
         optimizer = OnePlusLambda(random_genome, config.mutation(), rng, config.offspring, config.initial)
     skip = config.skip_identical and not per_eval and config.method == "cgpann"
     counting = CountingBackend(sim)
-    counted, performed, best, best_genome, history = search(optimizer, counting, config.goal, config.max_evals, start,
-                                                            start_rng, skip, seed)  # fmt: skip
-    return _result(config, sim, seed, start, counted, performed, best, best_genome, optimizer.generation, history,
-                   t0, counting.decisions)  # fmt: skip
+    counted, performed, best, best_genome, history = search(
+        optimizer, counting, config.goal, config.max_evals, start, start_rng, skip, seed
+    )
+    return _result(
+        config,
+        sim,
+        seed,
+        start,
+        counted,
+        performed,
+        best,
+        best_genome,
+        optimizer.generation,
+        history,
+        t0,
+        counting.decisions,
+    )
 
 
-def _result(config: RunConfig, sim: Backend, seed: int, start: np.ndarray | None, counted: int, performed: int,
-            best: int, best_genome: Genome, generations: int, history: list[list[int]], t0: float,
-            decisions: int | None = None) -> RunResult:  # fmt: skip
+def _result(
+    config: RunConfig,
+    sim: Backend,
+    seed: int,
+    start: np.ndarray | None,
+    counted: int,
+    performed: int,
+    best: int,
+    best_genome: Genome,
+    generations: int,
+    history: list[list[int]],
+    t0: float,
+    decisions: int | None = None,
+) -> RunResult:
     champion = best_genome.copy()
     champion.meta = champion_meta(sim, config, start, seed, best, counted, performed)
     return RunResult(
-        seed=int(seed), success=bool(best >= config.goal), evaluations=int(counted),
-        evaluations_performed=int(performed), generations=int(generations), best_fitness=int(best),
+        seed=int(seed),
+        success=bool(best >= config.goal),
+        evaluations=int(counted),
+        evaluations_performed=int(performed),
+        generations=int(generations),
+        best_fitness=int(best),
         start_state=None if start is None else [float(v) for v in start],
-        history=history, wall_time=time.perf_counter() - t0, champion=champion,
+        history=history,
+        wall_time=time.perf_counter() - t0,
+        champion=champion,
         decisions=None if decisions is None else int(decisions),
-    )  # fmt: skip
+    )
 
 
 _progress_queue = None

@@ -18,8 +18,16 @@ import numpy as np
 FUNCTION_NAMES = ("sigmoid", "tanh")  # CGPANN's node functions (the function gene's choices)
 SIGMOID, TANH = 0, 1
 # neat-python 2.0.0's activations, under their neat names prefixed "neat-".
-NEAT_FUNCTION_NAMES = ("neat-sigmoid", "neat-tanh", "neat-identity", "neat-relu", "neat-clamped", "neat-sin",
-                       "neat-gauss", "neat-abs")  # fmt: skip
+NEAT_FUNCTION_NAMES = (
+    "neat-sigmoid",
+    "neat-tanh",
+    "neat-identity",
+    "neat-relu",
+    "neat-clamped",
+    "neat-sin",
+    "neat-gauss",
+    "neat-abs",
+)
 ALL_FUNCTION_NAMES = FUNCTION_NAMES + NEAT_FUNCTION_NAMES
 NEAT_SIGMOID, NEAT_TANH, NEAT_IDENTITY, NEAT_RELU, NEAT_CLAMPED, NEAT_SIN, NEAT_GAUSS, NEAT_ABS = range(2, 10)
 

@@ -27,12 +27,22 @@ PAPER_MEAN = 532  # paper: average over 28 evolved genotypes
 def generalization(genome, sim: Backend, steps: int = STEPS) -> dict:
     """How many of the 625 Gruau start states the genome balances for ``steps`` decisions."""
     survived = sim.evaluate(genome.network(), gruau_starts(), steps)
-    return {"successes": int(np.sum(survived >= steps)), "total": len(survived), "steps": steps,
-            "physics": sim.describe(), "task": sim.task.as_dict()}  # fmt: skip
+    return {
+        "successes": int(np.sum(survived >= steps)),
+        "total": len(survived),
+        "steps": steps,
+        "physics": sim.describe(),
+        "task": sim.task.as_dict(),
+    }
 
 
-def backend_of(genome, backend: str | None = None, integrator: str | None = None,
-               task: Task | None = None, model: str | None = None) -> Backend:  # fmt: skip
+def backend_of(
+    genome,
+    backend: str | None = None,
+    integrator: str | None = None,
+    task: Task | None = None,
+    model: str | None = None,
+) -> Backend:
     """The backend and task a champion was evolved on, unless overridden (``model``: an MJCF file for mujoco)."""
     phys = genome.meta.get("physics") or {}
     name = backend or phys.get("backend", "analytic")
@@ -73,8 +83,10 @@ def main(argv: list[str] | None = None) -> int:
         print(json.dumps(res, indent=1))
     else:
         p = res["physics"]
-        print(f"{args.champion}: balanced {res['successes']} of {res['total']} start states for {res['steps']} "
-              f"decisions on {p['backend']}/{p['integrator']} (pass mark {PASS_MARK}; paper mean {PAPER_MEAN})")  # fmt: skip
+        print(
+            f"{args.champion}: balanced {res['successes']} of {res['total']} start states for {res['steps']} "
+            f"decisions on {p['backend']}/{p['integrator']} (pass mark {PASS_MARK}; paper mean {PAPER_MEAN})"
+        )
     return 0
 
 

@@ -42,9 +42,19 @@ class GenomeError(ValueError):
 # naming the field, never silently converted ("5" -> 5, true -> 1, 11.7 -> 11).
 def _json_text(value: object) -> str:
     """A value as JSON spells it, with its JSON type: '"5" (a string)', 'true (a boolean)'."""
-    kind = ("a boolean" if isinstance(value, bool) else "a string" if isinstance(value, str)
-            else "null" if value is None else "a list" if isinstance(value, list)
-            else "an object" if isinstance(value, dict) else "a number")  # fmt: skip
+    kind = (
+        "a boolean"
+        if isinstance(value, bool)
+        else "a string"
+        if isinstance(value, str)
+        else "null"
+        if value is None
+        else "a list"
+        if isinstance(value, list)
+        else "an object"
+        if isinstance(value, dict)
+        else "a number"
+    )
     try:
         text = json.dumps(value)
     except (TypeError, ValueError):
@@ -72,8 +82,9 @@ def json_real(value: object, field: str, error: type[ValueError] = GenomeError) 
     raise error(f"{field} must be a number; got {_json_text(value)}")
 
 
-def json_list(value: object, field: str, length: int | None = None, length_name: str = "",
-              error: type[ValueError] = GenomeError) -> list:  # fmt: skip
+def json_list(
+    value: object, field: str, length: int | None = None, length_name: str = "", error: type[ValueError] = GenomeError
+) -> list:
     """``value`` if it is a JSON list (of ``length`` items when given); else raise naming field."""
     if not isinstance(value, list):
         raise error(f"{field} must be a list; got {_json_text(value)}")
@@ -221,8 +232,15 @@ class Genome:
 
     def copy(self) -> Genome:
         """A deep copy (meta copied shallowly)."""
-        return Genome(self.spec, self.connections.copy(), self.weights.copy(), self.switches.copy(),
-                      self.functions.copy(), self.outputs.copy(), dict(self.meta))  # fmt: skip
+        return Genome(
+            self.spec,
+            self.connections.copy(),
+            self.weights.copy(),
+            self.switches.copy(),
+            self.functions.copy(),
+            self.outputs.copy(),
+            dict(self.meta),
+        )
 
     def active_nodes(self) -> np.ndarray:
         """Indices (0-based, not ids) of the nodes reachable from the outputs, ascending."""
@@ -231,18 +249,22 @@ class Genome:
     def network(self) -> Network:
         """Decode to the network of active neurons, in evaluation order."""
         n_in = self.spec.n_inputs
-        fns, fan_in, sources, weights, outs = _compile(self.connections, self.switches, self.weights,
-                                                       self.functions, self.outputs, n_in,
-                                                       self.spec.function_ids)  # fmt: skip
+        fns, fan_in, sources, weights, outs = _compile(
+            self.connections, self.switches, self.weights, self.functions, self.outputs, n_in, self.spec.function_ids
+        )
         return Network(n_in, fns, fan_in, sources, weights, outs, check=False)
 
     def validate(self) -> None:
         """Raise GenomeError naming the first gene that breaks the spec's rules."""
         s = self.spec
         n, a = s.n_nodes, s.arity
-        for name, arr, shape in (("connections", self.connections, (n, a)), ("weights", self.weights, (n, a)),
-                                 ("switches", self.switches, (n, a)), ("functions", self.functions, (n,)),
-                                 ("outputs", self.outputs, (s.outputs,))):  # fmt: skip
+        for name, arr, shape in (
+            ("connections", self.connections, (n, a)),
+            ("weights", self.weights, (n, a)),
+            ("switches", self.switches, (n, a)),
+            ("functions", self.functions, (n,)),
+            ("outputs", self.outputs, (s.outputs,)),
+        ):
             if np.shape(arr) != shape:
                 raise GenomeError(f"{name} has shape {np.shape(arr)}, expected {shape}")
         cols = s.node_column(np.arange(n))[:, None]
@@ -265,8 +287,9 @@ class Genome:
             raise GenomeError(f"node {s.n_inputs + k} weight {c} is {float(self.weights[k, c])!r}, outside [-1, 1]")
         if np.any((self.functions < 0) | (self.functions >= s.n_functions)):
             k = int(np.argmax((self.functions < 0) | (self.functions >= s.n_functions)))
-            raise GenomeError(f"node {s.n_inputs + k} function gene {int(self.functions[k])} is outside "
-                              f"[0, {s.n_functions})")  # fmt: skip
+            raise GenomeError(
+                f"node {s.n_inputs + k} function gene {int(self.functions[k])} is outside [0, {s.n_functions})"
+            )
         if np.any((self.outputs < 0) | (self.outputs >= s.n_inputs + n)):
             i = int(np.argmax((self.outputs < 0) | (self.outputs >= s.n_inputs + n)))
             raise GenomeError(f"output {i} points to {int(self.outputs[i])}, outside the ids [0, {s.n_inputs + n})")
@@ -284,12 +307,14 @@ class Genome:
         """
         s = self.spec
         nodes = [
-            {"function": s.functions[int(self.functions[k])],
-             "inputs": [int(v) for v in self.connections[k]],
-             "weights": [float(v) for v in self.weights[k]],
-             "switches": [int(v) for v in self.switches[k]]}
+            {
+                "function": s.functions[int(self.functions[k])],
+                "inputs": [int(v) for v in self.connections[k]],
+                "weights": [float(v) for v in self.weights[k]],
+                "switches": [int(v) for v in self.switches[k]],
+            }
             for k in range(s.n_nodes)
-        ]  # fmt: skip
+        ]
         doc = {
             "format": FORMAT,
             "n_inputs": s.n_inputs,
@@ -337,11 +362,15 @@ class Genome:
         if not fnames or len(set(fnames)) != len(fnames):
             raise GenomeError(f"functions must list distinct node functions; got {fnames}")
         lb = doc["levels_back"]
-        spec = GenomeSpec(rows=json_int(doc["rows"], "rows"), cols=json_int(doc["cols"], "cols"),
-                          arity=json_int(doc["arity"], "arity"), n_inputs=json_int(doc["n_inputs"], "n_inputs"),
-                          outputs=len(json_list(doc["outputs"], "outputs")),
-                          levels_back=None if lb is None else json_int(lb, "levels_back (an integer or null)"),
-                          functions=tuple(fnames))  # fmt: skip
+        spec = GenomeSpec(
+            rows=json_int(doc["rows"], "rows"),
+            cols=json_int(doc["cols"], "cols"),
+            arity=json_int(doc["arity"], "arity"),
+            n_inputs=json_int(doc["n_inputs"], "n_inputs"),
+            outputs=len(json_list(doc["outputs"], "outputs")),
+            levels_back=None if lb is None else json_int(lb, "levels_back (an integer or null)"),
+            functions=tuple(fnames),
+        )
         nodes = json_list(doc["nodes"], "nodes")
         if len(nodes) != spec.n_nodes:
             raise GenomeError(f"{len(nodes)} nodes, expected rows x cols = {spec.n_nodes}")
@@ -367,8 +396,9 @@ class Genome:
                 if sws[c] not in (0, 1) or isinstance(sws[c], float):
                     raise GenomeError(f"{tag} switches[{c}] must be 0 or 1; got {_json_text(sws[c])}")
                 switches[k, c] = bool(sws[c])
-        outputs = np.array([json_int(v, f"outputs[{i}] (a node or input id)") for i, v in enumerate(doc["outputs"])],
-                           dtype=np.int64)  # fmt: skip
+        outputs = np.array(
+            [json_int(v, f"outputs[{i}] (a node or input id)") for i, v in enumerate(doc["outputs"])], dtype=np.int64
+        )
         meta = {k: v for k, v in doc.items() if k not in (*required, "format", "input_names", "decision")}
         try:
             task_of_champion(meta)  # the recorded task (or the legacy fields it is read from) must be valid
@@ -491,8 +521,9 @@ def gene_table(spec: GenomeSpec) -> np.ndarray:
     t[: n * per, GENE_NODE] = k
     t[: n * per, GENE_INPUT] = np.where(kind == FUNCTION, 0, pos % a)
     t[: n * per, GENE_FIRST] = spec.first_source_node(col)
-    t[: n * per, GENE_CHOICES] = np.where(kind == CONNECTION, spec.n_sources(col), np.where(kind == FUNCTION,
-                                          spec.n_functions, 2))  # fmt: skip
+    t[: n * per, GENE_CHOICES] = np.where(
+        kind == CONNECTION, spec.n_sources(col), np.where(kind == FUNCTION, spec.n_functions, 2)
+    )
     t[n * per :, GENE_KIND] = OUTPUT
     t[n * per :, GENE_NODE] = np.arange(spec.outputs)
     t[n * per :, GENE_CHOICES] = spec.n_inputs + n

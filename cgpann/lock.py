@@ -40,8 +40,9 @@ def pid_alive(pid: int) -> bool:
 def describe_holder(info: dict) -> str:
     """'pid 123 on host h, since <time>: <command>' for a lock file's contents."""
     cmd = " ".join(info.get("command") or [])
-    return (f"pid {info.get('pid')} on host {info.get('host')}, since {info.get('started_at')}"
-            + (f": {cmd}" if cmd else ""))  # fmt: skip
+    return f"pid {info.get('pid')} on host {info.get('host')}, since {info.get('started_at')}" + (
+        f": {cmd}" if cmd else ""
+    )
 
 
 class FolderLock:
@@ -75,8 +76,11 @@ class FolderLock:
                     os.close(fd)
                     raise
                 info = self._read()  # no flock here: judge the recorded owner by its pid
-                if info.get("host") == platform.node() and info.get("pid") not in (None, os.getpid()) \
-                        and pid_alive(int(info["pid"])):  # fmt: skip
+                if (
+                    info.get("host") == platform.node()
+                    and info.get("pid") not in (None, os.getpid())
+                    and pid_alive(int(info["pid"]))
+                ):
                     os.close(fd)
                     raise LockHeld(
                         f"{self.path.parent} is in use by another process ({describe_holder(info)})"
@@ -90,8 +94,12 @@ class FolderLock:
             os.close(fd)
         previous = self._read()
         self.stale = previous if previous.get("pid") is not None else None
-        record = {"pid": os.getpid(), "host": platform.node(), "started_at": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
-                  "command": list(sys.orig_argv)}  # fmt: skip
+        record = {
+            "pid": os.getpid(),
+            "host": platform.node(),
+            "started_at": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+            "command": list(sys.orig_argv),
+        }
         os.ftruncate(fd, 0)
         os.pwrite(fd, json.dumps(record).encode(), 0)
         os.fsync(fd)

@@ -81,8 +81,18 @@ def mutate_genes(genome: Genome, genes: np.ndarray, rng: np.random.Generator) ->
     """Change the given gene indices of genome in place (see the module docstring)."""
     s = genome.spec
     genes = np.asarray(genes, dtype=np.int64)
-    change_genes(genome.connections, genome.weights, genome.switches, genome.functions, genome.outputs,
-                 gene_table(s), genes, len(genes), rng.random(len(genes)), s.n_inputs)  # fmt: skip
+    change_genes(
+        genome.connections,
+        genome.weights,
+        genome.switches,
+        genome.functions,
+        genome.outputs,
+        gene_table(s),
+        genes,
+        len(genes),
+        rng.random(len(genes)),
+        s.n_inputs,
+    )
 
 
 def _de_bruijn_table() -> np.ndarray:

@@ -85,8 +85,17 @@ class Network:
     def key(self) -> bytes:
         """Bytes that are equal exactly when two networks compute the same thing."""
         used = np.arange(self.sources.shape[1])[None, :] < self.fan_in[:, None]
-        parts = (np.int64(self.n_inputs), self.functions, self.fan_in, self.outputs,
-                 self.sources[used], self.weights[used], self.biases, self.responses, self._omap)  # fmt: skip
+        parts = (
+            np.int64(self.n_inputs),
+            self.functions,
+            self.fan_in,
+            self.outputs,
+            self.sources[used],
+            self.weights[used],
+            self.biases,
+            self.responses,
+            self._omap,
+        )
         return b"|".join(np.ascontiguousarray(p).tobytes() for p in parts)
 
     def arrays(self) -> NetArrays:

@@ -14,20 +14,52 @@ from __future__ import annotations
 from cgpann.task import Task, make_task
 
 PRESETS = ("paper", "tuned")
-PAPER_OPTIONS = {"rows": 15, "cols": 15, "levels_back": None, "arity": 6, "outputs": 4,
-                 "functions": ["sigmoid", "tanh"], "mutation_mode": "count", "mutation_rate": 0.1}  # fmt: skip
+PAPER_OPTIONS = {
+    "rows": 15,
+    "cols": 15,
+    "levels_back": None,
+    "arity": 6,
+    "outputs": 4,
+    "functions": ["sigmoid", "tanh"],
+    "mutation_mode": "count",
+    "mutation_rate": 0.1,
+}
 
 # The sweep's tuned settings per context (results/sweep/report.json, "tuned"); held-out results in
 # results/sweep/report.md (50 fresh seeds, budget 100,000: paper-zero 48/50 vs the paper settings' 22/50,
 # paper-random 8/50 vs 1/50, the paper task from the canonical start 46/50 vs 15/50, canonical 35/50 vs 0/50).
 TUNED: dict[str, dict] = {
-    "paper-zero": {"rows": 5, "cols": 5, "levels_back": None, "arity": 5, "outputs": 1, "functions": ["tanh"],
-                   "mutation_mode": "probability", "mutation_rate": 0.03},
-    "paper-random": {"rows": 15, "cols": 15, "levels_back": None, "arity": 3, "outputs": 1, "functions": ["tanh"],
-                     "mutation_mode": "probability", "mutation_rate": 0.01},
-    "canonical": {"rows": 5, "cols": 5, "levels_back": None, "arity": 6, "outputs": 1, "functions": ["tanh"],
-                  "mutation_mode": "probability", "mutation_rate": 0.1},
-}  # fmt: skip
+    "paper-zero": {
+        "rows": 5,
+        "cols": 5,
+        "levels_back": None,
+        "arity": 5,
+        "outputs": 1,
+        "functions": ["tanh"],
+        "mutation_mode": "probability",
+        "mutation_rate": 0.03,
+    },
+    "paper-random": {
+        "rows": 15,
+        "cols": 15,
+        "levels_back": None,
+        "arity": 3,
+        "outputs": 1,
+        "functions": ["tanh"],
+        "mutation_mode": "probability",
+        "mutation_rate": 0.01,
+    },
+    "canonical": {
+        "rows": 5,
+        "cols": 5,
+        "levels_back": None,
+        "arity": 6,
+        "outputs": 1,
+        "functions": ["tanh"],
+        "mutation_mode": "probability",
+        "mutation_rate": 0.1,
+    },
+}
 
 # Which tuned context serves a task and start: (task preset, init, init_draw) -> context.
 CONTEXT_OF = {
@@ -60,6 +92,8 @@ def preset_options(preset: str, task: Task) -> dict:
     ctx = task_context(task)
     if ctx is None or ctx not in TUNED:
         served = ", ".join(f"--task {n} --init {i}" for n, i, _ in CONTEXT_OF)
-        raise PresetError(f"no tuned CGPANN setting for this task and start ({task.describe()}, {task.init} start); "
-                          f"tuned settings exist for: {served}")  # fmt: skip
+        raise PresetError(
+            f"no tuned CGPANN setting for this task and start ({task.describe()}, {task.init} start); "
+            f"tuned settings exist for: {served}"
+        )
     return dict(TUNED[ctx])

@@ -101,10 +101,24 @@ COLORS = {
 # one colour per physics backend, for its cart and its curves wherever two are compared
 BACKEND_COLORS = {"analytic": (70, 140, 255), "mujoco": (245, 100, 190)}
 # distinct colours for runs (evolution progress), cycled
-RUN_COLORS = [(31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 103, 189), (140, 86, 75),
-              (227, 119, 194), (188, 189, 34), (23, 190, 207), (127, 127, 127)]  # fmt: skip
-SERIES = {"x": "cart position x (m)", "theta1": "long pole angle theta1 (rad)",
-          "theta2": "short pole angle theta2 (rad)", "force": "force (N)"}  # fmt: skip
+RUN_COLORS = [
+    (31, 119, 180),
+    (255, 127, 14),
+    (44, 160, 44),
+    (214, 39, 40),
+    (148, 103, 189),
+    (140, 86, 75),
+    (227, 119, 194),
+    (188, 189, 34),
+    (23, 190, 207),
+    (127, 127, 127),
+]
+SERIES = {
+    "x": "cart position x (m)",
+    "theta1": "long pole angle theta1 (rad)",
+    "theta2": "short pole angle theta2 (rad)",
+    "force": "force (N)",
+}
 STATE_COLUMN = {"x": 0, "theta1": 2, "theta2": 4}
 BACKEND_NAMES = {"analytic": "analytic", "mujoco": "MuJoCo"}
 
@@ -267,9 +281,12 @@ def run_color(label: str, index: int | None = None) -> tuple[int, int, int]:
 
 
 def log_progress(
-    rec: rr.RecordingStream, run_label: str, history: Sequence[Sequence[float]], end: int | None = None,
+    rec: rr.RecordingStream,
+    run_label: str,
+    history: Sequence[Sequence[float]],
+    end: int | None = None,
     color: Sequence[int] | None = None,
-) -> None:  # fmt: skip
+) -> None:
     """Parent fitness against evaluations for one run, as a step series at ``progress/RUN_LABEL``.
 
     The series is on the ``evaluations`` timeline (for tools and the timeline view); the
@@ -282,8 +299,11 @@ def log_progress(
     color = tuple(color or run_color(str(run_label)))
     path = f"progress/{rr.escape_entity_path_part(str(run_label))}"
     rec.log(path, rr.SeriesLines(names=str(run_label), colors=[color], interpolation_mode="StepAfter"), static=True)
-    rec.send_columns(path, indexes=[rr.TimeColumn("evaluations", sequence=h[:, 0].astype(np.int64))],
-                     columns=rr.Scalars.columns(scalars=h[:, 1]))  # fmt: skip
+    rec.send_columns(
+        path,
+        indexes=[rr.TimeColumn("evaluations", sequence=h[:, 0].astype(np.int64))],
+        columns=rr.Scalars.columns(scalars=h[:, 1]),
+    )
 
 
 def nice_ticks(top: float, count: int = 4) -> list[float]:
@@ -421,11 +441,18 @@ def force_mode_of(forces: np.ndarray, magnitude: float = TASK.force) -> str:
 
 
 def log_trajectory(
-    rec: rr.RecordingStream, prefix: str, states: np.ndarray, forces: np.ndarray,
-    dt: float = TASK.decision_interval, label: str | None = None, colors: Mapping[str, Sequence[int]] | None = None,
-    force_mode: str | None = None, window: int = SHARE_WINDOW, force_magnitude: float = TASK.force,
+    rec: rr.RecordingStream,
+    prefix: str,
+    states: np.ndarray,
+    forces: np.ndarray,
+    dt: float = TASK.decision_interval,
+    label: str | None = None,
+    colors: Mapping[str, Sequence[int]] | None = None,
+    force_mode: str | None = None,
+    window: int = SHARE_WINDOW,
+    force_magnitude: float = TASK.force,
     width: float | None = None,
-) -> None:  # fmt: skip
+) -> None:
     """Cart position, both pole angles (T+1 rows), the force and its sliding summaries (T rows) as columns.
 
     Row t of ``PREFIX/trajectory/{x,theta1,theta2}`` is the state after t decisions;
@@ -445,8 +472,14 @@ def log_trajectory(
     if states.ndim != 2 or states.shape[1] != 6:
         raise ValueError(f"states must have shape (T+1, 6); got {states.shape}")
     label = label or prefix
-    col = {"x": COLORS["x"], "theta1": COLORS["pole1"], "theta2": COLORS["pole2"], "force": COLORS["force"],
-           "share": COLORS["share"], **(colors or {})}  # fmt: skip
+    col = {
+        "x": COLORS["x"],
+        "theta1": COLORS["pole1"],
+        "theta2": COLORS["pole2"],
+        "force": COLORS["force"],
+        "share": COLORS["share"],
+        **(colors or {}),
+    }
     widths = [float(width)] if width is not None else None
     for name, c in STATE_COLUMN.items():
         path = f"{prefix}/trajectory/{name}"
@@ -500,10 +533,16 @@ def _pole_quaternions(theta: np.ndarray) -> np.ndarray:
 
 
 def log_scene(
-    rec: rr.RecordingStream, prefix: str, states: np.ndarray, forces: np.ndarray | None = None,
-    dt: float = TASK.decision_interval, offset: Sequence[float] = (0.0, 0.0, 0.0),
-    cart_color: Sequence[int] | None = None, label: str | None = None, force_magnitude: float = TASK.force,
-) -> None:  # fmt: skip
+    rec: rr.RecordingStream,
+    prefix: str,
+    states: np.ndarray,
+    forces: np.ndarray | None = None,
+    dt: float = TASK.decision_interval,
+    offset: Sequence[float] = (0.0, 0.0, 0.0),
+    cart_color: Sequence[int] | None = None,
+    label: str | None = None,
+    force_magnitude: float = TASK.force,
+) -> None:
     """The track (static) and the cart and poles moving with ``states`` at ``PREFIX/scene``.
 
     ``offset`` shifts the whole scene (to put two backends' carts side by side);
@@ -560,17 +599,26 @@ def log_scene(
         pole = f"{cart}/pole{i + 1}"
         rec.log(pole, rr.Transform3D(translation=geo["hinges"][i]), static=True)
         rod = f"{pole}/rod"
-        rec.log(rod, rr.Capsules3D(lengths=[geo["pole_lengths"][i]], radii=[geo["pole_radii"][i]],
-                                   colors=[COLORS[f"pole{i + 1}"]]), static=True)  # fmt: skip
-        rec.send_columns(rod, indexes=_times(n, dt),
-                         columns=rr.Transform3D.columns(quaternion=_pole_quaternions(states[:, col])))  # fmt: skip
+        rec.log(
+            rod,
+            rr.Capsules3D(
+                lengths=[geo["pole_lengths"][i]], radii=[geo["pole_radii"][i]], colors=[COLORS[f"pole{i + 1}"]]
+            ),
+            static=True,
+        )
+        rec.send_columns(
+            rod, indexes=_times(n, dt), columns=rr.Transform3D.columns(quaternion=_pole_quaternions(states[:, col]))
+        )
     if forces is not None and len(forces):
         f = np.asarray(forces, dtype=np.float64).reshape(-1)
         vec = np.zeros((len(f), 3))
         vec[:, 0] = 0.3 * f / force_magnitude
         arrow = f"{cart}/force"
-        rec.log(arrow, rr.Arrows3D.from_fields(origins=[(0.0, 0.0, 0.0)], colors=[COLORS["force"]],
-                                               radii=[0.012]), static=True)  # fmt: skip
+        rec.log(
+            arrow,
+            rr.Arrows3D.from_fields(origins=[(0.0, 0.0, 0.0)], colors=[COLORS["force"]], radii=[0.012]),
+            static=True,
+        )
         rec.send_columns(arrow, indexes=_times(len(f), dt), columns=rr.Arrows3D.columns(vectors=vec))
 
 
@@ -645,16 +693,28 @@ def _graph_of(champion) -> tuple:
         s = champion.spec
         n_in = s.n_inputs
         active = [int(k) for k in champion.active_nodes()]
-        sources = {n_in + k: [(int(champion.connections[k, c]), float(champion.weights[k, c]))
-                              for c in range(s.arity) if champion.switches[k, c]] for k in active}  # fmt: skip
-        return n_in, sources, [int(o) for o in champion.outputs], lambda nid: s.functions[
-            int(champion.functions[nid - n_in])]  # fmt: skip
+        sources = {
+            n_in + k: [
+                (int(champion.connections[k, c]), float(champion.weights[k, c]))
+                for c in range(s.arity)
+                if champion.switches[k, c]
+            ]
+            for k in active
+        }
+        return (
+            n_in,
+            sources,
+            [int(o) for o in champion.outputs],
+            lambda nid: s.functions[int(champion.functions[nid - n_in])],
+        )
     from cgpann.functions import ALL_FUNCTION_NAMES
 
     net = champion.network()
     n_in = net.n_inputs
-    sources = {n_in + j: [(int(net.sources[j, c]), float(net.weights[j, c])) for c in range(int(net.fan_in[j]))]
-               for j in range(net.n_nodes)}  # fmt: skip
+    sources = {
+        n_in + j: [(int(net.sources[j, c]), float(net.weights[j, c])) for c in range(int(net.fan_in[j]))]
+        for j in range(net.n_nodes)
+    }
     return n_in, sources, [int(o) for o in net.outputs], lambda nid: ALL_FUNCTION_NAMES[int(net.functions[nid - n_in])]
 
 
@@ -685,8 +745,10 @@ def network_layout(genome: Genome) -> tuple[list[dict], list[dict]]:
     slot = {i: (i * (tallest - 1) / (n_in - 1) if n_in > 1 else centre) for i in range(n_in)}
     layers: list[list[int]] = [list(range(n_in))]
     for d in range(1, out_layer):
-        layer = sorted(members[d], key=lambda nid: (
-            np.mean([slot[src] for src, _ in sources[nid]]) if sources[nid] else centre, nid))  # fmt: skip
+        layer = sorted(
+            members[d],
+            key=lambda nid: (np.mean([slot[src] for src, _ in sources[nid]]) if sources[nid] else centre, nid),
+        )
         for j, nid in enumerate(layer):
             slot[nid] = centre + j - (len(layer) - 1) / 2.0
         layers.append(layer)
@@ -695,8 +757,19 @@ def network_layout(genome: Genome) -> tuple[list[dict], list[dict]]:
     ids: dict[int, str] = {}
 
     def add(node_id: str, label: str, kind: str, column: int, row: float, **extra) -> None:
-        nodes.append({"id": node_id, "label": label, "kind": kind, "function": None, "used": True,
-                      "column": column, "row": row, "position": (column * dx, row), **extra})  # fmt: skip
+        nodes.append(
+            {
+                "id": node_id,
+                "label": label,
+                "kind": kind,
+                "function": None,
+                "used": True,
+                "column": column,
+                "row": row,
+                "position": (column * dx, row),
+                **extra,
+            }
+        )
 
     for i in range(n_in):
         ids[i] = f"in{i}"
@@ -791,8 +864,9 @@ def log_network(rec: rr.RecordingStream, prefix: str, genome: Genome, task: Task
         ),
         static=True,
     )
-    rec.log(f"{base}/graph", rr.GraphEdges([(e["source"], e["target"]) for e in edges], graph_type="directed"),
-            static=True)  # fmt: skip
+    rec.log(
+        f"{base}/graph", rr.GraphEdges([(e["source"], e["target"]) for e in edges], graph_type="directed"), static=True
+    )
     conn = [e for e in edges if e["kind"] == "connection"]
     if conn:
         a = np.array([pos[e["source"]] for e in conn])
@@ -802,12 +876,19 @@ def log_network(rec: rr.RecordingStream, prefix: str, genome: Genome, task: Task
         normal = np.column_stack((-d[:, 1], d[:, 0])) / length
         side = np.asarray(edge_offsets(conn))[:, None] * normal
         gap = 0.2 / length  # start and stop short of the nodes (and their labels)
-        rec.log(f"{base}/weights/edges", rr.Arrows2D(
-            origins=a + d * gap + side, vectors=d * (1.0 - 2.0 * gap),
-            colors=[(*COLORS["positive" if e["weight"] >= 0 else "negative"], 210) for e in conn],
-            radii=[edge_radius(e["weight"]) for e in conn],
-            labels=[f"{e['weight']:+.3f}" for e in conn], show_labels=False, draw_order=1.0,
-        ), static=True)  # fmt: skip
+        rec.log(
+            f"{base}/weights/edges",
+            rr.Arrows2D(
+                origins=a + d * gap + side,
+                vectors=d * (1.0 - 2.0 * gap),
+                colors=[(*COLORS["positive" if e["weight"] >= 0 else "negative"], 210) for e in conn],
+                radii=[edge_radius(e["weight"]) for e in conn],
+                labels=[f"{e['weight']:+.3f}" for e in conn],
+                show_labels=False,
+                draw_order=1.0,
+            ),
+            static=True,
+        )
     wires = [e for e in edges if e["kind"] != "connection"]
     rec.log(
         f"{base}/weights/wires",
@@ -836,8 +917,11 @@ def log_network(rec: rr.RecordingStream, prefix: str, genome: Genome, task: Task
     n_neurons = sum(n["kind"] == "neuron" for n in nodes)
     n_out = sum(n["kind"] == "output" for n in nodes)
     if isinstance(genome, Genome):
-        head = [f"### Active network: {n_neurons} of {genome.spec.n_nodes} neurons, {plural(genome.spec.outputs, 'output')}",
-                "", f"{genome.spec.rows}x{genome.spec.cols} grid, "]  # fmt: skip
+        head = [
+            f"### Active network: {n_neurons} of {genome.spec.n_nodes} neurons, {plural(genome.spec.outputs, 'output')}",
+            "",
+            f"{genome.spec.rows}x{genome.spec.cols} grid, ",
+        ]
         u = "u = mean(outputs)"
     else:
         method = getattr(genome, "method", None) or meta.get("config", {}).get("method", "?")
@@ -848,14 +932,21 @@ def log_network(rec: rr.RecordingStream, prefix: str, genome: Genome, task: Task
             if (a, b) == (1.0, 0.0)
             else f"u = {a:g} mean(outputs) {'+' if b >= 0 else '-'} {abs(b):g}"
         )
-    lines = [*head[:-1], head[-1] + f"fitness {meta.get('fitness', '?')}, "
-             f"seed {meta.get('seed', '?')}, evolved on {meta.get('physics', {}).get('backend', '?')}", "",
-             f"Task: {task.describe()}; {u}; {task.decision_rule()}", "",
-             "Arrows: blue = positive weight, red = negative, width grows with log(1 + |weight|) "
-             "(|w| = 1: 1.6 pt, 2.4: 2.5 pt, 28 and more: 6 pt); two connections between the same "
-             "two nodes are drawn side by side. Inputs on the left, neurons by depth, outputs and the "
-             "force on the right.", "",
-             "| from | to | weight |", "|---|---|---|"]  # fmt: skip
+    lines = [
+        *head[:-1],
+        head[-1] + f"fitness {meta.get('fitness', '?')}, "
+        f"seed {meta.get('seed', '?')}, evolved on {meta.get('physics', {}).get('backend', '?')}",
+        "",
+        f"Task: {task.describe()}; {u}; {task.decision_rule()}",
+        "",
+        "Arrows: blue = positive weight, red = negative, width grows with log(1 + |weight|) "
+        "(|w| = 1: 1.6 pt, 2.4: 2.5 pt, 28 and more: 6 pt); two connections between the same "
+        "two nodes are drawn side by side. Inputs on the left, neurons by depth, outputs and the "
+        "force on the right.",
+        "",
+        "| from | to | weight |",
+        "|---|---|---|",
+    ]
     lines += [f"| {label[e['source']]} | {label[e['target']]} | {e['weight']:+.4f} |" for e in conn]
     lines += [
         f"| {label[e['source']]} | {label[e['target']]} | (output gene) |" for e in edges if e["kind"] == "output"
@@ -876,11 +967,19 @@ def backend_label(backend) -> str:
 
 
 def log_champion(
-    rec: rr.RecordingStream, prefix: str, genome: Genome, backend, start: np.ndarray | None = None,
-    max_steps: int | None = None, offset: Sequence[float] = (0.0, 0.0, 0.0), label: str | None = None,
-    network: bool = True, colors: Mapping[str, Sequence[int]] | None = None, cart_color: Sequence[int] | None = None,
+    rec: rr.RecordingStream,
+    prefix: str,
+    genome: Genome,
+    backend,
+    start: np.ndarray | None = None,
+    max_steps: int | None = None,
+    offset: Sequence[float] = (0.0, 0.0, 0.0),
+    label: str | None = None,
+    network: bool = True,
+    colors: Mapping[str, Sequence[int]] | None = None,
+    cart_color: Sequence[int] | None = None,
     width: float | None = None,
-) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+) -> tuple[np.ndarray, np.ndarray]:
     """Simulate a champion (start: ``meta["start_state"]`` or zeros) and log trajectory, scene and network.
 
     The backend's task sets the force rule the recording shows; a run that stops before
@@ -906,8 +1005,16 @@ def log_champion(
         force_magnitude=task.force_magnitude,
         width=width,
     )
-    log_scene(rec, prefix, states, forces, offset=offset, cart_color=cart_color, label=label,
-              force_magnitude=task.force_magnitude)  # fmt: skip
+    log_scene(
+        rec,
+        prefix,
+        states,
+        forces,
+        offset=offset,
+        cart_color=cart_color,
+        label=label,
+        force_magnitude=task.force_magnitude,
+    )
     failure = failure_of(states, task, max_steps)
     if failure is not None:
         log_failure(rec, prefix, failure)
@@ -937,10 +1044,15 @@ def first_index(mask: np.ndarray) -> int | None:
 
 
 def log_difference(
-    rec: rr.RecordingStream, path: str, a: tuple[np.ndarray, np.ndarray], b: tuple[np.ndarray, np.ndarray],
-    names: tuple[str, str] = ("b", "a"), dt: float = TASK.decision_interval, window: int = SHARE_WINDOW,
+    rec: rr.RecordingStream,
+    path: str,
+    a: tuple[np.ndarray, np.ndarray],
+    b: tuple[np.ndarray, np.ndarray],
+    names: tuple[str, str] = ("b", "a"),
+    dt: float = TASK.decision_interval,
+    window: int = SHARE_WINDOW,
     marks: Mapping[str, int | None] | None = None,
-) -> int:  # fmt: skip
+) -> int:
     """Log b - a over the common length at ``PATH/{x,theta1,theta2,force}`` and where the forces differ; return rows.
 
     ``PATH/force_differs`` is the percentage of decisions among the last ``window`` whose
@@ -954,8 +1066,13 @@ def log_difference(
     for name, col in STATE_COLUMN.items():
         p = f"{path}/{name}"
         diff = sb[:n, col] - sa[:n, col]
-        rec.log(p, rr.SeriesLines(names=f"{name}: {names[0]} - {names[1]}", colors=[colors[name]],
-                                  aggregation_policy="MinMax"), static=True)  # fmt: skip
+        rec.log(
+            p,
+            rr.SeriesLines(
+                names=f"{name}: {names[0]} - {names[1]}", colors=[colors[name]], aggregation_policy="MinMax"
+            ),
+            static=True,
+        )
         rec.send_columns(p, indexes=_times(n, dt), columns=rr.Scalars.columns(scalars=diff))
         step = (marks or {}).get(name)
         if step is not None and step < n:
@@ -975,8 +1092,16 @@ def log_difference(
     m = min(len(fa), len(fb))
     if m:
         p = f"{path}/force"
-        rec.log(p, rr.SeriesLines(names=f"force: {names[0]} - {names[1]}", colors=[COLORS["force"]],
-                                  interpolation_mode="StepAfter", aggregation_policy="MinMax"), static=True)  # fmt: skip
+        rec.log(
+            p,
+            rr.SeriesLines(
+                names=f"force: {names[0]} - {names[1]}",
+                colors=[COLORS["force"]],
+                interpolation_mode="StepAfter",
+                aggregation_policy="MinMax",
+            ),
+            static=True,
+        )
         rec.send_columns(p, indexes=_times(m, dt), columns=rr.Scalars.columns(scalars=fb[:m] - fa[:m]))
         differs = force_differences(fa, fb)["any"]
         p = f"{path}/force_differs"
@@ -1052,8 +1177,10 @@ def _time_axis(window: int | None):
     if window is None:
         rng = rr.TimeRange(start=rrb.TimeRangeBoundary.infinite(), end=rrb.TimeRangeBoundary.infinite())
     else:
-        rng = rr.TimeRange(start=rrb.TimeRangeBoundary.cursor_relative(seq=-window),
-                           end=rrb.TimeRangeBoundary.cursor_relative(seq=window))  # fmt: skip
+        rng = rr.TimeRange(
+            start=rrb.TimeRangeBoundary.cursor_relative(seq=-window),
+            end=rrb.TimeRangeBoundary.cursor_relative(seq=window),
+        )
     return rrb.TimeAxis(view_range=rng, link="Independent")
 
 
@@ -1149,10 +1276,15 @@ class _Layout:
             self.series(f"x (m){part}", [f"{path}/x", f"{path}/x/mark"], window=None),
             self.series("long pole theta1 (rad)", [f"{path}/theta1", f"{path}/theta1/mark"], window=None),
             self.series("short pole theta2 (rad)", [f"{path}/theta2", f"{path}/theta2/mark"], window=None),
-            self.series(f"% of forces differing, last {SHARE_WINDOW * TASK.decision_interval:g} s (x: first)",
-                        [f"{path}/force_differs", f"{path}/force_differs/first"], (-5.0, 115.0), window=None),
-            grid_columns=2, name="MuJoCo - analytic, whole run",
-        )  # fmt: skip
+            self.series(
+                f"% of forces differing, last {SHARE_WINDOW * TASK.decision_interval:g} s (x: first)",
+                [f"{path}/force_differs", f"{path}/force_differs/first"],
+                (-5.0, 115.0),
+                window=None,
+            ),
+            grid_columns=2,
+            name="MuJoCo - analytic, whole run",
+        )
 
 
 # camera in the cart's own frame (the view's origin is the cart, so it follows it): in front, a little to the
@@ -1173,8 +1305,12 @@ def _scene_view(prefix: str, name: str) -> rrb.Spatial3DView:
 
 def _network_view(prefix: str, name: str, bounds) -> rrb.Spatial2DView:
     (x0, x1), (y0, y1) = bounds
-    return rrb.Spatial2DView(name=name, origin=f"{prefix}/network/weights", background=(18, 18, 18),
-                             visual_bounds=rrb.VisualBounds2D(x_range=(x0, x1), y_range=(y0, y1)))  # fmt: skip
+    return rrb.Spatial2DView(
+        name=name,
+        origin=f"{prefix}/network/weights",
+        background=(18, 18, 18),
+        visual_bounds=rrb.VisualBounds2D(x_range=(x0, x1), y_range=(y0, y1)),
+    )
 
 
 def plural(n: int, noun: str) -> str:
@@ -1195,8 +1331,10 @@ def network_title(genome: Genome, who: str = "") -> str:
 
 def _network_pair(prefix: str, genome: Genome, name: str, horizontal: bool) -> rrb.Container:
     bounds = network_bounds(network_layout(genome)[0])
-    views = (_network_view(prefix, network_title(genome), bounds),
-             rrb.TextDocumentView(name="connections and weights", origin=f"{prefix}/network/summary"))  # fmt: skip
+    views = (
+        _network_view(prefix, network_title(genome), bounds),
+        rrb.TextDocumentView(name="connections and weights", origin=f"{prefix}/network/summary"),
+    )
     return rrb.Horizontal(*views, column_shares=[3, 1], name=name) if horizontal else rrb.Tabs(*views, name=name)
 
 
@@ -1240,17 +1378,20 @@ def champion_tab(
 
 
 def comparison_tabs(
-    prefixes: Sequence[str], genome: Genome | None, labels: Mapping[str, str], difference: str | None = None,
-    network: str = "network", layout: _Layout | None = None, threshold: float | None = None,
-) -> list:  # fmt: skip
+    prefixes: Sequence[str],
+    genome: Genome | None,
+    labels: Mapping[str, str],
+    difference: str | None = None,
+    network: str = "network",
+    layout: _Layout | None = None,
+    threshold: float | None = None,
+) -> list:
     """Several backends running one genome: their scenes stacked, overlaid series, the difference; one network."""
     layout = layout or _Layout(None, None)
-    scenes = rrb.Vertical(*[_scene_view(p, f"cart and poles: {labels.get(p, p)}") for p in prefixes],
-                          name="scenes")  # fmt: skip
+    scenes = rrb.Vertical(*[_scene_view(p, f"cart and poles: {labels.get(p, p)}") for p in prefixes], name="scenes")
     diff = layout.differences(difference, threshold) if difference else None
     names = " and ".join(labels.get(p, p).split(" (")[0] for p in prefixes) + layout.key
-    tabs = [rrb.Horizontal(scenes, _series_tabs(layout, prefixes, diff), column_shares=[1, 1],
-                           name=f"replay: {names}")]  # fmt: skip
+    tabs = [rrb.Horizontal(scenes, _series_tabs(layout, prefixes, diff), column_shares=[1, 1], name=f"replay: {names}")]
     if genome is not None:
         tabs.append(_network_pair(network, genome, "network", horizontal=True))
     return tabs
@@ -1279,17 +1420,30 @@ def progress_tab(runs: Sequence[str] = ()) -> rrb.Container:
         charts = rrb.Grid(*[chart(r, f"{r}: parent fitness against evaluations") for r in runs], name="every run")
     else:
         charts = chart("all", "parent fitness against evaluations, every run")
-    return rrb.Horizontal(charts, rrb.TextDocumentView(name="runs", origin="progress_summary"), column_shares=[3, 1],
-                          name="evolution progress")  # fmt: skip
+    return rrb.Horizontal(
+        charts,
+        rrb.TextDocumentView(name="runs", origin="progress_summary"),
+        column_shares=[3, 1],
+        name="evolution progress",
+    )
 
 
 def build_blueprint(
-    champions: Sequence[str], *, progress: bool = False, together: bool = False, difference: str | None = None,
-    genomes: Mapping[str, Genome] | None = None, labels: Mapping[str, str] | None = None,
-    network: str | None = None, runs: Sequence[str] = (), task: Task | None = None,
-    ranges: Mapping[str, float] | None = None, key: str = "", threshold: float | None = None,
+    champions: Sequence[str],
+    *,
+    progress: bool = False,
+    together: bool = False,
+    difference: str | None = None,
+    genomes: Mapping[str, Genome] | None = None,
+    labels: Mapping[str, str] | None = None,
+    network: str | None = None,
+    runs: Sequence[str] = (),
+    task: Task | None = None,
+    ranges: Mapping[str, float] | None = None,
+    key: str = "",
+    threshold: float | None = None,
     network_tab: bool = False,
-) -> rrb.Blueprint:  # fmt: skip
+) -> rrb.Blueprint:
     """A layout on the ``step`` timeline, every view showing its data when its tab opens.
 
     Per champion a tab: its 3D scene (a camera following the cart), its network
@@ -1321,9 +1475,11 @@ def build_blueprint(
         tabs.append(progress_tab(runs))
     root = tabs[0] if len(tabs) == 1 else rrb.Tabs(*tabs, name="cgpann")
     return rrb.Blueprint(
-        root, rrb.BlueprintPanel(state="collapsed"), rrb.SelectionPanel(state="collapsed"),
+        root,
+        rrb.BlueprintPanel(state="collapsed"),
+        rrb.SelectionPanel(state="collapsed"),
         rrb.TimePanel(timeline="step", fps=1.0 / TASK.decision_interval, state="collapsed"),
-    )  # fmt: skip
+    )
 
 
 def send_blueprint(rec: rr.RecordingStream, blueprint: rrb.Blueprint) -> None:
@@ -1388,11 +1544,18 @@ def log_crossval(results: dict, path: str | Path | None = None, rec: rr.Recordin
         for keys, arr in _walk_series(results, ()):
             ent = "crossval/" + "/".join(rr.escape_entity_path_part(k) for k in keys)
             rec.log(ent, rr.SeriesLines(names=".".join(keys)), static=True)
-            rec.send_columns(ent, indexes=[rr.TimeColumn("index", sequence=np.arange(len(arr)))],
-                             columns=rr.Scalars.columns(scalars=arr))  # fmt: skip
+            rec.send_columns(
+                ent,
+                indexes=[rr.TimeColumn("index", sequence=np.arange(len(arr)))],
+                columns=rr.Scalars.columns(scalars=arr),
+            )
             logged.append(ent)
-        send_blueprint(rec, rrb.Blueprint(rrb.TimeSeriesView(name="cross-validation curves", origin="crossval"),
-                                          rrb.TimePanel(timeline="index")))  # fmt: skip
+        send_blueprint(
+            rec,
+            rrb.Blueprint(
+                rrb.TimeSeriesView(name="cross-validation curves", origin="crossval"), rrb.TimePanel(timeline="index")
+            ),
+        )
     except BaseException:
         if own:
             discard(rec)
@@ -1488,22 +1651,33 @@ def read_blueprint(path: str | Path) -> dict:
                     arch = ent[len(ref) + 1 :]
                     props[arch] = {k.split(":", 1)[1]: v for k, v in fields.items()}
             contents = props.pop("ViewContents", {}).get("query", [])
-            return {"kind": "view", "class": c.get("ViewBlueprint:class_identifier"),
-                    "name": c.get("ViewBlueprint:display_name"), "origin": c.get("ViewBlueprint:space_origin"),
-                    "contents": contents if isinstance(contents, list) else [contents], "properties": props}  # fmt: skip
+            return {
+                "kind": "view",
+                "class": c.get("ViewBlueprint:class_identifier"),
+                "name": c.get("ViewBlueprint:display_name"),
+                "origin": c.get("ViewBlueprint:space_origin"),
+                "contents": contents if isinstance(contents, list) else [contents],
+                "properties": props,
+            }
         kids = c.get("ContainerBlueprint:contents") or []
         if isinstance(kids, str):  # a one-child container (single values are unwrapped above)
             kids = [kids]
-        return {"kind": _CONTAINER_KINDS.get(c.get("ContainerBlueprint:container_kind"), "?"),
-                "name": c.get("ContainerBlueprint:display_name"), "children": [node(k) for k in kids],
-                "active_tab": c.get("ContainerBlueprint:active_tab")}  # fmt: skip
+        return {
+            "kind": _CONTAINER_KINDS.get(c.get("ContainerBlueprint:container_kind"), "?"),
+            "name": c.get("ContainerBlueprint:display_name"),
+            "children": [node(k) for k in kids],
+            "active_tab": c.get("ContainerBlueprint:active_tab"),
+        }
 
     root = comp.get("viewport", {}).get("ViewportBlueprint:root_container")
     panels = {
         p: comp.get(p, {}).get("PanelBlueprint:state") for p in ("blueprint_panel", "selection_panel", "time_panel")
     }
-    return {"timeline": comp.get("time_panel", {}).get("TimePanelBlueprint:timeline"), "panels": panels,
-            "root": node(f"container/{uuid_path(root)}") if root is not None else None}  # fmt: skip
+    return {
+        "timeline": comp.get("time_panel", {}).get("TimePanelBlueprint:timeline"),
+        "panels": panels,
+        "root": node(f"container/{uuid_path(root)}") if root is not None else None,
+    }
 
 
 def blueprint_views(tree: dict) -> list[dict]:
@@ -1557,8 +1731,14 @@ class EvolutionLogger:
     the sinks for the report.
     """
 
-    def __init__(self, rec: rr.RecordingStream, backend, live: bool = False, path: str | Path | None = None,
-                 viewer: str | None = None) -> None:  # fmt: skip
+    def __init__(
+        self,
+        rec: rr.RecordingStream,
+        backend,
+        live: bool = False,
+        path: str | Path | None = None,
+        viewer: str | None = None,
+    ) -> None:
         self.rec, self.backend, self.live = rec, backend, live
         self.path, self.viewer = (Path(path) if path is not None else None), viewer
         self.prefixes: list[str] = []
@@ -1573,9 +1753,15 @@ class EvolutionLogger:
         self.seconds = 0.0  # time spent logging
 
     def _blueprint(self) -> rrb.Blueprint:
-        return build_blueprint(sorted(self.prefixes, key=_by_seed), progress=True, genomes=self.genomes,
-                               labels=self.labels, runs=sorted(self.run_labels, key=_by_seed),
-                               task=getattr(self.backend, "task", None), ranges=self.ranges)  # fmt: skip
+        return build_blueprint(
+            sorted(self.prefixes, key=_by_seed),
+            progress=True,
+            genomes=self.genomes,
+            labels=self.labels,
+            runs=sorted(self.run_labels, key=_by_seed),
+            task=getattr(self.backend, "task", None),
+            ranges=self.ranges,
+        )
 
     def run_finished(self, result) -> None:
         """Log one finished run (a cgpann.experiment.RunResult)."""
@@ -1608,8 +1794,9 @@ class EvolutionLogger:
             "it until the next improvement, every run on the same axes; green dot: the goal reached, "
             "red: the run stopped at --max-evals.",
         ]
-        self.rec.log("progress_summary", rr.TextDocument("\n".join(text), media_type=rr.MediaType.MARKDOWN),
-                     static=True)  # fmt: skip
+        self.rec.log(
+            "progress_summary", rr.TextDocument("\n".join(text), media_type=rr.MediaType.MARKDOWN), static=True
+        )
         if result.champion is not None:
             prefix = f"champions/{label}"
             states, _ = log_champion(self.rec, prefix, result.champion, self.backend, label=label)

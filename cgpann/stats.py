@@ -29,8 +29,11 @@ def summarize(evaluations: Sequence[int], successes: Sequence[bool]) -> dict:
     def block(v: np.ndarray) -> dict:
         if len(v) == 0:
             return {"mean": None, "median": None, "std": None}
-        return {"mean": float(v.mean()), "median": float(np.median(v)),
-                "std": float(v.std(ddof=1)) if len(v) > 1 else 0.0}  # fmt: skip
+        return {
+            "mean": float(v.mean()),
+            "median": float(np.median(v)),
+            "std": float(v.std(ddof=1)) if len(v) > 1 else 0.0,
+        }
 
     all_runs, succ = block(e), block(e[ok])
     return {

@@ -81,8 +81,14 @@ class Task:
     goal: int = TASK.goal
 
     def __post_init__(self) -> None:
-        for name, allowed in (("equations", EQUATIONS), ("cart_friction", CART_FRICTIONS), ("force", FORCES),
-                              ("inputs", INPUTS), ("init", INITS), ("init_draw", DRAWS)):  # fmt: skip
+        for name, allowed in (
+            ("equations", EQUATIONS),
+            ("cart_friction", CART_FRICTIONS),
+            ("force", FORCES),
+            ("inputs", INPUTS),
+            ("init", INITS),
+            ("init_draw", DRAWS),
+        ):
             if getattr(self, name) not in allowed:
                 raise TaskError(f"task {name} must be one of {allowed}; got {getattr(self, name)!r}")
         for name in ("force_magnitude", "track_limit"):
@@ -158,8 +164,11 @@ class Task:
 
     def describe(self) -> str:
         """A short human-readable summary of how this task differs from the paper's."""
-        diffs = [f"{f.name}={getattr(self, f.name)!r}" for f in fields(self)
-                 if getattr(self, f.name) != getattr(PAPER, f.name)]  # fmt: skip
+        diffs = [
+            f"{f.name}={getattr(self, f.name)!r}"
+            for f in fields(self)
+            if getattr(self, f.name) != getattr(PAPER, f.name)
+        ]
         return "paper task" if not diffs else "paper task with " + ", ".join(diffs)
 
 
@@ -183,6 +192,10 @@ def task_of_champion(meta: dict) -> Task:
     if "task" in meta:
         return Task.from_dict(meta["task"])
     phys = meta.get("physics") or {}
-    old = {"cart_friction": phys.get("cart_friction"), "init": meta.get("init"), "init_draw": meta.get("init_draw"),
-           "goal": meta.get("goal")}  # fmt: skip
+    old = {
+        "cart_friction": phys.get("cart_friction"),
+        "init": meta.get("init"),
+        "init_draw": meta.get("init_draw"),
+        "goal": meta.get("goal"),
+    }
     return make_task("paper", **{k: v for k, v in old.items() if v is not None})

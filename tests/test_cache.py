@@ -26,8 +26,9 @@ print(network_force(s, np.empty(7), net.arrays(), PAPER.replace(force="continuou
 def _probe(root: Path, home: Path) -> float:
     env = {k: v for k, v in os.environ.items() if k not in ("NUMBA_CACHE_DIR", "XDG_CACHE_HOME")}
     env.update(HOME=str(home), PYTHONPATH=str(root))
-    out = subprocess.run([sys.executable, "-c", PROBE], env=env, cwd=root, capture_output=True, text=True,
-                         timeout=300, check=True)  # fmt: skip
+    out = subprocess.run(
+        [sys.executable, "-c", PROBE], env=env, cwd=root, capture_output=True, text=True, timeout=300, check=True
+    )
     return float(out.stdout.split()[-1])
 
 
@@ -119,8 +120,9 @@ def test_an_episode_from_outside_the_package_runs_in_the_uncached_loop():
         kernels.ScriptedPhys(sim.phys.fitness, sim.phys.counter)
     )
     rng = np.random.default_rng(0)
-    out = loop.run_search(loop.Genotypes(GenomeSpec(rows=2, cols=2), Mutation(0.5)), sim, 100, 50, np.zeros(6), rng,
-                          rng, False)  # fmt: skip
+    out = loop.run_search(
+        loop.Genotypes(GenomeSpec(rows=2, cols=2), Mutation(0.5)), sim, 100, 50, np.zeros(6), rng, rng, False
+    )
     assert (out.evaluations, out.best_fitness, out.history) == (10, 100, [[5, 5], [9, 9], [10, 100]])
     assert any("_OutsidePhys" in str(sig) for sig in loop.run_chunk_uncached.signatures)
     assert not any("_OutsidePhys" in str(sig) for sig in loop.run_chunk.signatures)

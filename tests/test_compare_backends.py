@@ -40,10 +40,24 @@ def test_every_folder_in_both_is_compared_and_cells_select(tmp_path):
 def _full_run(root, cell, seed, history, nodes, wall_time, general=300):
     d = root / "runs" / cell
     d.mkdir(parents=True, exist_ok=True)
-    result = {"seed": seed, "success": True, "evaluations": 500, "evaluations_performed": 480, "generations": 125,
-              "best_fitness": 100000, "start_state": [0.0] * 6, "history": history, "wall_time": wall_time}  # fmt: skip
-    doc = {"config": {"rows": 5}, "result": result, "champion_file": f"seed-{seed}.champion.json",
-           "generalization": {"successes": general, "total": 625, "steps": 1000}, "finished_at": str(wall_time)}  # fmt: skip
+    result = {
+        "seed": seed,
+        "success": True,
+        "evaluations": 500,
+        "evaluations_performed": 480,
+        "generations": 125,
+        "best_fitness": 100000,
+        "start_state": [0.0] * 6,
+        "history": history,
+        "wall_time": wall_time,
+    }
+    doc = {
+        "config": {"rows": 5},
+        "result": result,
+        "champion_file": f"seed-{seed}.champion.json",
+        "generalization": {"successes": general, "total": 625, "steps": 1000},
+        "finished_at": str(wall_time),
+    }
     (d / f"seed-{seed}.json").write_text(json.dumps(doc))
     (d / f"seed-{seed}.champion.json").write_text(json.dumps({"nodes": nodes, "outputs": [7], "versions": wall_time}))
 

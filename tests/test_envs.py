@@ -117,8 +117,10 @@ def test_check_env_passes(env_id, backend):
     env.close()
 
 
-@pytest.mark.parametrize("options", [{"task": "canonical", "angle_limit": None},
-                                     {"init": "random", "init_draw": "evaluation", "cart_friction": "off"}])  # fmt: skip
+@pytest.mark.parametrize(
+    "options",
+    [{"task": "canonical", "angle_limit": None}, {"init": "random", "init_draw": "evaluation", "cart_friction": "off"}],
+)
 def test_check_env_other_tasks(options):
     env = gym.make(CONT, backend="mujoco", **options)
     check_env(env.unwrapped, skip_render_check=True)
@@ -360,9 +362,11 @@ def test_render_rgb_array(backend):
 
 
 def test_render_without_gl_is_a_clear_error():
-    code = ("import gymnasium as gym, cgpann.envs\n"
-            "try:\n    gym.make('cgpann/DoublePole-v0', render_mode='rgb_array')\n"
-            "except cgpann.envs.RenderUnavailable as e:\n    print('ERROR', e)\n")  # fmt: skip
+    code = (
+        "import gymnasium as gym, cgpann.envs\n"
+        "try:\n    gym.make('cgpann/DoublePole-v0', render_mode='rgb_array')\n"
+        "except cgpann.envs.RenderUnavailable as e:\n    print('ERROR', e)\n"
+    )
     env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
     env["MUJOCO_GL"] = "disable"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120).stdout
@@ -399,8 +403,14 @@ def test_bench_rows():
     rows = bench_gym_env({"analytic_decisions": 300, "mujoco_decisions": 300, "repeats": 1})
     assert [r["name"] for r in rows] == [f"{b} rk4 gym env ({d})" for b in BACKENDS for d in ("actions", "policy")]
     assert all(r["decisions"] == 300 and r["vs_closed_loop"] > 0 for r in rows)
-    text = format_table({"rows": rows, "targets": [], "size": {"repeats": 1},
-                         "versions": {"python": "", "numpy": "", "mujoco": "", "numba": "", "cpu_count": 2}})  # fmt: skip
+    text = format_table(
+        {
+            "rows": rows,
+            "targets": [],
+            "size": {"repeats": 1},
+            "versions": {"python": "", "numpy": "", "mujoco": "", "numba": "", "cpu_count": 2},
+        }
+    )
     assert "the compiled closed loop's time per decision" in text
 
 
@@ -430,8 +440,6 @@ def _copied(how: str, env):
     if how == "deepcopy":
         return copy.deepcopy(env)
     return pickle.loads(pickle.dumps(env))
-
-
 
 
 @pytest.mark.parametrize(

@@ -15,8 +15,23 @@ from cgpann.starts import gruau_starts
 
 def test_evolve_writes_summary_and_champions(tmp_path):
     out = tmp_path / "run"
-    rc = evolve.main(["--runs", "3", "--workers", "2", "--seed", "1", "--goal", "100", "--max-evals", "5000",
-                      "--out", str(out), "--generalize"])  # fmt: skip
+    rc = evolve.main(
+        [
+            "--runs",
+            "3",
+            "--workers",
+            "2",
+            "--seed",
+            "1",
+            "--goal",
+            "100",
+            "--max-evals",
+            "5000",
+            "--out",
+            str(out),
+            "--generalize",
+        ]
+    )
     assert rc == 0
     summary = json.loads((out / "summary.json").read_text())
     assert summary["seeds"] == [1, 2, 3] and summary["completed"] == 3
@@ -56,8 +71,12 @@ def test_parallel_and_serial_runs_agree(tmp_path):
     ],
 )
 def test_bad_input_is_a_clear_error_without_traceback(args, message):
-    p = subprocess.run([sys.executable, "-m", "cgpann.evolve", *args, "--runs", "1", "--max-evals", "5"],
-                       capture_output=True, text=True, timeout=120)  # fmt: skip
+    p = subprocess.run(
+        [sys.executable, "-m", "cgpann.evolve", *args, "--runs", "1", "--max-evals", "5"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert p.returncode == 2
     assert message in p.stderr and "Traceback" not in p.stderr
 
@@ -76,8 +95,9 @@ def test_generalize_command(tmp_path, capsys, analytic):
 def test_generalize_rejects_a_corrupt_champion(tmp_path):
     bad = tmp_path / "bad.json"
     bad.write_text("{not json")
-    p = subprocess.run([sys.executable, "-m", "cgpann.generalize", str(bad)], capture_output=True, text=True,
-                       timeout=60)  # fmt: skip
+    p = subprocess.run(
+        [sys.executable, "-m", "cgpann.generalize", str(bad)], capture_output=True, text=True, timeout=60
+    )
     assert p.returncode == 2 and "not valid JSON" in p.stderr and "Traceback" not in p.stderr
 
 
@@ -95,9 +115,25 @@ def test_interrupted_evolve_keeps_every_finished_run(tmp_path):
     import time
 
     out = tmp_path / "int"
-    p = subprocess.Popen([sys.executable, "-m", "cgpann.evolve", "--runs", "20", "--workers", "2",
-                          "--max-evals", "20000", "--out", str(out)],
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)  # fmt: skip
+    p = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "cgpann.evolve",
+            "--runs",
+            "20",
+            "--workers",
+            "2",
+            "--max-evals",
+            "20000",
+            "--out",
+            str(out),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    )
     summary = out / "summary.json"
     deadline = time.time() + 120
     while time.time() < deadline and not (summary.exists() and json.loads(summary.read_text())["completed"] >= 1):

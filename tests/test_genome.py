@@ -60,8 +60,14 @@ def test_compiled_force_matches_reference(analytic):
 
 def test_several_outputs_are_averaged():
     g = hand_genome()
-    g = Genome(GenomeSpec(rows=2, cols=2, arity=2, outputs=2), g.connections, g.weights, g.switches,
-               g.functions, np.array([7, 2]))  # fmt: skip
+    g = Genome(
+        GenomeSpec(rows=2, cols=2, arity=2, outputs=2),
+        g.connections,
+        g.weights,
+        g.switches,
+        g.functions,
+        np.array([7, 2]),
+    )
     state = np.array([0.3, -0.2, 0.05, 0.7, -0.04, 1.1])
     n7 = 1 / (1 + np.exp(-(0.3 - 0.2)))
     assert g.network().output(state) == pytest.approx((n7 + 0.05) / 2, abs=1e-15)

@@ -23,25 +23,25 @@ CONFIGS = {
     "count, 1 output": RunConfig(task=make_task(goal=300), rows=5, cols=5, outputs=1, max_evals=3000),
     "probability, levels-back 2": RunConfig(
         task=make_task(goal=300), rows=4, cols=6, outputs=4, levels_back=2, mutation_mode="probability", max_evals=2000
-    ),  # fmt: skip
+    ),
     "levels-back 1, rate 0.2": RunConfig(
         task=make_task(goal=500), rows=3, cols=8, levels_back=1, mutation_rate=0.2, max_evals=2000
-    ),  # fmt: skip
+    ),
     "paper cell, 4 outputs": RunConfig(max_evals=1500),
     "random start per run": RunConfig(task=make_task(goal=300, init="random"), rows=5, cols=5, max_evals=1500),
     "random start per evaluation": RunConfig(
         task=make_task(goal=200, init="random", init_draw="evaluation"), rows=5, cols=5, max_evals=1500
-    ),  # fmt: skip
+    ),
     "no identical-network skip": RunConfig(
         task=make_task(goal=300), rows=5, cols=5, skip_identical=False, max_evals=1000
-    ),  # fmt: skip
+    ),
     "random search": RunConfig(
         task=make_task(goal=200, init="canonical"), method="random-search", rows=3, cols=3, max_evals=600
-    ),  # fmt: skip
+    ),
     "tanh only": RunConfig(task=make_task(goal=300), rows=5, cols=5, functions=("tanh",), max_evals=1500),
     "canonical task (bias input, continuous force)": RunConfig(
         task=make_task("canonical", goal=300), rows=5, cols=5, max_evals=1000
-    ),  # fmt: skip
+    ),
 }
 
 
@@ -111,8 +111,17 @@ def test_compiled_gene_draw_equals_from_uniforms():
         ref = Genome.from_uniforms(spec, u)
         ref.validate()
         g = Genome.from_uniforms(spec, np.zeros(spec.length))
-        draw_genes(g.connections, g.weights, g.switches, g.functions, g.outputs, gene_table(spec),
-                   np.arange(spec.length), u, spec.n_inputs)  # fmt: skip
+        draw_genes(
+            g.connections,
+            g.weights,
+            g.switches,
+            g.functions,
+            g.outputs,
+            gene_table(spec),
+            np.arange(spec.length),
+            u,
+            spec.n_inputs,
+        )
         assert ref.to_json() == g.to_json()
 
 
@@ -145,23 +154,28 @@ def test_bad_search_arguments_are_named():
     sim = backend_for(cfg)
     rng = np.random.default_rng(0)
     with pytest.raises(ValueError, match="offspring and initial"):
-        loop.run_search(loop.Genotypes(cfg.spec(), cfg.mutation()), sim, 10, 10, np.zeros(6), rng, rng, True,
-                        offspring=0)  # fmt: skip
+        loop.run_search(
+            loop.Genotypes(cfg.spec(), cfg.mutation()), sim, 10, 10, np.zeros(6), rng, rng, True, offspring=0
+        )
     with pytest.raises(ValueError, match="template"):
-        loop.run_search(loop.Genotypes(cfg.spec(), cfg.mutation(), varying=np.arange(3)), sim, 10, 10, np.zeros(6),
-                        rng, rng, True)  # fmt: skip
+        loop.run_search(
+            loop.Genotypes(cfg.spec(), cfg.mutation(), varying=np.arange(3)), sim, 10, 10, np.zeros(6), rng, rng, True
+        )
 
 
-@pytest.mark.parametrize("name", ["count, 1 output", "paper cell, 4 outputs", "probability, levels-back 2",
-                                  "random start per evaluation"])  # fmt: skip
+@pytest.mark.parametrize(
+    "name", ["count, 1 output", "paper cell, 4 outputs", "probability, levels-back 2", "random start per evaluation"]
+)
 def test_a_given_initial_population_reproduces_the_python_loops_run(name):
     """draw='python-loop': the compiled loop starts from Genome.random_python_loop's genotypes, as that loop did."""
     cfg = CONFIGS[name]
     for seed in (0, 3):
         a = run_evolution(cfg, seed, draw="python-loop")
         same_run(a, run_evolution_reference(cfg, seed, draw="python-loop"))
-        assert a.history != run_evolution(cfg, seed).history or a.champion.to_json() != run_evolution(
-            cfg, seed).champion.to_json()  # fmt: skip
+        assert (
+            a.history != run_evolution(cfg, seed).history
+            or a.champion.to_json() != run_evolution(cfg, seed).champion.to_json()
+        )
 
 
 def test_a_bad_initial_population_is_named():
@@ -188,5 +202,9 @@ def test_the_compiled_loop_reproduces_a_committed_run_of_the_python_loop():
     doc = json.loads(path.read_text())
     r = run_evolution(RunConfig.from_dict(doc["config"]), doc["seed"], draw="python-loop")
     rec = doc["result"]
-    assert (r.evaluations, r.best_fitness, r.success, r.history) == (rec["evaluations"], rec["best_fitness"],
-                                                                     rec["success"], rec["history"])  # fmt: skip
+    assert (r.evaluations, r.best_fitness, r.success, r.history) == (
+        rec["evaluations"],
+        rec["best_fitness"],
+        rec["success"],
+        rec["history"],
+    )

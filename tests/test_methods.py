@@ -107,8 +107,9 @@ class _Opt:
 def test_search_counts_in_order_stops_mid_generation_and_does_not_resimulate_known_fitness():
     opt = _Opt([[_Cand(3), _Cand(5)], [_Cand(5, known=5), _Cand(7), _Cand(10), _Cand(1)]])
     sim = _Sim()
-    counted, performed, best, cand, history = search(opt, sim, goal=10, max_evals=100, start=np.zeros(6),
-                                                     start_rng=np.random.default_rng(0))  # fmt: skip
+    counted, performed, best, cand, history = search(
+        opt, sim, goal=10, max_evals=100, start=np.zeros(6), start_rng=np.random.default_rng(0)
+    )
     assert (counted, performed, best) == (5, 4, 10) and sim.calls == 4
     assert cand.fit == 10 and history == [[1, 3], [2, 5], [4, 7], [5, 10]]
     assert opt.told == [[3, 5]]  # the generation the goal was reached in is not told
@@ -131,16 +132,18 @@ def _random_neat_genomes(n_inputs, seed, n=30, mutations=12):
     from cgpann.methods.neat import make_neat_config, neat_config_text
 
     text = neat_config_text(n_inputs, 10, 1000)
-    for a, b in (("activation_options      = sigmoid", f"activation_options      = {ALL_ACTIVATIONS}"),
-                 ("activation_default      = sigmoid", "activation_default      = random"),
-                 ("activation_mutate_rate  = 0.0", "activation_mutate_rate  = 0.5"),
-                 ("response_init_stdev     = 0.0", "response_init_stdev     = 1.0"),
-                 ("response_mutate_rate    = 0.0", "response_mutate_rate    = 0.5"),
-                 ("response_mutate_power   = 0.0", "response_mutate_power   = 0.5"),
-                 ("node_add_prob           = 0.03", "node_add_prob           = 0.5"),
-                 ("conn_add_prob           = 0.05", "conn_add_prob           = 0.7"),
-                 ("enabled_mutate_rate     = 0.0", "enabled_mutate_rate     = 0.1"),
-                 ("initial_connection      = full_direct", "initial_connection      = partial_direct 0.5")):  # fmt: skip
+    for a, b in (
+        ("activation_options      = sigmoid", f"activation_options      = {ALL_ACTIVATIONS}"),
+        ("activation_default      = sigmoid", "activation_default      = random"),
+        ("activation_mutate_rate  = 0.0", "activation_mutate_rate  = 0.5"),
+        ("response_init_stdev     = 0.0", "response_init_stdev     = 1.0"),
+        ("response_mutate_rate    = 0.0", "response_mutate_rate    = 0.5"),
+        ("response_mutate_power   = 0.0", "response_mutate_power   = 0.5"),
+        ("node_add_prob           = 0.03", "node_add_prob           = 0.5"),
+        ("conn_add_prob           = 0.05", "conn_add_prob           = 0.7"),
+        ("enabled_mutate_rate     = 0.0", "enabled_mutate_rate     = 0.1"),
+        ("initial_connection      = full_direct", "initial_connection      = partial_direct 0.5"),
+    ):
         assert a in text
         text = text.replace(a, b)
     config = make_neat_config(text)
@@ -213,7 +216,10 @@ def test_neat_ask_tell_counts_elites_without_resimulating_them(analytic):
     assert r.champion.network().n_inputs == 7 and r.champion.meta["neat_python"] == "2.0.0"
     again = run_neat(NEATConfig(task=CANONICAL, max_evals=400, pop_size=50), seed=3)
     assert (again.evaluations_performed, again.best_fitness, again.history) == (
-        r.evaluations_performed, r.best_fitness, r.history)  # fmt: skip
+        r.evaluations_performed,
+        r.best_fitness,
+        r.history,
+    )
 
 
 # --- CMA-ES --------------------------------------------------------------------------
@@ -322,8 +328,24 @@ def test_network_champion_round_trip_and_bad_files(tmp_path):
 @pytest.mark.parametrize("method", methods("neat", "cma-es", "cosyne"))
 def test_evolve_and_generalize_every_new_method(tmp_path, method, capsys):
     out = tmp_path / method
-    rc = evolve.main(["--method", method, "--task", "canonical", "--runs", "1", "--workers", "1", "--goal", "200",
-                      "--max-evals", "300", "--out", str(out)])  # fmt: skip
+    rc = evolve.main(
+        [
+            "--method",
+            method,
+            "--task",
+            "canonical",
+            "--runs",
+            "1",
+            "--workers",
+            "1",
+            "--goal",
+            "200",
+            "--max-evals",
+            "300",
+            "--out",
+            str(out),
+        ]
+    )
     assert rc == 0
     summary = json.loads((out / "summary.json").read_text())
     assert summary["config"]["method"] == method and summary["runs"][0]["evaluations"] <= 300
@@ -358,8 +380,22 @@ def test_quick_study_with_the_table4_cells(tmp_path):
     from analysis import study
 
     out = tmp_path / "t4"
-    args = ["--sizes", "3", "--goal", "100", "--max-evals", "200", "--runs", "2", "--workers", "1", "--cells", "T4-*",
-            "--out", str(out)]  # fmt: skip
+    args = [
+        "--sizes",
+        "3",
+        "--goal",
+        "100",
+        "--max-evals",
+        "200",
+        "--runs",
+        "2",
+        "--workers",
+        "1",
+        "--cells",
+        "T4-*",
+        "--out",
+        str(out),
+    ]
     assert study.main([*args, "--no-figures"]) == 0
     files = sorted(p.relative_to(out / "runs").as_posix() for p in (out / "runs").glob("*/seed-?.json"))
     folders = {f.split("/")[0] for f in files}
@@ -373,7 +409,8 @@ def test_quick_study_with_the_table4_cells(tmp_path):
     champion = load_champion(out / "runs" / "T4-canonical-neat" / "seed-1.champion.json")
     assert doc["generalization"]["successes"] == generalization_successes(champion)
     assert json.loads((out / "runs" / "T4-canonical-neat" / "seed-1.champion.json").read_text())["format"] == (
-        "cgpann-network/1")  # fmt: skip
+        "cgpann-network/1"
+    )
     assert study.main([*args, "--no-figures"]) == 0  # again: every run file and champion is recognised, none re-run
     assert not list(out.glob("runs/*/*corrupt*")) and len(list((out / "runs").glob("*/seed-?.json"))) == 24
     assert study.main([*args, "--report-only"]) == 0 and (out / "fig-table4-canonical.png").exists()

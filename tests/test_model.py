@@ -78,8 +78,16 @@ def test_every_mismatch_is_named(tmp_path):
         ('frictionloss="0.0005"', 'frictionloss="0.005"'),
     )
     msg = _error(path)
-    for part in ("cart mass", "pole2 mass", "pole2 inertia about x", "pole2 inertia about y",
-                 "pole1 hinge damping", "gravity", "cart frictionloss", "total moving mass"):  # fmt: skip
+    for part in (
+        "cart mass",
+        "pole2 mass",
+        "pole2 inertia about x",
+        "pole2 inertia about y",
+        "pole1 hinge damping",
+        "gravity",
+        "cart frictionloss",
+        "total moving mass",
+    ):
         assert part in msg, f"{part!r} missing from:\n{msg}"
     assert msg.count("\n  - ") >= 8
 
@@ -205,8 +213,18 @@ def test_dynamics_field_is_named(tmp_path, edit):
 
 def test_all_dynamics_fields_in_one_error(tmp_path):
     # Edits that touch different parts of the file, applied together: one ModelError names them all.
-    together = ["hinge stiffness", "slider armature", "viscosity", "density", "gravity compensation", "sleep",
-                "delay", "ref", "cart damping", "tendon"]  # fmt: skip
+    together = [
+        "hinge stiffness",
+        "slider armature",
+        "viscosity",
+        "density",
+        "gravity compensation",
+        "sleep",
+        "delay",
+        "ref",
+        "cart damping",
+        "tendon",
+    ]
     path = _modified(tmp_path, *(r for name in together for r in DYNAMICS_EDITS[name][0]))
     msg = _error(path)
     for name in together:

@@ -11,8 +11,12 @@ from cgpann.task import make_task
 
 
 def changed_genes(a: Genome, b: Genome) -> int:
-    return int(sum(np.sum(getattr(a, f) != getattr(b, f))
-                   for f in ("connections", "weights", "switches", "functions", "outputs")))  # fmt: skip
+    return int(
+        sum(
+            np.sum(getattr(a, f) != getattr(b, f))
+            for f in ("connections", "weights", "switches", "functions", "outputs")
+        )
+    )
 
 
 def test_genome_length_counts_every_gene():

@@ -29,8 +29,17 @@ def a_file(tmp_path) -> Path:
 
 def test_quick_bench_writes_outside_results_and_says_where(tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
-    monkeypatch.setattr(bench, "run", lambda quick, model=None: {"quick": quick, "rows": [], "targets": [],
-                                                                 "size": {"repeats": 1}, "versions": _versions()})  # fmt: skip
+    monkeypatch.setattr(
+        bench,
+        "run",
+        lambda quick, model=None: {
+            "quick": quick,
+            "rows": [],
+            "targets": [],
+            "size": {"repeats": 1},
+            "versions": _versions(),
+        },
+    )
     assert bench.main(["--quick"]) == 0
     assert json.loads((tmp_path / "runs" / "bench-quick.json").read_text())["quick"] is True
     assert not (tmp_path / "results").exists()
@@ -54,8 +63,23 @@ def test_evolve_and_study_say_which_files_they_wrote(tmp_path, capsys):
     assert evolve.main([*TINY_EVOLVE, "--out", str(out)]) == 0
     assert f"wrote {out / 'summary.json'} and 2 champion file(s) in {out / 'champions'}" in capsys.readouterr().err
     s = tmp_path / "s"
-    args = ["--sizes", "3", "--goal", "50", "--max-evals", "30", "--runs", "1", "--workers", "1",
-            "--cells", "IV-cgpann", "--out", str(s), "--no-generalize"]  # fmt: skip
+    args = [
+        "--sizes",
+        "3",
+        "--goal",
+        "50",
+        "--max-evals",
+        "30",
+        "--runs",
+        "1",
+        "--workers",
+        "1",
+        "--cells",
+        "IV-cgpann",
+        "--out",
+        str(s),
+        "--no-generalize",
+    ]
     assert study.main(args) == 0
     err = capsys.readouterr().err
     assert f"wrote 2 run and champion files under {s / 'runs'}" in err
@@ -90,8 +114,12 @@ def test_evolve_into_an_empty_or_unrelated_folder_is_fine(tmp_path):
 
 def test_evolve_negative_seed_is_a_clear_error_and_leaves_no_folder(tmp_path):
     out = tmp_path / "neg"
-    p = subprocess.run([sys.executable, "-m", "cgpann.evolve", "--seed", "-1", "--out", str(out)],
-                       capture_output=True, text=True, timeout=120)  # fmt: skip
+    p = subprocess.run(
+        [sys.executable, "-m", "cgpann.evolve", "--seed", "-1", "--out", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert p.returncode == 2 and "argument --seed: expected an integer >= 0, got -1" in p.stderr
     assert "Traceback" not in p.stderr and not out.exists()
 
@@ -169,8 +197,12 @@ def test_bench_es_reports_both_runs_and_targets_issue_8s():
     """bench_es: issue 8's run (Python-loop draw) and the compiled draw, each measured; only the first has targets."""
     size = {"es_evals": 150, "repeats": 1, "analytic_decisions": 2000, "mujoco_decisions": 200}
     rows = bench.bench_es(size)
-    assert [(r["backend"], r["draw"]) for r in rows] == [("analytic", "python-loop"), ("analytic", "compiled"),
-                                                         ("mujoco", "python-loop"), ("mujoco", "compiled")]  # fmt: skip
+    assert [(r["backend"], r["draw"]) for r in rows] == [
+        ("analytic", "python-loop"),
+        ("analytic", "compiled"),
+        ("mujoco", "python-loop"),
+        ("mujoco", "compiled"),
+    ]
     from cgpann.experiment import RunConfig, run_evolution
 
     for r in rows:

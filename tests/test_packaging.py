@@ -41,8 +41,24 @@ def models(tmp_path_factory):
 def mujoco_champion(tmp_path_factory):
     """A small champion evolved on MuJoCo with the packaged model."""
     out = tmp_path_factory.mktemp("evolve") / "run"
-    args = ["--backend", "mujoco", "--rows", "2", "--cols", "2", "--runs", "1", "--workers", "1",
-            "--max-evals", "20", "--goal", "50", "--out", str(out)]  # fmt: skip
+    args = [
+        "--backend",
+        "mujoco",
+        "--rows",
+        "2",
+        "--cols",
+        "2",
+        "--runs",
+        "1",
+        "--workers",
+        "1",
+        "--max-evals",
+        "20",
+        "--goal",
+        "50",
+        "--out",
+        str(out),
+    ]
     assert evolve.main(args) == 0
     return out / "champions" / "seed-0.json"
 
@@ -108,9 +124,11 @@ def test_every_command_takes_model_and_rejects_a_bad_one_up_front(command, model
 
 def test_model_option_is_refused_where_no_mujoco_runs(models, tmp_path, capsys):
     m = str(models / "copy.xml")
-    for call in (lambda: evolve.main(["--model", m, "--out", str(tmp_path / "e")]),
-                 lambda: recoverable.main(["--model", m, "--starts", "5"]),
-                 lambda: study.main(["--cells", "IV-*", "--model", m, "--out", str(tmp_path / "s")])):  # fmt: skip
+    for call in (
+        lambda: evolve.main(["--model", m, "--out", str(tmp_path / "e")]),
+        lambda: recoverable.main(["--model", m, "--starts", "5"]),
+        lambda: study.main(["--cells", "IV-*", "--model", m, "--out", str(tmp_path / "s")]),
+    ):
         with pytest.raises(SystemExit) as exc:
             call()
         assert exc.value.code == 2
@@ -120,8 +138,29 @@ def test_model_option_is_refused_where_no_mujoco_runs(models, tmp_path, capsys):
 def test_commands_run_on_the_given_model(models, mujoco_champion, tmp_path, capsys):
     m = models / "commented.xml"
     out = tmp_path / "e"
-    assert evolve.main(["--backend", "mujoco", "--model", str(m), "--rows", "2", "--cols", "2", "--runs", "1",
-                        "--max-evals", "10", "--goal", "20", "--out", str(out)]) == 0  # fmt: skip
+    assert (
+        evolve.main(
+            [
+                "--backend",
+                "mujoco",
+                "--model",
+                str(m),
+                "--rows",
+                "2",
+                "--cols",
+                "2",
+                "--runs",
+                "1",
+                "--max-evals",
+                "10",
+                "--goal",
+                "20",
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
     physics = json.loads((out / "champions" / "seed-0.json").read_text())["physics"]
     assert physics["model"] == "commented.xml" and physics["model_sha256"] == sha(m)
     capsys.readouterr()
@@ -141,8 +180,12 @@ def test_generalize_and_review_warn_when_the_model_hash_differs(models, mujoco_c
     assert "warning: the champion was evolved on model cgpann.models/double_pole.xml" in err
     assert "commented.xml" in err
     rrd = tmp_path / "r.rrd"
-    assert review.main([str(mujoco_champion), "--model", str(models / "commented.xml"), "--steps", "20",
-                        "--rrd", str(rrd)]) == 0  # fmt: skip
+    assert (
+        review.main(
+            [str(mujoco_champion), "--model", str(models / "commented.xml"), "--steps", "20", "--rrd", str(rrd)]
+        )
+        == 0
+    )
     assert "warning: the champion was evolved on model" in capsys.readouterr().err
     # the same bytes under another name are the same model: no warning
     assert generalize.main([str(mujoco_champion), "--model", str(models / "copy.xml"), "--steps", "20"]) == 0
@@ -211,14 +254,33 @@ def test_study_records_unknown_modification_when_not_in_a_checkout(monkeypatch):
 
 
 def test_module_runs_as_a_script_from_another_folder(tmp_path):
-    p = subprocess.run([sys.executable, "-c", "from cgpann.physics.model import packaged_model_path as p; print(p())"],
-                       cwd=tmp_path, capture_output=True, text=True, timeout=60)  # fmt: skip
+    p = subprocess.run(
+        [sys.executable, "-c", "from cgpann.physics.model import packaged_model_path as p; print(p())"],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert p.returncode == 0 and Path(p.stdout.strip()).is_file()
 
 
 def test_study_keeps_to_one_model(models, tmp_path, capsys):
-    tiny = ["--sizes", "3", "--goal", "50", "--max-evals", "30", "--runs", "1", "--workers", "1",
-            "--cells", "backend-mujoco-rk4", "--no-generalize", "--no-figures"]  # fmt: skip
+    tiny = [
+        "--sizes",
+        "3",
+        "--goal",
+        "50",
+        "--max-evals",
+        "30",
+        "--runs",
+        "1",
+        "--workers",
+        "1",
+        "--cells",
+        "backend-mujoco-rk4",
+        "--no-generalize",
+        "--no-figures",
+    ]
     out = tmp_path / "packaged"
     assert study.main([*tiny, "--out", str(out)]) == 0
     saved = json.loads((out / "study.json").read_text())["settings"]

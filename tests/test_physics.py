@@ -24,8 +24,9 @@ def constant_network(sign: float) -> Network:
     if sign > 0:
         return Network(6, np.array([1]), np.array([1]), np.zeros((1, 1), np.int64), np.zeros((1, 1)), np.array([6]))
     # node0 = sigmoid(0) = 0.5; node1 = tanh(-1 * node0) < 0 -> always -F
-    return Network(6, np.array([0, 1]), np.array([1, 1]), np.array([[0], [6]]), np.array([[0.0], [-1.0]]),
-                   np.array([7]))  # fmt: skip
+    return Network(
+        6, np.array([0, 1]), np.array([1, 1]), np.array([[0], [6]]), np.array([[0.0], [-1.0]]), np.array([7])
+    )
 
 
 @pytest.fixture(scope="module")
@@ -281,8 +282,14 @@ def test_evaluate_matches_trajectory(backend):
     rng = np.random.default_rng(6)
     w = lqr_weights((1, 1, 10, 1, 10, 1), 0.1)
     for k in range(4):
-        net = Network(6, np.array([1]), np.array([6]), np.arange(6)[None, :], (w * np.exp(rng.normal(0, 0.7, 6)))[None],
-                      np.array([6]))  # fmt: skip
+        net = Network(
+            6,
+            np.array([1]),
+            np.array([6]),
+            np.arange(6)[None, :],
+            (w * np.exp(rng.normal(0, 0.7, 6)))[None],
+            np.array([6]),
+        )
         start = np.array([0.0, 0.0, 0.07 * k, 0.0, 0.0, 0.0])
         n = int(sim.evaluate(net, start[None], 300)[0])
         states, forces = sim.trajectory(net, start, 300)
@@ -415,8 +422,14 @@ def test_replaced_passive_callback_is_refused():
     sim.rollout(np.zeros(6), np.ones(3))  # re-installed on the next call
 
 
-DECISION_CONFIGS = [("analytic", "rk4", "coulomb"), ("analytic", "euler", "off"), ("analytic", "semi-implicit", "coulomb"),
-                    ("mujoco", "rk4", "coulomb"), ("mujoco", "semi-implicit", "off"), ("mujoco", "rk4", "frictionloss")]  # fmt: skip
+DECISION_CONFIGS = [
+    ("analytic", "rk4", "coulomb"),
+    ("analytic", "euler", "off"),
+    ("analytic", "semi-implicit", "coulomb"),
+    ("mujoco", "rk4", "coulomb"),
+    ("mujoco", "semi-implicit", "off"),
+    ("mujoco", "rk4", "frictionloss"),
+]
 
 
 @pytest.mark.parametrize("backend,integrator,friction", DECISION_CONFIGS)
@@ -446,8 +459,14 @@ def test_mujoco_decision_resumes_after_other_work(mujoco_backend, analytic):
     forces = rng.choice([-10.0, 10.0], 60)
     ref = mujoco_backend.rollout(s0, forces)
     s = s0.copy()
-    net = Network(n_inputs=6, functions=np.array([1]), fan_in=np.array([6]), sources=np.arange(6)[None, :],
-                  weights=lqr_weights((1, 1, 10, 1, 10, 1), 0.1)[None, :], outputs=np.array([6]))  # fmt: skip
+    net = Network(
+        n_inputs=6,
+        functions=np.array([1]),
+        fan_in=np.array([6]),
+        sources=np.arange(6)[None, :],
+        weights=lqr_weights((1, 1, 10, 1, 10, 1), 0.1)[None, :],
+        outputs=np.array([6]),
+    )
     for t in range(len(forces)):
         mujoco_backend.decision(s, float(forces[t]), s, restart=t == 0)
         if t % 7 == 3:
@@ -486,8 +505,13 @@ def test_compiled_sigmoid_is_the_two_branch_form_bit_for_bit():
         return a, b
 
     rng = np.random.default_rng(0)
-    z = np.concatenate([rng.normal(0.0, 5.0, 100_000), np.linspace(-800.0, 800.0, 10_001),
-                        [0.0, -0.0, 5e-324, -5e-324, np.inf, -np.inf]])  # fmt: skip
+    z = np.concatenate(
+        [
+            rng.normal(0.0, 5.0, 100_000),
+            np.linspace(-800.0, 800.0, 10_001),
+            [0.0, -0.0, 5e-324, -5e-324, np.inf, -np.inf],
+        ]
+    )
     a, b = both(z)
     assert np.array_equal(a.view(np.int64), b.view(np.int64))
     assert np.isnan(both(np.array([np.nan]))[0][0])

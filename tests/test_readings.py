@@ -73,8 +73,13 @@ def test_list_the_reading_cells(tmp_path, capsys):
 
 
 def _stats(mean: float, runs: int = 50, successes: int = 50, spread: float = 0.05) -> dict:
-    return {"mean": float(mean), "ci95": [mean * (1 - spread), mean * (1 + spread)], "runs": runs,
-            "successes": successes, "success_rate": successes / runs}  # fmt: skip
+    return {
+        "mean": float(mean),
+        "ci95": [mean * (1 - spread), mean * (1 + spread)],
+        "runs": runs,
+        "successes": successes,
+        "success_rate": successes / runs,
+    }
 
 
 def _cells(table: str, values: dict, spread: float = 0.05) -> dict:
@@ -103,8 +108,7 @@ def test_a_reading_1000x_the_paper_and_reversed_trends_reproduces_nothing():
     assert s["trends"]["bigger_grid_fewer"]["ours"]["reversed"] == 8
     assert not s["trends"]["four_outputs_no_more"]["reproduced"]
     found = {"noangle-euler": {"II": _cells("II", flipped)}}
-    text = "\n".join(verdict(["noangle-euler"], {"noangle-euler": {"II": s}}, found, (15, 0.1, 4),
-                             {"readings": {}}))  # fmt: skip
+    text = "\n".join(verdict(["noangle-euler"], {"noangle-euler": {"II": s}}, found, (15, 0.1, 4), {"readings": {}}))
     assert "**no reading** gives numbers of the paper's size" in text
     assert "'bigger grids need fewer evaluations': reproduced by **none**" in text
     assert "noangle-euler 3,000,000" in text.replace("3,000,000.0", "3,000,000")
@@ -134,8 +138,24 @@ def test_random_genomes_are_the_same_under_every_reading():
 @pytest.fixture(scope="module")
 def tiny(tmp_path_factory):
     out = tmp_path_factory.mktemp("readings") / "r"
-    args = ["--readings", "--sizes", "5", "--goal", "200", "--max-evals", "300", "--runs", "3", "--workers", "1",
-            "--cells", "printed-euler-*", "noangle-euler-II-*", "--out", str(out)]  # fmt: skip
+    args = [
+        "--readings",
+        "--sizes",
+        "5",
+        "--goal",
+        "200",
+        "--max-evals",
+        "300",
+        "--runs",
+        "3",
+        "--workers",
+        "1",
+        "--cells",
+        "printed-euler-*",
+        "noangle-euler-II-*",
+        "--out",
+        str(out),
+    ]
     assert study.main(args) == 0
     return out
 
@@ -169,12 +189,21 @@ def test_report_only_reuses_the_random_genomes(tiny, capsys):
     assert study.main(args) == 0
     assert "random" not in capsys.readouterr().err.split("report:")[0]
     assert (tiny / "random-genomes.json").read_text() == before
-    assert np.isfinite(json.loads((tiny / "report.json").read_text())["readings"]["summaries"]["printed-euler"]["II"]
-                       ["geometric_mean_ratio"])  # fmt: skip
+    assert np.isfinite(
+        json.loads((tiny / "report.json").read_text())["readings"]["summaries"]["printed-euler"]["II"][
+            "geometric_mean_ratio"
+        ]
+    )
 
 
-@pytest.mark.parametrize(("cell", "seed"), [("printed-euler-II-15x15-r0.1-o4", 3), ("noangle-euler-III-5x5-r0.2-o1", 8),
-                                            ("printed2-euler-II-10x10-r0.1-o1", 0)])  # fmt: skip
+@pytest.mark.parametrize(
+    ("cell", "seed"),
+    [
+        ("printed-euler-II-15x15-r0.1-o4", 3),
+        ("noangle-euler-III-5x5-r0.2-o1", 8),
+        ("printed2-euler-II-10x10-r0.1-o1", 0),
+    ],
+)
 def test_committed_reading_runs_are_reproduced(cell, seed):
     """results/study-readings is what the code produces, seed for seed, generalization included.
 
@@ -192,8 +221,12 @@ def test_committed_reading_runs_are_reproduced(cell, seed):
     cfg = RunConfig.from_dict(doc["config"])
     r = run_evolution(cfg, seed)
     rec = doc["result"]
-    assert (r.evaluations, r.best_fitness, r.success, r.history) == (rec["evaluations"], rec["best_fitness"],
-                                                                     rec["success"], rec["history"])  # fmt: skip
+    assert (r.evaluations, r.best_fitness, r.success, r.history) == (
+        rec["evaluations"],
+        rec["best_fitness"],
+        rec["success"],
+        rec["history"],
+    )
     assert generalization(r.champion, backend_for(cfg))["successes"] == doc["generalization"]["successes"]
     # the report's figures are this run's
     listed = {d["seed"]: d for d in json.loads((folder / "report.json").read_text())["cells"][cell]["runs"]}

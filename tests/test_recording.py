@@ -242,8 +242,9 @@ def test_progress_and_blueprint(tmp_path):
     history = [[5, 3], [40, 120], [400, 2000]]
     recording.log_progress(rec, "seed-7", history, end=400)
     recording.log_progress(rec, "seed-8", [[5, 10], [90, 50]], end=1000)
-    recording.send_blueprint(rec, recording.build_blueprint(["champions/seed-7"], progress=True,
-                                                            runs=["seed-7", "seed-8"]))  # fmt: skip
+    recording.send_blueprint(
+        rec, recording.build_blueprint(["champions/seed-7"], progress=True, runs=["seed-7", "seed-8"])
+    )
     recording.close(rec)
     data = recording.read_rrd(path)
     ev, fit = recording.read_scalars(data["/progress/seed-7"], index="evaluations")
@@ -315,8 +316,12 @@ def test_crossval_generic_walk(tmp_path):
     }
     path = tmp_path / "cv.rrd"
     logged = recording.log_crossval(results, path)
-    assert logged == ["crossval/trajectories/rk4/max_error_curve", "crossval/energy/cases/0/drift_curve",
-                      "crossval/matrix/0", "crossval/matrix/1"]  # fmt: skip
+    assert logged == [
+        "crossval/trajectories/rk4/max_error_curve",
+        "crossval/energy/cases/0/drift_curve",
+        "crossval/matrix/0",
+        "crossval/matrix/1",
+    ]
     data = recording.read_rrd(path)
     idx, v = recording.read_scalars(data["/crossval/trajectories/rk4/max_error_curve"], index="index")
     np.testing.assert_array_equal(idx, [0, 1, 2])
@@ -382,9 +387,30 @@ def test_evolve_with_unreachable_viewer_says_what_happened(tmp_path, capsys):
     """The viewer is dropped at the start with a warning; the report names only the file."""
     rrd = tmp_path / "evo.rrd"
     url = f"rerun+http://127.0.0.1:{unused_port()}/proxy"
-    rc = evolve.main(["--runs", "1", "--workers", "1", "--rows", "3", "--cols", "3", "--outputs", "1",
-                      "--max-evals", "30", "--goal", "100", "--out", str(tmp_path / "out"),
-                      "--rerun", str(rrd), "--rerun-connect", url])  # fmt: skip
+    rc = evolve.main(
+        [
+            "--runs",
+            "1",
+            "--workers",
+            "1",
+            "--rows",
+            "3",
+            "--cols",
+            "3",
+            "--outputs",
+            "1",
+            "--max-evals",
+            "30",
+            "--goal",
+            "100",
+            "--out",
+            str(tmp_path / "out"),
+            "--rerun",
+            str(rrd),
+            "--rerun-connect",
+            url,
+        ]
+    )
     assert rc == 0
     err = capsys.readouterr().err
     assert f"cannot reach a Rerun viewer at {url}" in err
@@ -398,8 +424,9 @@ def test_logger_report_after_a_viewer_was_lost(tmp_path, analytic):
     log = recording.EvolutionLogger(rec, analytic, path=tmp_path / "x.rrd", viewer="the viewer at URL")
     log.close()
     log.viewer_ok = False  # as close() reports when the viewer stopped answering
-    assert log.report().startswith(f"rerun: the viewer at URL could not be reached, nothing was shown there; "
-                                   f"logged 0 runs to {tmp_path / 'x.rrd'}")  # fmt: skip
+    assert log.report().startswith(
+        f"rerun: the viewer at URL could not be reached, nothing was shown there; logged 0 runs to {tmp_path / 'x.rrd'}"
+    )
     log.path = None
     assert log.report() == "rerun: the viewer at URL could not be reached, nothing was shown there; nothing was logged"
 
@@ -408,8 +435,22 @@ def test_evolve_unwritable_rerun_path_fails_before_running(tmp_path, capsys):
     blocker = tmp_path / "a-file"
     blocker.write_text("x")
     out = tmp_path / "out"
-    rc = evolve.main(["--runs", "1", "--rows", "3", "--cols", "3", "--max-evals", "30", "--out", str(out),
-                      "--rerun", str(blocker / "evo.rrd")])  # fmt: skip
+    rc = evolve.main(
+        [
+            "--runs",
+            "1",
+            "--rows",
+            "3",
+            "--cols",
+            "3",
+            "--max-evals",
+            "30",
+            "--out",
+            str(out),
+            "--rerun",
+            str(blocker / "evo.rrd"),
+        ]
+    )
     assert rc == 2
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and "cannot write the recording" in err and "Traceback" not in err
@@ -420,9 +461,29 @@ def test_evolve_writes_recording(tmp_path, monkeypatch, capsys):
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
     rrd = tmp_path / "evo.rrd"
-    rc = evolve.main(["--runs", "2", "--workers", "1", "--rows", "3", "--cols", "3", "--outputs", "1",
-                      "--max-evals", "60", "--goal", "300", "--out", str(tmp_path / "out"),
-                      "--rerun", str(rrd), "--rerun-spawn"])  # fmt: skip
+    rc = evolve.main(
+        [
+            "--runs",
+            "2",
+            "--workers",
+            "1",
+            "--rows",
+            "3",
+            "--cols",
+            "3",
+            "--outputs",
+            "1",
+            "--max-evals",
+            "60",
+            "--goal",
+            "300",
+            "--out",
+            str(tmp_path / "out"),
+            "--rerun",
+            str(rrd),
+            "--rerun-spawn",
+        ]
+    )
     assert rc == 0
     err = capsys.readouterr().err
     assert "no display" in err  # spawning was skipped, the file still written

@@ -21,12 +21,18 @@ PYTHON_LOOP_RUN = Path(__file__).resolve().parent / "data" / "python-loop-mujoco
 
 @pytest.mark.parametrize(
     ("folder", "cell", "seed"),
-    [("study-analytic", "II-5x5-r0.1-o1", 7), ("study-analytic", "II-10x10-r0.1-o1", 3),
-     ("study-analytic", "IV-weights-es", 5), ("table4-analytic", "T4-canonical-cgpann", 49),
-     ("table4-analytic", "IV-cgpann", 7), ("table4-analytic", "T4-canonical-weights-es", 2),
-     ("table4-analytic", "IV-random-search", 0), ("study-mujoco", "II-10x10-r0.2-o1", 44),
-     ("study-mujoco", "IV-weights-es", 2)],
-)  # fmt: skip
+    [
+        ("study-analytic", "II-5x5-r0.1-o1", 7),
+        ("study-analytic", "II-10x10-r0.1-o1", 3),
+        ("study-analytic", "IV-weights-es", 5),
+        ("table4-analytic", "T4-canonical-cgpann", 49),
+        ("table4-analytic", "IV-cgpann", 7),
+        ("table4-analytic", "T4-canonical-weights-es", 2),
+        ("table4-analytic", "IV-random-search", 0),
+        ("study-mujoco", "II-10x10-r0.2-o1", 44),
+        ("study-mujoco", "IV-weights-es", 2),
+    ],
+)
 def test_committed_run_is_reproduced(folder, cell, seed):
     doc = json.loads((ROOT / folder / "runs" / cell / f"seed-{seed}.json").read_text())
     if doc["config"]["method"] == "weights-es":
@@ -45,5 +51,9 @@ def test_runs_of_the_python_loop_are_reproduced():
     doc = json.loads(PYTHON_LOOP_RUN.read_text())
     r = run_evolution_reference(RunConfig.from_dict(doc["config"]), doc["seed"], draw="python-loop")
     rec = doc["result"]
-    assert (r.evaluations, r.best_fitness, r.success, r.history) == (rec["evaluations"], rec["best_fitness"],
-                                                                     rec["success"], rec["history"])  # fmt: skip
+    assert (r.evaluations, r.best_fitness, r.success, r.history) == (
+        rec["evaluations"],
+        rec["best_fitness"],
+        rec["success"],
+        rec["history"],
+    )

@@ -27,8 +27,13 @@ def _balancing_genome(analytic) -> Genome:
 @pytest.fixture(scope="module")
 def champion_file(tmp_path_factory, analytic):
     g = _balancing_genome(analytic)
-    g.meta = {"physics": analytic.describe(), "start_state": [float(v) for v in CANONICAL], "seed": 3,
-              "fitness": int(analytic.evaluate(g.network(), CANONICAL[None, :], 400)[0]), "goal": 400}  # fmt: skip
+    g.meta = {
+        "physics": analytic.describe(),
+        "start_state": [float(v) for v in CANONICAL],
+        "seed": 3,
+        "fitness": int(analytic.evaluate(g.network(), CANONICAL[None, :], 400)[0]),
+        "goal": 400,
+    }
     path = tmp_path_factory.mktemp("champ") / "seed-3.json"
     g.save(path)
     return path
@@ -152,8 +157,10 @@ def test_unwritable_rrd_is_one_line(tmp_path, champion_file, capsys):
     blocker.write_text("x")
     assert review.main([str(champion_file), "--rrd", str(blocker / "x.rrd")]) == 2
     err = capsys.readouterr().err.strip()
-    assert err == f"python -m analysis.review: error: cannot write the recording {blocker / 'x.rrd'}: " \
-        f"{blocker} is a file, not a folder"  # fmt: skip
+    assert (
+        err == f"python -m analysis.review: error: cannot write the recording {blocker / 'x.rrd'}: "
+        f"{blocker} is a file, not a folder"
+    )
 
 
 def test_continuous_force_task_is_shown(tmp_path, analytic):
@@ -278,8 +285,13 @@ def printed_champion(tmp_path_factory):
     task = PAPER.replace(equations="printed", angle_limit=None, goal=300)
     sim = make_backend("analytic", integrator="euler", task=task)
     g = Genome.random(GenomeSpec(rows=3, cols=3, outputs=2), np.random.default_rng(1))
-    g.meta = {"physics": sim.describe(), "task": task.as_dict(), "start_state": [0.0, 0, 0.3, 0, -0.2, 0],
-              "goal": 300, "seed": 1}  # fmt: skip
+    g.meta = {
+        "physics": sim.describe(),
+        "task": task.as_dict(),
+        "start_state": [0.0, 0, 0.3, 0, -0.2, 0],
+        "goal": 300,
+        "seed": 1,
+    }
     path = tmp_path_factory.mktemp("printed") / "seed-1.json"
     g.save(path)
     return path
@@ -299,8 +311,9 @@ def test_review_replays_the_champions_own_task(printed_champion, tmp_path, capsy
     _, th1 = recording.read_scalars(recording.read_rrd(rrd)["/analytic/trajectory/theta1"])
     np.testing.assert_array_equal(th1, want[:, 2])
     # an explicit option overrides the recorded task: the upright reading with the paper's angle limit
-    summary = review.review(g, recording.open_recording(tmp_path / "c.rrd"), task=task.replace(equations="correct",
-                            angle_limit=0.628329))  # fmt: skip
+    summary = review.review(
+        g, recording.open_recording(tmp_path / "c.rrd"), task=task.replace(equations="correct", angle_limit=0.628329)
+    )
     b = summary["backends"]["analytic"]
     assert b["task"]["equations"] == "correct" and b["task"]["angle_limit"] == 0.628329
     parsed = review.build_parser().parse_args([str(printed_champion), "--equations", "correct", "--angle-limit", "0.5"])

@@ -55,9 +55,18 @@ def test_bootstrap_ci_empty_sample():
 
 
 def _doc(seed, evals, success, gen=None):
-    return {"seed": seed, "result": {"seed": seed, "evaluations": evals, "evaluations_performed": evals // 2,
-                                     "success": success, "best_fitness": 1 if success else 0, "wall_time": 1.5},
-            "generalization": None if gen is None else {"successes": gen}}  # fmt: skip
+    return {
+        "seed": seed,
+        "result": {
+            "seed": seed,
+            "evaluations": evals,
+            "evaluations_performed": evals // 2,
+            "success": success,
+            "best_fitness": 1 if success else 0,
+            "wall_time": 1.5,
+        },
+        "generalization": None if gen is None else {"successes": gen},
+    }
 
 
 def test_cell_stats_known_runs():

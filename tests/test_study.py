@@ -87,15 +87,33 @@ def test_small_study_writes_every_run_and_the_report(small_study):
         assert r["success"] or r["evaluations"] == 300  # failures recorded at the budget
         assert (p.parent / doc["champion_file"]).exists()
     report = (out / "report.md").read_text()
-    for needle in ("Table II", "Table III", "Table IV", "Backend effect", "Generalization", "CoSyNE",
-                   "counts at the budget", "95% CI", "python -m analysis.study", "git_commit"):  # fmt: skip
+    for needle in (
+        "Table II",
+        "Table III",
+        "Table IV",
+        "Backend effect",
+        "Generalization",
+        "CoSyNE",
+        "counts at the budget",
+        "95% CI",
+        "python -m analysis.study",
+        "git_commit",
+    ):
         assert needle in report, needle
     rep = json.loads((out / "report.json").read_text())
-    assert set(rep["cells"]) == {"II-3x3-r0.1-o4", "III-3x3-r0.2-o1", "IV-cgpann", "IV-random-search",
-                                 "IV-weights-es", "backend-analytic-euler", "backend-analytic-rk4"}  # fmt: skip
+    assert set(rep["cells"]) == {
+        "II-3x3-r0.1-o4",
+        "III-3x3-r0.2-o1",
+        "IV-cgpann",
+        "IV-random-search",
+        "IV-weights-es",
+        "backend-analytic-euler",
+        "backend-analytic-rk4",
+    }
     cell = rep["cells"]["IV-weights-es"]
-    evals = [json.loads(files[out / "runs" / "IV-weights-es" / f"seed-{s}.json"])["result"]["evaluations"]
-             for s in range(3)]  # fmt: skip
+    evals = [
+        json.loads(files[out / "runs" / "IV-weights-es" / f"seed-{s}.json"])["result"]["evaluations"] for s in range(3)
+    ]
     assert cell["stats"]["mean"] == pytest.approx(sum(evals) / 3)
     assert rep["cells"]["backend-analytic-rk4"]["stats"] == rep["cells"]["II-3x3-r0.1-o4"]["stats"]
     assert rep["seeds"] == [0, 1, 2]
@@ -170,10 +188,29 @@ def test_resume_reruns_deleted_and_corrupt_files_only(tmp_path, capsys):
 @pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGINT])
 def test_resume_after_the_study_process_is_killed(tmp_path, sig):
     out = tmp_path / "s"
-    args = ["--sizes", "3", "--goal", "100000", "--max-evals", "4000", "--runs", "6", "--workers", "2",
-            "--cells", "II-3x3-r0.1-o1", "--out", str(out), "--no-figures"]  # fmt: skip
-    proc = subprocess.Popen([sys.executable, "-m", "analysis.study", *args], start_new_session=True,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)  # fmt: skip
+    args = [
+        "--sizes",
+        "3",
+        "--goal",
+        "100000",
+        "--max-evals",
+        "4000",
+        "--runs",
+        "6",
+        "--workers",
+        "2",
+        "--cells",
+        "II-3x3-r0.1-o1",
+        "--out",
+        str(out),
+        "--no-figures",
+    ]
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "analysis.study", *args],
+        start_new_session=True,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+    )
     folder = out / "runs" / "II-3x3-r0.1-o1"
     deadline = time.time() + 40
     while time.time() < deadline and not list(folder.glob("seed-*.champion.json")):
@@ -220,8 +257,9 @@ def test_ray_executor_writes_the_same_run_files(tmp_path, small_study):
     assert study.main([*TINY, *cells, "--workers", "2", "--executor", "ray", "--out", str(out), "--no-figures"]) == 0
     local = {p.relative_to(small_study): json.loads(t) for p, t in run_files(small_study).items()}
     remote = {p.relative_to(out): json.loads(t) for p, t in run_files(out).items()}
-    assert set(remote) == {Path("runs") / c / f"seed-{s}.json" for c in ("IV-weights-es", "II-3x3-r0.1-o4")
-                           for s in range(3)}  # fmt: skip
+    assert set(remote) == {
+        Path("runs") / c / f"seed-{s}.json" for c in ("IV-weights-es", "II-3x3-r0.1-o4") for s in range(3)
+    }
     for rel, doc in remote.items():
         ref = local[rel]
         for key in ("format", "cell", "seed", "method", "config", "generalization"):
@@ -254,11 +292,14 @@ def test_report_only_and_resume_read_the_stored_settings(small_study, tmp_path, 
     assert "18 finished, 0 to run" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("option, expect", [
-    (["--quick"], "sizes [5] (from --quick) but the study was made with [3]"),
-    (["--backend", "mujoco"], "backend mujoco (from --backend) but the study was made with analytic"),
-    (["--goal", "100"], "goal 100 (from --goal) but the study was made with 200"),
-])  # fmt: skip
+@pytest.mark.parametrize(
+    "option, expect",
+    [
+        (["--quick"], "sizes [5] (from --quick) but the study was made with [3]"),
+        (["--backend", "mujoco"], "backend mujoco (from --backend) but the study was made with analytic"),
+        (["--goal", "100"], "goal 100 (from --goal) but the study was made with 200"),
+    ],
+)
 def test_options_contradicting_study_json_are_an_error(small_study, tmp_path, option, expect, capsys):
     out = copy_study(small_study, tmp_path / "s")
     before = (out / "study.json").read_text()
@@ -332,13 +373,28 @@ def _alive(pid: int) -> bool:
         return False
 
 
-LONG = ["--sizes", "3", "--goal", "100000", "--max-evals", "100000", "--runs", "4", "--cells", "II-3x3-r0.1-o1",
-        "--no-figures"]  # fmt: skip
+LONG = [
+    "--sizes",
+    "3",
+    "--goal",
+    "100000",
+    "--max-evals",
+    "100000",
+    "--runs",
+    "4",
+    "--cells",
+    "II-3x3-r0.1-o1",
+    "--no-figures",
+]
 
 
 def _start_study(out: Path, workers: int) -> subprocess.Popen:
-    proc = subprocess.Popen([sys.executable, "-m", "analysis.study", *LONG, "--workers", str(workers), "--out", str(out)],
-                            start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)  # fmt: skip
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "analysis.study", *LONG, "--workers", str(workers), "--out", str(out)],
+        start_new_session=True,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+    )
     deadline = time.time() + 60
     while time.time() < deadline and not (out / "study.lock").exists():
         time.sleep(0.05)

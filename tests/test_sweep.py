@@ -83,8 +83,11 @@ def test_presets_match_the_committed_sweep():
 
 
 def test_the_tuned_preset_is_chosen_by_task_and_start_and_explicit_options_win(tmp_path, monkeypatch):
-    monkeypatch.setitem(presets.TUNED, "paper-zero", {**presets.PAPER_OPTIONS, "rows": 4, "cols": 4,
-                                                       "mutation_rate": 0.02, "functions": ["tanh"]})  # fmt: skip
+    monkeypatch.setitem(
+        presets.TUNED,
+        "paper-zero",
+        {**presets.PAPER_OPTIONS, "rows": 4, "cols": 4, "mutation_rate": 0.02, "functions": ["tanh"]},
+    )
     assert presets.task_context(make_task("paper", init="canonical")) == "paper-zero"
     assert presets.task_context(make_task("paper", equations="printed")) is None
     with pytest.raises(presets.PresetError, match="no tuned CGPANN setting"):

@@ -27,9 +27,14 @@ def test_presets_and_overrides():
 
 @pytest.mark.parametrize(
     ("options", "message"),
-    [({"equations": "typo"}, "equations"), ({"angle_limit": -1.0}, "angle_limit"), ({"goal": 0}, "goal"),
-     ({"force_magnitude": math.inf}, "force_magnitude"), ({"bias_input": math.nan}, "bias_input")],
-)  # fmt: skip
+    [
+        ({"equations": "typo"}, "equations"),
+        ({"angle_limit": -1.0}, "angle_limit"),
+        ({"goal": 0}, "goal"),
+        ({"force_magnitude": math.inf}, "force_magnitude"),
+        ({"bias_input": math.nan}, "bias_input"),
+    ],
+)
 def test_bad_options_are_named(options, message):
     with pytest.raises(TaskError, match=message):
         Task(**options)
@@ -54,8 +59,15 @@ def test_control_scales_inputs_and_adds_the_bias():
 
 def _identity_net(n_inputs: int, slot: int, output_map=(1.0, 0.0)) -> Network:
     """A network whose output u is output_map applied to input ``slot`` (no neurons)."""
-    return Network(n_inputs, np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros((0, 1), np.int64),
-                   np.zeros((0, 1)), np.array([slot]), output_map=output_map)  # fmt: skip
+    return Network(
+        n_inputs,
+        np.zeros(0, np.int64),
+        np.zeros(0, np.int64),
+        np.zeros((0, 1), np.int64),
+        np.zeros((0, 1)),
+        np.array([slot]),
+        output_map=output_map,
+    )
 
 
 def test_continuous_force_clips_and_maps():
@@ -77,8 +89,16 @@ def test_compiled_force_matches_reference_on_every_task_kind():
         for _ in range(20):
             g = Genome.random(spec, rng)
             n = g.network()
-            net = Network(n.n_inputs, n.functions, n.fan_in, n.sources, n.weights, n.outputs,
-                          biases=rng.normal(size=n.n_nodes), responses=rng.normal(size=n.n_nodes))  # fmt: skip
+            net = Network(
+                n.n_inputs,
+                n.functions,
+                n.fan_in,
+                n.sources,
+                n.weights,
+                n.outputs,
+                biases=rng.normal(size=n.n_nodes),
+                responses=rng.normal(size=n.n_nodes),
+            )
             s = rng.normal(size=6)
             ref = net.force(s, task)
             assert network_force(s, np.empty(task.n_inputs + net.n_nodes), net.arrays(), task.control()) == (
@@ -114,8 +134,10 @@ def test_printed_2_flips_gravity_in_equation_2_only():
     g, mup, big_m = PHYSICS.gravity, PHYSICS.hinge_friction, PHYSICS.cart_mass
     (m1, m2), (l1, l2) = PHYSICS.pole_masses, PHYSICS.pole_half_lengths
     xd, t1, t1d, t2, t2d = states[:, 1], states[:, 2], states[:, 3], states[:, 4], states[:, 5]
-    fh = sum(m * l * td**2 * np.sin(t) + 0.75 * m * np.cos(t) * (mup * td / (m * l) - g * np.sin(t))
-             for m, l, t, td in ((m1, l1, t1, t1d), (m2, l2, t2, t2d)))  # fmt: skip
+    fh = sum(
+        m * l * td**2 * np.sin(t) + 0.75 * m * np.cos(t) * (mup * td / (m * l) - g * np.sin(t))
+        for m, l, t, td in ((m1, l1, t1, t1d), (m2, l2, t2, t2d))
+    )
     mh = sum(m * (1 - 0.75 * np.cos(t) ** 2) for m, t in ((m1, t1), (m2, t2)))
     xdd = (forces + fh) / (big_m + mh)
     t1dd = -0.75 / l1 * (xdd * np.cos(t1) + g * np.sin(t1) + mup * t1d / (m1 * l1))  # (2) as printed: + g sin

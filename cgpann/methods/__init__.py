@@ -52,23 +52,56 @@ CGP_OPTIONS = ("rows", "cols", "arity", "outputs", "levels_back", "functions")
 METHODS: dict[str, Method] = {
     m.name: m
     for m in (
-        Method("cgpann", "cgpann.experiment:RunConfig", "cgpann.experiment:run_evolution", "cgpann-genome/1",
-               (*CGP_OPTIONS, "mutation_rate", "mutation_mode", "no_skip"),
-               "the paper's (1+4)-ES over CGPANN genotypes"),
-        Method("random-search", "cgpann.experiment:RunConfig", "cgpann.experiment:run_evolution", "cgpann-genome/1",
-               CGP_OPTIONS, "fresh random CGPANN genotypes until one reaches the goal"),
-        Method("weights-es", "cgpann.baselines:WeightsESConfig", "cgpann.baselines:run_weights_es",
-               "cgpann-fixed-network/1", ("hidden", "mutation_rate"),
-               "the (1+4)-ES on the weights of a fixed 6-H-1 tanh network"),
-        Method("neat", "cgpann.methods.neat:NEATConfig", "cgpann.methods.neat:run_neat", "cgpann-network/1",
-               ("pop_size",), "NEAT through neat-python 2.0.0, the published double-pole settings"),
-        Method("cma-es", "cgpann.methods.cmaes:CMAESConfig", "cgpann.methods.cmaes:run_cmaes", "cgpann-network/1",
-               ("hidden", "sigma0", "popsize"), "CMA-ES (pycma) on the weights of a fixed 6-H-1 tanh network"),
-        Method("cosyne", "cgpann.methods.cosyne:CoSyNEConfig", "cgpann.methods.cosyne:run_cosyne",
-               "cgpann-network/1", ("hidden", "pop_size", "mutation_prob"),
-               "CoSyNE (Gomez et al. 2008) on the weights of a fixed 6-H-1 tanh network"),
+        Method(
+            "cgpann",
+            "cgpann.experiment:RunConfig",
+            "cgpann.experiment:run_evolution",
+            "cgpann-genome/1",
+            (*CGP_OPTIONS, "mutation_rate", "mutation_mode", "no_skip"),
+            "the paper's (1+4)-ES over CGPANN genotypes",
+        ),
+        Method(
+            "random-search",
+            "cgpann.experiment:RunConfig",
+            "cgpann.experiment:run_evolution",
+            "cgpann-genome/1",
+            CGP_OPTIONS,
+            "fresh random CGPANN genotypes until one reaches the goal",
+        ),
+        Method(
+            "weights-es",
+            "cgpann.baselines:WeightsESConfig",
+            "cgpann.baselines:run_weights_es",
+            "cgpann-fixed-network/1",
+            ("hidden", "mutation_rate"),
+            "the (1+4)-ES on the weights of a fixed 6-H-1 tanh network",
+        ),
+        Method(
+            "neat",
+            "cgpann.methods.neat:NEATConfig",
+            "cgpann.methods.neat:run_neat",
+            "cgpann-network/1",
+            ("pop_size",),
+            "NEAT through neat-python 2.0.0, the published double-pole settings",
+        ),
+        Method(
+            "cma-es",
+            "cgpann.methods.cmaes:CMAESConfig",
+            "cgpann.methods.cmaes:run_cmaes",
+            "cgpann-network/1",
+            ("hidden", "sigma0", "popsize"),
+            "CMA-ES (pycma) on the weights of a fixed 6-H-1 tanh network",
+        ),
+        Method(
+            "cosyne",
+            "cgpann.methods.cosyne:CoSyNEConfig",
+            "cgpann.methods.cosyne:run_cosyne",
+            "cgpann-network/1",
+            ("hidden", "pop_size", "mutation_prob"),
+            "CoSyNE (Gomez et al. 2008) on the weights of a fixed 6-H-1 tanh network",
+        ),
     )
-}  # fmt: skip
+}
 
 
 class UnknownMethod(ValueError):
@@ -101,8 +134,16 @@ def option_users(option: str) -> list[str]:
     return [m.name for m in METHODS.values() if option in m.options]
 
 
-def make_config(name: str, *, task, backend: str = "analytic", integrator: str = "rk4", max_evals: int = 100_000,
-                model: str | None = None, **options):  # fmt: skip
+def make_config(
+    name: str,
+    *,
+    task,
+    backend: str = "analytic",
+    integrator: str = "rk4",
+    max_evals: int = 100_000,
+    model: str | None = None,
+    **options,
+):
     """The configuration of method ``name`` with the given method options (None: the method's default).
 
     MethodOptionError when an option does not apply to the method (e.g. ``rows`` for
@@ -115,8 +156,10 @@ def make_config(name: str, *, task, backend: str = "analytic", integrator: str =
             flag = "--" + k.replace("-", "_").replace("_", "-")
             users = option_users(k)
             where = f"it applies to {', '.join(users)}" if users else "no method takes it"
-            raise MethodOptionError(f"{flag} does not apply to --method {name} ({where}); {name} takes "
-                                    f"{', '.join('--' + o.replace('_', '-') for o in m.options) or 'no method options'}")  # fmt: skip
+            raise MethodOptionError(
+                f"{flag} does not apply to --method {name} ({where}); {name} takes "
+                f"{', '.join('--' + o.replace('_', '-') for o in m.options) or 'no method options'}"
+            )
     kw = {("skip_identical" if k == "no_skip" else k): (not v if k == "no_skip" else v) for k, v in given.items()}
     if m.config_class.__name__ == "RunConfig":
         kw["method"] = name

@@ -92,9 +92,16 @@ def check_positive(config: Any, *names: str) -> None:
             raise ValueError(f"{config.method} {n} must be an integer >= 1; got {v!r}")
 
 
-def search(optimizer, sim: Backend, goal: int, max_evals: int, start: np.ndarray | None,
-           start_rng: np.random.Generator, seed: int = 0,
-           progress: ProgressFn | None = None) -> tuple[int, int, int, Any, list[list[int]]]:  # fmt: skip
+def search(
+    optimizer,
+    sim: Backend,
+    goal: int,
+    max_evals: int,
+    start: np.ndarray | None,
+    start_rng: np.random.Generator,
+    seed: int = 0,
+    progress: ProgressFn | None = None,
+) -> tuple[int, int, int, Any, list[list[int]]]:
     """Ask and tell until a candidate reaches the goal or max_evals are counted (the module's rules).
 
     Returns (evaluations counted, evaluations simulated, best fitness, best candidate,
@@ -133,8 +140,9 @@ def search(optimizer, sim: Backend, goal: int, max_evals: int, start: np.ndarray
     return counted, performed, best, best_candidate, history
 
 
-def run_method(config: MethodConfig, seed: int, make_optimizer: Callable, to_champion: Callable,
-               progress: ProgressFn | None = None) -> RunResult:  # fmt: skip
+def run_method(
+    config: MethodConfig, seed: int, make_optimizer: Callable, to_champion: Callable, progress: ProgressFn | None = None
+) -> RunResult:
     """One run of a method from a seed: its optimizer on the run's physics, start and budget.
 
     ``make_optimizer(config, rng, seed)`` builds the optimizer from the run's evolution
@@ -147,14 +155,22 @@ def run_method(config: MethodConfig, seed: int, make_optimizer: Callable, to_cha
     rng, start_rng, start, _ = seeded_start(config.init, config.init_draw, seed)
     optimizer = make_optimizer(config, rng, seed)
     counting = CountingBackend(sim)
-    counted, performed, best, cand, history = search(optimizer, counting, config.goal, config.max_evals, start,
-                                                     start_rng, seed, progress)  # fmt: skip
+    counted, performed, best, cand, history = search(
+        optimizer, counting, config.goal, config.max_evals, start, start_rng, seed, progress
+    )
     champion = to_champion(cand, config)
     info = getattr(optimizer, "run_info", dict)()
     champion.meta = {**champion.meta, **champion_meta(sim, config, start, seed, best, counted, performed), **info}
     return RunResult(
-        seed=int(seed), success=bool(best >= config.goal), evaluations=int(counted),
-        evaluations_performed=int(performed), generations=int(optimizer.generation), best_fitness=int(best),
+        seed=int(seed),
+        success=bool(best >= config.goal),
+        evaluations=int(counted),
+        evaluations_performed=int(performed),
+        generations=int(optimizer.generation),
+        best_fitness=int(best),
         start_state=None if start is None else [float(v) for v in start],
-        history=history, wall_time=time.perf_counter() - t0, champion=champion, decisions=counting.decisions,
-    )  # fmt: skip
+        history=history,
+        wall_time=time.perf_counter() - t0,
+        champion=champion,
+        decisions=counting.decisions,
+    )

@@ -58,8 +58,9 @@ class CMAESConfig(MethodConfig):
 class CMAES:
     """pycma's CMAEvolutionStrategy behind ask/tell, restarting when it terminates."""
 
-    def __init__(self, n_inputs: int, hidden: int, rng: np.random.Generator, sigma0: float = 0.5,
-                 popsize: int | None = None) -> None:  # fmt: skip
+    def __init__(
+        self, n_inputs: int, hidden: int, rng: np.random.Generator, sigma0: float = 0.5, popsize: int | None = None
+    ) -> None:
         try:
             import cma
         except ImportError:
@@ -75,8 +76,14 @@ class CMAES:
         self._pending: list[np.ndarray] = []
 
     def _new_strategy(self) -> None:
-        opts = {"seed": int(self.rng.integers(1, 2**31 - 1)), "verbose": -9, "verb_log": 0, "verb_disp": 0,
-                "verb_time": False, "maxfevals": math.inf}  # fmt: skip
+        opts = {
+            "seed": int(self.rng.integers(1, 2**31 - 1)),
+            "verbose": -9,
+            "verb_log": 0,
+            "verb_disp": 0,
+            "verb_time": False,
+            "maxfevals": math.inf,
+        }
         if self.popsize is not None:
             opts["popsize"] = int(self.popsize)
         x0 = self.rng.uniform(-1.0, 1.0, self.n)
@@ -101,8 +108,12 @@ class CMAES:
 
     def run_info(self) -> dict:
         """What the champion file records about the search itself."""
-        return {"cma_restarts": self.restarts, "cma_stop_reasons": sorted(set(self.stops)),
-                "cma_popsize": int(self.es.popsize), "cma_version": self._cma.__version__}  # fmt: skip
+        return {
+            "cma_restarts": self.restarts,
+            "cma_stop_reasons": sorted(set(self.stops)),
+            "cma_popsize": int(self.es.popsize),
+            "cma_version": self._cma.__version__,
+        }
 
 
 def run_cmaes(config: CMAESConfig, seed: int, progress: ProgressFn | None = None):

@@ -72,8 +72,7 @@ def cauchy_mutation(w: np.ndarray, prob: float, scale: float, rng: np.random.Gen
     return w + mask * scale * rng.standard_cauchy(w.shape)
 
 
-def recombine(parents: np.ndarray, n_children: int, prob: float, scale: float,
-              rng: np.random.Generator) -> np.ndarray:  # fmt: skip
+def recombine(parents: np.ndarray, n_children: int, prob: float, scale: float, rng: np.random.Generator) -> np.ndarray:
     """``n_children`` mutated children of distinct random parent pairs (rows of ``parents``), (n_children, n)."""
     kids = []
     while len(kids) < n_children:
@@ -105,8 +104,16 @@ def permute_subpopulations(P: np.ndarray, prob: np.ndarray, rng: np.random.Gener
 class CoSyNE:
     """CoSyNE with ask/tell: ask returns the m networks of the population, tell runs one generation."""
 
-    def __init__(self, n_inputs: int, hidden: int, rng: np.random.Generator, pop_size: int = 20,
-                 mutation_prob: float = 0.3, cauchy_scale: float = 0.3, offspring: int | None = None) -> None:  # fmt: skip
+    def __init__(
+        self,
+        n_inputs: int,
+        hidden: int,
+        rng: np.random.Generator,
+        pop_size: int = 20,
+        mutation_prob: float = 0.3,
+        cauchy_scale: float = 0.3,
+        offspring: int | None = None,
+    ) -> None:
         self.n_inputs, self.hidden, self.rng = n_inputs, hidden, rng
         self.n = n_weights(n_inputs, hidden)
         self.m = pop_size
@@ -130,8 +137,7 @@ class CoSyNE:
         order = np.argsort(-f, kind="stable")
         P, f = self.P[order], f[order]
         survivors = self.m - self.offspring
-        P[survivors:] = recombine(P[: self.n_parents], self.offspring, self.mutation_prob, self.cauchy_scale,
-                                  self.rng)  # fmt: skip
+        P[survivors:] = recombine(P[: self.n_parents], self.offspring, self.mutation_prob, self.cauchy_scale, self.rng)
         prob = np.zeros(self.m)
         prob[:survivors] = permutation_probabilities(f[:survivors], self.n)
         self.P = permute_subpopulations(P, prob, self.rng)

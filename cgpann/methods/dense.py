@@ -41,8 +41,7 @@ def dense_network(w: np.ndarray, n_inputs: int, hidden: int) -> Network:
         weights[0, :n_inputs] = w
         fan_in = np.array([n_inputs], dtype=np.int64)
     functions = np.full(h + 1, TANH, dtype=np.int64)
-    return Network(n_inputs, functions, fan_in, sources, weights, np.array([n_inputs + h], dtype=np.int64),
-                   check=False)  # fmt: skip
+    return Network(n_inputs, functions, fan_in, sources, weights, np.array([n_inputs + h], dtype=np.int64), check=False)
 
 
 @dataclass(eq=False)

@@ -87,8 +87,10 @@ def _neat():
 
     v = importlib.metadata.version("neat-python")
     if v != NEAT_VERSION:
-        raise ImportError(f"method neat is pinned to neat-python {NEAT_VERSION} (its genomes are translated "
-                          f"exactly as that version computes them); found {v}")  # fmt: skip
+        raise ImportError(
+            f"method neat is pinned to neat-python {NEAT_VERSION} (its genomes are translated "
+            f"exactly as that version computes them); found {v}"
+        )
     return neat
 
 
@@ -286,9 +288,16 @@ def make_neat_config(text: str):
 def _activation_ids() -> dict:
     import neat.activations as a
 
-    return {a.sigmoid_activation: NEAT_SIGMOID, a.tanh_activation: NEAT_TANH, a.identity_activation: NEAT_IDENTITY,
-            a.relu_activation: NEAT_RELU, a.clamped_activation: NEAT_CLAMPED, a.sin_activation: NEAT_SIN,
-            a.gauss_activation: NEAT_GAUSS, a.abs_activation: NEAT_ABS}  # fmt: skip
+    return {
+        a.sigmoid_activation: NEAT_SIGMOID,
+        a.tanh_activation: NEAT_TANH,
+        a.identity_activation: NEAT_IDENTITY,
+        a.relu_activation: NEAT_RELU,
+        a.clamped_activation: NEAT_CLAMPED,
+        a.sin_activation: NEAT_SIN,
+        a.gauss_activation: NEAT_GAUSS,
+        a.abs_activation: NEAT_ABS,
+    }
 
 
 def to_network(genome, config, output_map: tuple[float, float] = OUTPUT_MAP) -> Network:
@@ -364,8 +373,10 @@ class NEAT:
     def ask(self) -> list[NEATCandidate]:
         """Every genome of the current generation, in the population's order."""
         self._pending = list(self.population.population.items())
-        return [NEATCandidate(k, g, self.config, g.fitness if k in self._seen and g.fitness is not None else None)
-                for k, g in self._pending]  # fmt: skip
+        return [
+            NEATCandidate(k, g, self.config, g.fitness if k in self._seen and g.fitness is not None else None)
+            for k, g in self._pending
+        ]
 
     def tell(self, fitnesses) -> None:
         """Assign fitnesses, then reproduce and speciate as neat.Population.run does."""
@@ -381,16 +392,21 @@ class NEAT:
         p.population = p.reproduction.reproduce(self.config, p.species, self.config.pop_size, p.generation)
         if not p.species.species:  # complete extinction: a new random population (reset_on_extinction)
             self.extinctions += 1
-            p.population = p.reproduction.create_new(self.config.genome_type, self.config.genome_config,
-                                                     self.config.pop_size)  # fmt: skip
+            p.population = p.reproduction.create_new(
+                self.config.genome_type, self.config.genome_config, self.config.pop_size
+            )
         p.species.speciate(self.config, p.population, p.generation)
         p.generation += 1
         self.generation += 1
 
     def run_info(self) -> dict:
         """What the champion file records about the search itself."""
-        info = {"neat_generations": self.generation, "neat_extinctions": self.extinctions,
-                "neat_species": len(self.population.species.species), "neat_python": NEAT_VERSION}  # fmt: skip
+        info = {
+            "neat_generations": self.generation,
+            "neat_extinctions": self.extinctions,
+            "neat_species": len(self.population.species.species),
+            "neat_python": NEAT_VERSION,
+        }
         dropped = getattr(self.population.reproduction, "species_dropped", 0)
         return {**info, "neat_species_dropped": dropped} if dropped else info  # recorded only where it happened
 

@@ -10,8 +10,9 @@ from cgpann.task import PAPER, Task
 BACKENDS = ("analytic", "mujoco")
 
 
-def make_backend(name: str, integrator: str = "rk4", task: Task = PAPER, model: str | Path | None = None,
-                 **options) -> Backend:  # fmt: skip
+def make_backend(
+    name: str, integrator: str = "rk4", task: Task = PAPER, model: str | Path | None = None, **options
+) -> Backend:
     """Build a backend by name for a task; ``model`` is the MJCF file (mujoco only); options: substeps, params."""
     if name == "analytic":
         from cgpann.physics.analytic import AnalyticBackend

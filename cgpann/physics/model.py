@@ -37,8 +37,10 @@ def packaged_model_path() -> Path:
     try:
         res = importlib.resources.files("cgpann.models") / PACKAGED_MODEL
     except ModuleNotFoundError:
-        raise ModelError("the packaged model cgpann.models is not installed: install the package (pip install .) "
-                         "or give a model file (--model PATH)") from None  # fmt: skip
+        raise ModelError(
+            "the packaged model cgpann.models is not installed: install the package (pip install .) "
+            "or give a model file (--model PATH)"
+        ) from None
     return Path(str(res))
 
 
@@ -74,12 +76,16 @@ def model_mismatch(recorded: dict, used: dict) -> str | None:
         return None
     want, got = recorded.get("model_sha256"), used.get("model_sha256")
     if want is None:
-        return (f"note: the champion records no model hash (model {recorded.get('model')!r}); cannot check that "
-                f"{used.get('model')} is the model it was evolved on")  # fmt: skip
+        return (
+            f"note: the champion records no model hash (model {recorded.get('model')!r}); cannot check that "
+            f"{used.get('model')} is the model it was evolved on"
+        )
     if want == got:
         return None
-    return (f"warning: the champion was evolved on model {recorded.get('model')} (sha256 {want[:12]}...) but runs on "
-            f"{used.get('model')} (sha256 {str(got)[:12]}...): a different model file, so its results may differ")  # fmt: skip
+    return (
+        f"warning: the champion was evolved on model {recorded.get('model')} (sha256 {want[:12]}...) but runs on "
+        f"{used.get('model')} (sha256 {str(got)[:12]}...): a different model file, so its results may differ"
+    )
 
 
 def _close(a: float, b: float) -> bool:
@@ -183,10 +189,17 @@ def _check_flags(opt) -> list[str]:
 
     problems = []
     for enum, prefix, flags, want, inert, why, word in (
-        (mujoco.mjtDisableBit, "mjDSBL_", opt.disableflags, int(mujoco.mjtDisableBit.mjDSBL_CONTACT),
-         _INERT_DISABLE, _DISABLE_WHY, "disable"),
+        (
+            mujoco.mjtDisableBit,
+            "mjDSBL_",
+            opt.disableflags,
+            int(mujoco.mjtDisableBit.mjDSBL_CONTACT),
+            _INERT_DISABLE,
+            _DISABLE_WHY,
+            "disable",
+        ),
         (mujoco.mjtEnableBit, "mjENBL_", opt.enableflags, 0, _INERT_ENABLE, _ENABLE_WHY, "enable"),
-    ):  # fmt: skip
+    ):
         names = {int(v): k for k, v in enum.__members__.items() if not k.startswith("mjN")}
         diff = int(flags) ^ want
         for bit in (1 << i for i in range(int(diff).bit_length())):
@@ -227,8 +240,10 @@ def _check_options(model: mujoco.MjModel, params: CartPoleParams) -> list[str]:
         if got != want:
             if name == "solver":
                 got, want = _kind(mujoco.mjtSolver, got), _kind(mujoco.mjtSolver, want)
-            problems.append(f"option {name} {got}, expected MuJoCo's default {want} (the constraint solver "
-                            "computes the frictionloss cart friction)")  # fmt: skip
+            problems.append(
+                f"option {name} {got}, expected MuJoCo's default {want} (the constraint solver "
+                "computes the frictionloss cart friction)"
+            )
     return problems
 
 
@@ -244,8 +259,10 @@ def _check_joints(model: mujoco.MjModel, names: tuple, params: CartPoleParams) -
     for j in range(3):
         tag = f"joint {names[j]}"
         if model.jnt_type[j] != want_types[j]:
-            problems.append(f"{tag}: type {_kind(mujoco.mjtJoint, model.jnt_type[j])}, "
-                            f"expected {_kind(mujoco.mjtJoint, want_types[j])}")  # fmt: skip
+            problems.append(
+                f"{tag}: type {_kind(mujoco.mjtJoint, model.jnt_type[j])}, "
+                f"expected {_kind(mujoco.mjtJoint, want_types[j])}"
+            )
         if not np.allclose(model.jnt_axis[j], want_axes[j], rtol=0, atol=1e-12):
             problems.append(f"{tag}: axis {_nums(model.jnt_axis[j])}, expected {_nums(want_axes[j])}")
         if not np.allclose(model.jnt_pos[j], 0.0, atol=1e-12):
@@ -256,11 +273,14 @@ def _check_joints(model: mujoco.MjModel, names: tuple, params: CartPoleParams) -
             problems.append(f"{tag}: ref {_num(model.qpos0[j])}, expected 0 (qpos would not be the state)")
         # A spring torque -k (q - springref) (plus high-order and plastic terms): not in the equations.
         if model.jnt_stiffness[j] != 0.0:
-            problems.append(f"{tag}: stiffness {_num(model.jnt_stiffness[j])}, expected 0 (a spring the equations "
-                            "do not have)")  # fmt: skip
+            problems.append(
+                f"{tag}: stiffness {_num(model.jnt_stiffness[j])}, expected 0 (a spring the equations do not have)"
+            )
         if np.any(model.jnt_stiffnesspoly[j] != 0.0):
-            problems.append(f"{tag}: nonlinear stiffness (stiffness's 2nd and 3rd values) "
-                            f"{_nums(model.jnt_stiffnesspoly[j])}, expected none (a spring)")  # fmt: skip
+            problems.append(
+                f"{tag}: nonlinear stiffness (stiffness's 2nd and 3rd values) "
+                f"{_nums(model.jnt_stiffnesspoly[j])}, expected none (a spring)"
+            )
         if model.qpos_spring[j] != 0.0:
             problems.append(f"{tag}: springref {_num(model.qpos_spring[j])}, expected 0")
         if model.jnt_springyield[j] != 0.0 or model.jnt_plasticadr[j] != -1:
@@ -278,18 +298,23 @@ def _check_joints(model: mujoco.MjModel, names: tuple, params: CartPoleParams) -
             what = "(cart friction is Coulomb)" if j == 0 else "= mu_p (the viscous hinge friction)"
             problems.append(f"{part} damping {_num(model.dof_damping[j])}, expected {_num(want_damping[j])} {what}")
         if np.any(model.dof_dampingpoly[j] != 0.0):
-            problems.append(f"{tag}: nonlinear damping (damping's 2nd and 3rd values) "
-                            f"{_nums(model.dof_dampingpoly[j])}, expected none")  # fmt: skip
+            problems.append(
+                f"{tag}: nonlinear damping (damping's 2nd and 3rd values) "
+                f"{_nums(model.dof_dampingpoly[j])}, expected none"
+            )
         if not _close(float(model.dof_frictionloss[j]), want_frictionloss[j]):
             what = "= mu_c (the cart friction)" if j == 0 else "(hinge friction is viscous)"
-            problems.append(f"{part} frictionloss {_num(model.dof_frictionloss[j])}, expected "
-                            f"{_num(want_frictionloss[j])} {what}")  # fmt: skip
+            problems.append(
+                f"{part} frictionloss {_num(model.dof_frictionloss[j])}, expected {_num(want_frictionloss[j])} {what}"
+            )
     # The softness of the cart's frictionloss constraint (cart_friction="frictionloss").
     for name in ("dof_solref", "dof_solimp"):
         got, want = getattr(model, name)[0], getattr(default, name)[0]
         if not np.array_equal(got, want):
-            problems.append(f"joint {names[0]}: {name[4:]}friction {_nums(got)}, expected MuJoCo's default "
-                            f"{_nums(want)} (the softness of the frictionloss cart friction)")  # fmt: skip
+            problems.append(
+                f"joint {names[0]}: {name[4:]}friction {_nums(got)}, expected MuJoCo's default "
+                f"{_nums(want)} (the softness of the frictionloss cart friction)"
+            )
     return problems
 
 
@@ -320,14 +345,17 @@ def _check_bodies(model: mujoco.MjModel, params: CartPoleParams) -> list[str]:
             problems.append(f"{tag} mass {_num(model.body_mass[body])}, expected {_num(m)}")
         ipos = model.body_ipos[body]
         if not (abs(ipos[0]) < 1e-12 and abs(ipos[1]) < 1e-12 and _close(float(ipos[2]), l)):
-            problems.append(f"{tag} centre of mass {_nums(ipos)}, expected [0.0, 0.0, {_num(l)}] "
-                            "(half-length above the hinge)")  # fmt: skip
+            problems.append(
+                f"{tag} centre of mass {_nums(ipos)}, expected [0.0, 0.0, {_num(l)}] (half-length above the hinge)"
+            )
         if not np.allclose(np.abs(model.body_iquat[body]), [1, 0, 0, 0], atol=1e-12):
             problems.append(f"{tag} inertia frame is rotated ({_nums(model.body_iquat[body])}); write diaginertia")
         for ax in (0, 1):
             if not _close(float(model.body_inertia[body][ax]), inertia):
-                problems.append(f"{tag} inertia about {'xy'[ax]} {_num(model.body_inertia[body][ax])}, "
-                                f"expected m(2l)^2/12 = {_num(inertia)}")  # fmt: skip
+                problems.append(
+                    f"{tag} inertia about {'xy'[ax]} {_num(model.body_inertia[body][ax])}, "
+                    f"expected m(2l)^2/12 = {_num(inertia)}"
+                )
     # Any other body in the cart's tree adds its mass and inertia to the cart or a pole (a
     # geom's mass counts through its body); bodies in other trees cannot act (see above).
     ours = {0, cart, pole1, pole2}
@@ -336,8 +364,10 @@ def _check_bodies(model: mujoco.MjModel, params: CartPoleParams) -> list[str]:
             continue
         if model.body_mass[b] != 0.0 or np.any(model.body_inertia[b] != 0.0):
             name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, b) or f"#{b}"
-            problems.append(f"body {name} moves with the cart and has mass {_num(model.body_mass[b])}, inertia "
-                            f"{_nums(model.body_inertia[b])}; only the cart and the poles may carry mass")  # fmt: skip
+            problems.append(
+                f"body {name} moves with the cart and has mass {_num(model.body_mass[b])}, inertia "
+                f"{_nums(model.body_inertia[b])}; only the cart and the poles may carry mass"
+            )
     # gravcomp: an upward force of gravcomp x the body's weight (an antigravity the equations lack).
     for b in np.flatnonzero(model.body_gravcomp != 0.0):
         name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, int(b)) or f"#{b}"
@@ -357,15 +387,19 @@ def _check_actuator(model: mujoco.MjModel) -> list[str]:
     if model.actuator_gear[0, 0] != 1.0:
         problems.append(f"{tag}: gear {_num(model.actuator_gear[0, 0])}, expected 1.0 (ctrl = force in N)")
     if model.actuator_gaintype[0] != mujoco.mjtGain.mjGAIN_FIXED or model.actuator_gainprm[0, 0] != 1.0:
-        problems.append(f"{tag}: gain must be fixed at 1.0 (a motor); got gaintype "
-                        f"{_kind(mujoco.mjtGain, model.actuator_gaintype[0])}, "
-                        f"gainprm[0] {_num(model.actuator_gainprm[0, 0])}")  # fmt: skip
+        problems.append(
+            f"{tag}: gain must be fixed at 1.0 (a motor); got gaintype "
+            f"{_kind(mujoco.mjtGain, model.actuator_gaintype[0])}, "
+            f"gainprm[0] {_num(model.actuator_gainprm[0, 0])}"
+        )
     if model.actuator_biastype[0] != mujoco.mjtBias.mjBIAS_NONE:
         kind = _kind(mujoco.mjtBias, model.actuator_biastype[0])
         problems.append(f"{tag}: biastype {kind}, expected none (a motor has no bias force)")
     if model.actuator_dyntype[0] != mujoco.mjtDyn.mjDYN_NONE or model.na != 0:
-        problems.append(f"{tag}: dyntype {_kind(mujoco.mjtDyn, model.actuator_dyntype[0])}, expected none "
-                        "(activation dynamics would filter the force)")  # fmt: skip
+        problems.append(
+            f"{tag}: dyntype {_kind(mujoco.mjtDyn, model.actuator_dyntype[0])}, expected none "
+            "(activation dynamics would filter the force)"
+        )
     if model.actuator_delay[0] != 0.0 or model.nhistory != 0:
         problems.append(f"{tag}: delay {_num(model.actuator_delay[0])}, expected 0 (the force acts when decided)")
     if model.actuator_ctrllimited[0]:
@@ -394,16 +428,22 @@ def check_model(model: mujoco.MjModel, params: CartPoleParams = PHYSICS) -> list
     import mujoco  # here, not at the top: an analytic run never loads MuJoCo
 
     if (model.nq, model.nv, model.njnt) != (3, 3, 3):
-        return [f"expected 3 joints (slider, hinge1, hinge2) with nq = nv = 3; got njnt={model.njnt}, "
-                f"nq={model.nq}, nv={model.nv}"]  # fmt: skip
+        return [
+            f"expected 3 joints (slider, hinge1, hinge2) with nq = nv = 3; got njnt={model.njnt}, "
+            f"nq={model.nq}, nv={model.nv}"
+        ]
     problems: list[str] = []
     names = tuple(mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, j) for j in range(3))
     if names != JOINT_NAMES:
         problems.append(f"joints must be {JOINT_NAMES} in this order; got {names}")
     # Elements that add forces or constraints on the dofs: equality constraints (they couple
     # or pin joints), tendons (springs, damping, friction, limits), flexes, plugins (passive forces).
-    for count, what in (("neq", "equality constraints"), ("ntendon", "tendons"), ("nflex", "flexes"),
-                        ("nplugin", "plugins")):  # fmt: skip
+    for count, what in (
+        ("neq", "equality constraints"),
+        ("ntendon", "tendons"),
+        ("nflex", "flexes"),
+        ("nplugin", "plugins"),
+    ):
         if getattr(model, count):
             problems.append(f"the model has {getattr(model, count)} {what}; the double-pole cart has none")
     problems += _check_joints(model, names, params)
