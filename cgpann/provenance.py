@@ -9,6 +9,10 @@ import subprocess
 from pathlib import Path
 
 PACKAGES = ("cgpann", "numpy", "numba", "mujoco", "rerun-sdk", "matplotlib")
+# the optional packages a method's runs depend on: recorded always (None when absent) ...
+METHOD_PACKAGES = ("cma", "neat-python")
+# ... and, only when installed, those of the PPO row and the Gymnasium environments
+OPTIONAL_PACKAGES = ("gymnasium", "stable-baselines3", "torch")
 
 
 def _git(root: Path, *args: str) -> subprocess.CompletedProcess | None:
@@ -57,13 +61,60 @@ def modified_since_commit() -> bool | None:
     return bool(res.stdout.strip())
 
 
-def versions() -> dict:
-    """Python, platform, the key packages' versions and the git commit of the source tree (None if unknown)."""
-    out = {"python": platform.python_version(), "platform": platform.platform()}
-    for name in PACKAGES:
+def _version(name: str) -> str | None:
+    try:
+        return importlib.metadata.version(name)
+    except importlib.metadata.PackageNotFoundError:
+        return None
+
+
+# numpy's wheels ship OpenBLAS as scipy-openblas (64-bit ints, prefixed symbols); other builds use the plain names
+_CORENAME_SYMBOLS = (
+    "scipy_openblas_get_corename64_",
+    "scipy_openblas_get_corename",
+    "openblas_get_corename64_",
+    "openblas_get_corename",
+)
+
+
+def openblas_core() -> str | None:
+    """The kernel OpenBLAS picked for this CPU (e.g. 'Haswell', 'SkylakeX'), or None when unknown.
+
+    numpy's linear algebra (pycma's eigendecomposition) rounds differently per kernel, and a
+    CMA-ES run diverges from the same seed once round-off changes a ranking: the kernel is
+    part of what fixes such a run. Read from the OpenBLAS library numpy loaded (Linux).
+    """
+    import ctypes
+
+    import numpy  # noqa: F401  (loads its OpenBLAS)
+
+    try:
+        with open("/proc/self/maps") as f:
+            libs = sorted({line.split()[-1] for line in f if "openblas" in line.lower() and ".so" in line})
+    except OSError:
+        return None
+    for path in libs:
         try:
-            out[name] = importlib.metadata.version(name)
-        except importlib.metadata.PackageNotFoundError:
-            out[name] = None
+            lib = ctypes.CDLL(path)
+        except OSError:
+            continue
+        for symbol in _CORENAME_SYMBOLS:
+            fn = getattr(lib, symbol, None)
+            if fn is not None:
+                fn.restype = ctypes.c_char_p
+                name = fn()
+                return name.decode() if name else None
+    return None
+
+
+def versions() -> dict:
+    """Python, platform, the key and method packages' versions, OpenBLAS's kernel and the git commit (None if unknown)."""
+    out = {"python": platform.python_version(), "platform": platform.platform()}
+    for name in (*PACKAGES, *METHOD_PACKAGES):
+        out[name] = _version(name)
+    for name in OPTIONAL_PACKAGES:
+        if (v := _version(name)) is not None:
+            out[name] = v
+    out["openblas_core"] = openblas_core()
     out["git_commit"] = git_commit()
     return out

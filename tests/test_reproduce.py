@@ -47,3 +47,48 @@ def test_runs_of_the_python_loop_are_reproduced():
     rec = doc["result"]
     assert (r.evaluations, r.best_fitness, r.success, r.history) == (rec["evaluations"], rec["best_fitness"],
                                                                      rec["success"], rec["history"])  # fmt: skip
+
+
+# NEAT, CMA-ES and CoSyNE (cgpann/methods/) run their own loops, and each needs its optional package (the extra
+# baselines, pinned: neat-python 2.0.0, pycma 4.6.0). The CMA-ES cases are short runs on purpose: pycma's linear
+# algebra goes through numpy's OpenBLAS, whose kernel depends on the CPU (versions()["openblas_core"]); its round-off
+# changes a CMA-ES run once it changes a ranking, so the long committed CMA-ES runs (canonical seed 1: 1,102
+# evaluations) come out otherwise on this machine's Haswell kernel (2,372). Runs that succeed within a few hundred
+# evaluations reproduce on both (results/table4-decisions re-made the cell on Haswell: seed 12 the same run, seed 1 not).
+@pytest.mark.parametrize(
+    ("folder", "cell", "seed", "package"),
+    [("table4-analytic", "T4-canonical-cma-es", 12, "cma"), ("table4-analytic", "T4-paper-cma-es", 17, "cma"),
+     ("table4-analytic", "T4-canonical-neat", 14, "neat"), ("table4-analytic", "T4-canonical-cosyne", 8, None),
+     ("table4-analytic", "T4-paper-cosyne", 9, None)],
+)  # fmt: skip
+def test_committed_method_run_is_reproduced(folder, cell, seed, package):
+    """A committed NEAT / CMA-ES / CoSyNE run: same evaluations, history and champion network from its seed."""
+    if package is not None:
+        pytest.importorskip(package)
+    from cgpann.methods import METHODS
+
+    run_dir = ROOT / folder / "runs" / cell
+    doc = json.loads((run_dir / f"seed-{seed}.json").read_text())
+    method = METHODS[doc["config"]["method"]]
+    r = method.run(method.config_class.from_dict(doc["config"]), seed)
+    rec = doc["result"]
+    assert (r.evaluations, r.best_fitness, r.success) == (rec["evaluations"], rec["best_fitness"], rec["success"])
+    assert r.history == rec["history"]
+    # the champion's network: its structure exactly; its weights to 1e-6, as the kernels' round-off moves a
+    # CMA-ES sample in its last digits (canonical seed 12's first weight: 0.223593977996 committed, 0.223593977732
+    # with the Haswell kernel) without changing the run
+    nodes, committed = r.champion.to_json()["nodes"], json.loads((run_dir / doc["champion_file"]).read_text())["nodes"]
+    assert [{**n, "weights": len(n["weights"])} for n in nodes] == [
+        {**n, "weights": len(n["weights"])} for n in committed
+    ]
+    assert [n["weights"] for n in nodes] == [pytest.approx(n["weights"], rel=0, abs=1e-6) for n in committed]
+
+
+def test_versions_record_what_fixes_a_method_run():
+    """versions() names the installed pycma and neat-python (the modules' own version strings) and OpenBLAS's kernel."""
+    cma, neat = pytest.importorskip("cma"), pytest.importorskip("neat")
+    from cgpann.provenance import versions
+
+    v = versions()
+    assert v["cma"] == cma.__version__ and v["neat-python"] == neat.__version__
+    assert v["openblas_core"] is None or (isinstance(v["openblas_core"], str) and v["openblas_core"])
