@@ -77,6 +77,7 @@ _CORENAME_SYMBOLS = (
 )
 
 
+@functools.cache
 def openblas_core() -> str | None:
     """The kernel OpenBLAS picked for this CPU (e.g. 'Haswell', 'SkylakeX'), or None when unknown.
 
