@@ -544,18 +544,7 @@ def build_report(
             rows.append([c.id + shared, *eval_cells(st, planned)[:7], num(g.get("mean")), ratio(st.get("mean"), ref)])
         md.append(
             table(
-                [
-                    "cell",
-                    "runs",
-                    "success",
-                    "mean",
-                    "median",
-                    "std",
-                    "95% CI of mean",
-                    "mean (successful)",
-                    "generalization (mean of 625)",
-                    "mean / analytic-rk4 mean",
-                ],
+                [*EVAL_HEADER[:8], "generalization (mean of 625)", "mean / analytic-rk4 mean"],
                 rows,
             )
         )

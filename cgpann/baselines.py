@@ -33,7 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from cgpann.es import OnePlusLambda
-from cgpann.experiment import CountingBackend, RunResult, backend_for, champion_meta, search, seeded_start
+from cgpann.experiment import CountingBackend, RunResult, backend_for, finish_run, search, seeded_start
 from cgpann.functions import TANH
 from cgpann.genome import Genome, GenomeSpec, json_int, json_list, json_real
 from cgpann.jsonio import write_json
@@ -282,14 +282,15 @@ def run_weights_es(config: WeightsESConfig, seed: int) -> RunResult:
         seed=seed,
     )
     champion = FixedNetwork.from_genome(out.best, config.hidden)
-    return _weights_result(
+    return finish_run(
         config,
         sim,
         seed,
         start,
-        out.evaluations,
-        out.best_fitness,
         champion,
+        out.evaluations,
+        out.evaluations,  # a weight mutation always changes the network: every evaluation is simulated
+        out.best_fitness,
         out.generations,
         out.history,
         t0,
@@ -314,35 +315,17 @@ def run_weights_es_reference(config: WeightsESConfig, seed: int) -> RunResult:
         optimizer, counting, config.goal, config.max_evals, start, start_rng, skip_identical=False, seed=seed
     )
     champion = FixedNetwork(best_net.hidden_weights.copy(), best_net.output_weights.copy())
-    return _weights_result(
-        config, sim, seed, start, counted, best, champion, optimizer.generation, history, t0, counting.decisions
-    )
-
-
-def _weights_result(
-    config: WeightsESConfig,
-    sim,
-    seed: int,
-    start,
-    counted: int,
-    best: int,
-    champion: FixedNetwork,
-    generations: int,
-    history: list[list[int]],
-    t0: float,
-    decisions: int | None = None,
-) -> RunResult:
-    champion.meta = champion_meta(sim, config, start, seed, best, counted, counted)
-    return RunResult(
-        seed=int(seed),
-        success=bool(best >= config.goal),
-        evaluations=int(counted),
-        evaluations_performed=int(counted),
-        generations=int(generations),
-        best_fitness=int(best),
-        start_state=None if start is None else [float(v) for v in start],
-        history=history,
-        wall_time=time.perf_counter() - t0,
-        champion=champion,
-        decisions=decisions,
+    return finish_run(
+        config,
+        sim,
+        seed,
+        start,
+        champion,
+        counted,
+        counted,
+        best,
+        optimizer.generation,
+        history,
+        t0,
+        counting.decisions,
     )

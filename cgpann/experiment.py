@@ -332,15 +332,15 @@ def run_evolution(
         progress=progress,
         population=population,
     )
-    return _result(
+    return finish_run(
         config,
         sim,
         seed,
         start,
+        out.best.copy(),
         out.evaluations,
         out.performed,
         out.best_fitness,
-        out.best,
         out.generations,
         out.history,
         t0,
@@ -375,15 +375,15 @@ def run_evolution_reference(config: RunConfig, seed: int, draw: str = "compiled"
     counted, performed, best, best_genome, history = search(
         optimizer, counting, config.goal, config.max_evals, start, start_rng, skip, seed
     )
-    return _result(
+    return finish_run(
         config,
         sim,
         seed,
         start,
+        best_genome.copy(),
         counted,
         performed,
         best,
-        best_genome,
         optimizer.generation,
         history,
         t0,
@@ -391,22 +391,23 @@ def run_evolution_reference(config: RunConfig, seed: int, draw: str = "compiled"
     )
 
 
-def _result(
-    config: RunConfig,
+def finish_run(
+    config,
     sim: Backend,
     seed: int,
     start: np.ndarray | None,
+    champion,
     counted: int,
     performed: int,
     best: int,
-    best_genome: Genome,
     generations: int,
     history: list[list[int]],
     t0: float,
     decisions: int | None = None,
+    meta: dict | None = None,
 ) -> RunResult:
-    champion = best_genome.copy()
-    champion.meta = champion_meta(sim, config, start, seed, best, counted, performed)
+    """The RunResult of a finished run of any method; the champion's meta becomes ``meta`` plus champion_meta."""
+    champion.meta = {**(meta or {}), **champion_meta(sim, config, start, seed, best, counted, performed)}
     return RunResult(
         seed=int(seed),
         success=bool(best >= config.goal),

@@ -272,6 +272,14 @@ def _times(n: int, dt: float, start: int = 0) -> list[rr.TimeColumn]:
     return [rr.TimeColumn("step", sequence=steps), rr.TimeColumn("sim_time", duration=steps * float(dt))]
 
 
+def _log_cross(
+    rec: rr.RecordingStream, path: str, label: str, step: int, value: float, dt: float, color, size: float = 8.0
+) -> None:
+    """A single cross on a time-series plot at decision ``step`` (static style, one point)."""
+    rec.log(path, rr.SeriesPoints(names=label, colors=[color], markers="cross", marker_sizes=[size]), static=True)
+    rec.send_columns(path, indexes=_times(1, dt, start=step), columns=rr.Scalars.columns(scalars=[value]))
+
+
 def run_color(label: str, index: int | None = None) -> tuple[int, int, int]:
     """A stable colour for a run: by ``index`` if given, else by the number in its label (seed-N)."""
     if index is None:
@@ -661,13 +669,8 @@ def log_failure(rec: rr.RecordingStream, prefix: str, failure: dict, dt: float =
     """
     step, name = int(failure["step"]), failure["variable"]
     text = failure_text(failure)
-    times = _times(1, dt, start=step)
     if name is not None:
-        path = f"{prefix}/trajectory/failure/{name}"
-        rec.log(
-            path, rr.SeriesPoints(names=text, colors=[FAILURE_COLOR], markers="cross", marker_sizes=[9.0]), static=True
-        )
-        rec.send_columns(path, indexes=times, columns=rr.Scalars.columns(scalars=[failure["value"]]))
+        _log_cross(rec, f"{prefix}/trajectory/failure/{name}", text, step, failure["value"], dt, FAILURE_COLOR, 9.0)
     rec.set_time("step", sequence=step)
     rec.set_time("sim_time", duration=step * float(dt))
     rec.log(
@@ -1076,19 +1079,7 @@ def log_difference(
         rec.send_columns(p, indexes=_times(n, dt), columns=rr.Scalars.columns(scalars=diff))
         step = (marks or {}).get(name)
         if step is not None and step < n:
-            rec.log(
-                f"{p}/mark",
-                rr.SeriesPoints(
-                    names=f"states part at decision {step}",
-                    colors=[(255, 255, 255)],
-                    markers="cross",
-                    marker_sizes=[8.0],
-                ),
-                static=True,
-            )
-            rec.send_columns(
-                f"{p}/mark", indexes=_times(1, dt, start=step), columns=rr.Scalars.columns(scalars=[diff[step]])
-            )
+            _log_cross(rec, f"{p}/mark", f"states part at decision {step}", step, diff[step], dt, (255, 255, 255))
     m = min(len(fa), len(fb))
     if m:
         p = f"{path}/force"
@@ -1114,26 +1105,12 @@ def log_difference(
             ),
             static=True,
         )
-        rec.send_columns(
-            p, indexes=_times(m, dt), columns=rr.Scalars.columns(scalars=100.0 * sliding_mean(differs, window))
-        )
+        share = 100.0 * sliding_mean(differs, window)
+        rec.send_columns(p, indexes=_times(m, dt), columns=rr.Scalars.columns(scalars=share))
         first = first_index(differs)
         if first is not None:
-            rec.log(
-                f"{p}/first",
-                rr.SeriesPoints(
-                    names=f"first different force: decision {first}",
-                    colors=[(255, 255, 255)],
-                    markers="cross",
-                    marker_sizes=[8.0],
-                ),
-                static=True,
-            )
-            rec.send_columns(
-                f"{p}/first",
-                indexes=_times(1, dt, start=first),
-                columns=rr.Scalars.columns(scalars=[100.0 * sliding_mean(differs, window)[first]]),
-            )
+            label = f"first different force: decision {first}"
+            _log_cross(rec, f"{p}/first", label, first, share[first], dt, (255, 255, 255))
     return n
 
 

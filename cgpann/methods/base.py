@@ -29,8 +29,8 @@ from cgpann.experiment import (
     RunConfig,
     RunResult,
     backend_for,
-    champion_meta,
     config_fields,
+    finish_run,
     seeded_start,
 )
 from cgpann.physics import Backend
@@ -160,17 +160,20 @@ def run_method(
     )
     champion = to_champion(cand, config)
     info = getattr(optimizer, "run_info", dict)()
-    champion.meta = {**champion.meta, **champion_meta(sim, config, start, seed, best, counted, performed), **info}
-    return RunResult(
-        seed=int(seed),
-        success=bool(best >= config.goal),
-        evaluations=int(counted),
-        evaluations_performed=int(performed),
-        generations=int(optimizer.generation),
-        best_fitness=int(best),
-        start_state=None if start is None else [float(v) for v in start],
-        history=history,
-        wall_time=time.perf_counter() - t0,
-        champion=champion,
-        decisions=counting.decisions,
+    result = finish_run(
+        config,
+        sim,
+        seed,
+        start,
+        champion,
+        counted,
+        performed,
+        best,
+        optimizer.generation,
+        history,
+        t0,
+        counting.decisions,
+        champion.meta,
     )
+    champion.meta.update(info)
+    return result
