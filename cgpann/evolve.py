@@ -34,18 +34,26 @@ from cgpann.cli import (
     rate,
     task_from_args,
 )
-from cgpann.experiment import RunConfig, RunResult, run_many
+from cgpann.experiment import run_many
 from cgpann.functions import FUNCTION_NAMES
 from cgpann.genome import GenomeError
-from cgpann.jsonio import write_json
 from cgpann.lock import FolderLock, LockHeld, describe_holder
 from cgpann.methods import METHODS, make_config, option_defaults
 from cgpann.mutation import MODES
 from cgpann.physics import BACKENDS, PhysicsError
 from cgpann.physics.model import ModelError
 from cgpann.presets import PRESETS, preset_options
-from cgpann.provenance import versions
-from cgpann.stats import summarize
+from cgpann.reporters import (
+    STAGING,
+    Batch,
+    Console,
+    Generalization,
+    Reporter,
+    ReporterSet,
+    Rerun,
+    RunFiles,
+    old_run_files,
+)
 
 METHOD_DEFAULTS = option_defaults()
 ALL_OPTIONS = sorted({o for m in METHODS.values() for o in m.options})
@@ -130,7 +138,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     add_model_option(ap)
     add_task_arguments(ap)
-    rr_group = ap.add_argument_group("Rerun logging (progress and each champion; see cgpann/recording.py)")
+    rr_group = ap.add_argument_group("Rerun logging (progress and each champion; see cgpann/recording/)")
     rr_group.add_argument("--rerun", type=Path, default=None, metavar="PATH.rrd", help="save a recording to this file")
     rr_group.add_argument("--rerun-spawn", action="store_true", help="stream to a newly spawned local viewer")
     rr_group.add_argument(
@@ -152,33 +160,6 @@ def rerun_path_problem(args) -> str | None:
         check_writable(args.rerun)
     except OSError as err:
         return str(err)
-    return None
-
-
-def open_rerun_logger(args, config: RunConfig):
-    """The Rerun logger the flags ask for, or None; a viewer that cannot start or be reached is skipped with a warning.
-
-    The file is written under a temporary name and renamed to --rerun when the logger closes.
-    """
-    if args.rerun is None and not args.rerun_spawn and args.rerun_connect is None:
-        return None
-    from cgpann.experiment import backend_for
-    from cgpann.recording import EvolutionLogger, ViewerUnavailable, open_recording
-
-    spawn, connect = args.rerun_spawn, args.rerun_connect
-    while args.rerun is not None or spawn or connect is not None:
-        try:
-            rec = open_recording(args.rerun, spawn=spawn, connect=connect, app_id="cgpann-evolve")
-            viewer = f"the viewer at {connect}" if connect is not None else ("the spawned viewer" if spawn else None)
-            return EvolutionLogger(rec, backend_for(config), live=viewer is not None, path=args.rerun, viewer=viewer)
-        except ViewerUnavailable as err:  # drop the live viewer, keep any file
-            print(f"warning: {err}; evolving without that viewer", file=sys.stderr)
-            spawn, connect = (False, connect) if err.sink == "spawn" else (spawn, None)
-        except OSError as err:
-            print(
-                f"warning: cannot write the Rerun recording {args.rerun}: {err}; evolving without it", file=sys.stderr
-            )
-            return None
     return None
 
 
@@ -212,14 +193,6 @@ def method_text(config) -> str:
     return ", ".join(f"{k} {v}" for k, v in d.items() if k not in skip)
 
 
-STAGING = ".overwrite-new"  # --overwrite writes the new run here; the old one is replaced only once it is complete
-
-
-def old_run_files(out: Path) -> list[Path]:
-    """The files of the run a folder holds: its summary.json and champions."""
-    return [p for p in (out / "summary.json",) if p.is_file()] + sorted((out / "champions").glob("seed-*.json"))
-
-
 def prepare_out_dir(out: Path, overwrite: bool = False, resume: bool = False) -> Path:
     """Create the output folder and return where the new runs are written; refuse one holding another run.
 
@@ -244,18 +217,6 @@ def prepare_out_dir(out: Path, overwrite: bool = False, resume: bool = False) ->
         shutil.rmtree(target, ignore_errors=True)  # an earlier interrupted --overwrite's partial run
     prepare_dir(target / "champions")
     return target
-
-
-def replace_run(out: Path, staged: Path) -> None:
-    """Replace the run in ``out`` by the complete run in ``staged`` (its summary moved in last)."""
-    for p in old_run_files(out):
-        p.unlink()
-    for p in sorted((staged / "champions").glob("seed-*.json")):
-        os.replace(p, out / "champions" / p.name)
-    os.replace(staged / "summary.json", out / "summary.json")
-    import shutil
-
-    shutil.rmtree(staged, ignore_errors=True)
 
 
 def resumed_runs(out: Path, config, seeds: list[int]) -> tuple[list[dict], dict]:
@@ -286,32 +247,16 @@ def resumed_runs(out: Path, config, seeds: list[int]) -> tuple[list[dict], dict]
     return kept, doc
 
 
-def summary_doc(
-    config: RunConfig,
-    seeds: list[int],
-    results: list[RunResult],
-    wall: float,
-    kept: list[dict] | None = None,
-    failed: dict[int, dict] | None = None,
-    **extra,
-) -> dict:
-    """The summary.json document for a batch of runs: finished runs (``kept`` from an earlier invocation) and failures."""
-    runs = sorted([*(kept or []), *(r.as_dict() for r in results)], key=lambda r: r["seed"])
-    failed = failed or {}
-    return {
-        "config": config.as_dict(),
-        "seeds": seeds,
-        "completed": len(runs),
-        "failed": len(failed),  # runs that raised: no result, listed in "errors", not counted in the stats
-        "stats": summarize([r["evaluations"] for r in runs], [r["success"] for r in runs]),
-        "stats_performed": summarize([r["evaluations_performed"] for r in runs], [r["success"] for r in runs]),
-        "runs": runs,
-        "errors": [failed[s] for s in sorted(failed)],
-        "wall_time": wall,
-        "versions": versions(),
-        "command": sys.argv,
-        **extra,
-    }
+def out_folder(ap: argparse.ArgumentParser, args: argparse.Namespace, task) -> Path:
+    """The --out folder (default runs/<backend>-<init>-<time>), created; a usage error if it cannot be."""
+    out = args.out or Path("runs") / f"{args.backend}-{task.init}-{time.strftime('%Y%m%d-%H%M%S')}"
+    if out.exists() and not out.is_dir():
+        ap.error(f"output folder {out} is a file, not a folder")
+    try:
+        prepare_dir(out)
+    except OutputError as err:
+        ap.error(str(err))
+    return out
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -348,13 +293,7 @@ def main(argv: list[str] | None = None) -> int:
     if problem := rerun_path_problem(args):  # before any folder is made or run started
         print(f"{ap.prog}: error: {problem}", file=sys.stderr)
         return 2
-    out = args.out or Path("runs") / f"{args.backend}-{task.init}-{time.strftime('%Y%m%d-%H%M%S')}"
-    if out.exists() and not out.is_dir():
-        ap.error(f"output folder {out} is a file, not a folder")
-    try:
-        prepare_dir(out)
-    except OutputError as err:
-        ap.error(str(err))
+    out = out_folder(ap, args, task)
     lock = FolderLock(out, "evolve.lock")
     try:
         lock.acquire()
@@ -369,14 +308,38 @@ def main(argv: list[str] | None = None) -> int:
             print(
                 f"note: took over the lock of a process that is gone ({describe_holder(lock.stale)})", file=sys.stderr
             )
-        return _evolve(ap, args, config, task, out)
+        return evolve(ap, args, config, task, out)
     finally:
         lock.release()
 
 
-def _evolve(ap: argparse.ArgumentParser, args: argparse.Namespace, config, task, out: Path) -> int:
-    """Main, once --out is locked: run the missing runs, write champions and summary.json."""
+def evolve(ap: argparse.ArgumentParser, args: argparse.Namespace, config, task, out: Path) -> int:
+    """Main, once --out is locked: run the missing runs, each reporter writing its output (cgpann/reporters.py)."""
     seeds = [args.seed + i for i in range(args.runs)]
+    kept, old_summary, target = runs_to_keep(ap, args, config, out, seeds)
+    reporters = ReporterSet(make_reporters(args, config, task, out))
+    batch = Batch(config, seeds, out, target, kept, old_summary)
+    reporters.start(batch)
+    try:
+        run_many(
+            config,
+            batch.todo,
+            args.workers,
+            on_result=reporters.run_done,
+            on_progress=reporters.progress,
+            on_error=reporters.run_failed,
+        )
+    except KeyboardInterrupt:
+        reporters.close(interrupted=True)
+        return 130
+    reporters.close()
+    return 1 if batch.failed else 0
+
+
+def runs_to_keep(
+    ap: argparse.ArgumentParser, args: argparse.Namespace, config, out: Path, seeds: list[int]
+) -> tuple[list[dict], dict, Path]:
+    """The finished runs --resume keeps, the summary they come from, and the folder the new runs go to."""
     kept: list[dict] = []
     old_summary: dict = {}
     try:
@@ -385,131 +348,28 @@ def _evolve(ap: argparse.ArgumentParser, args: argparse.Namespace, config, task,
         target = prepare_out_dir(out, args.overwrite, args.resume)
     except OutputError as err:
         ap.error(str(err))
-    done_seeds = {r["seed"] for r in kept}
-    todo = [s for s in seeds if s not in done_seeds]
     if args.resume:
-        print(f"resuming {out}: {len(kept)} finished runs kept, {len(todo)} to run", file=sys.stderr)
-    rerun_log = open_rerun_logger(args, config)
-    results: list[RunResult] = []
-    failed: dict[int, dict] = {}
-    t0 = time.perf_counter()
-    wall0 = float(old_summary.get("wall_time") or 0.0)
-    live: dict[int, tuple[int, float]] = {}
-    last_print = [0.0]
+        print(f"resuming {out}: {len(kept)} finished runs kept, {len(seeds) - len(kept)} to run", file=sys.stderr)
+    return kept, old_summary, target
 
-    def summary(interrupted: bool) -> dict:
-        return summary_doc(
-            config,
-            seeds,
-            results,
-            wall0 + time.perf_counter() - t0,
-            kept,
-            failed,
-            interrupted=interrupted,
-            generalize=args.generalize,
-        )
 
-    def on_progress(seed: int, evals: int, best: float) -> None:
-        live[seed] = (evals, best)
-        if time.perf_counter() - last_print[0] > 5.0:
-            last_print[0] = time.perf_counter()
-            running = ", ".join(f"seed {s}: {e} evals, best {b:.0f}" for s, (e, b) in sorted(live.items()))
-            print(f"  [{len(kept) + len(results)}/{len(seeds)} done] {running}", file=sys.stderr, flush=True)
+def make_reporters(args: argparse.Namespace, config, task, out: Path) -> list[Reporter]:
+    """The reporters the options ask for, in the order they hear of each run."""
+    from cgpann.experiment import backend_for
 
-    def on_result(r: RunResult) -> None:
-        live.pop(r.seed, None)
-        if args.generalize:
-            from cgpann.experiment import backend_for
-            from cgpann.generalize import generalization
-
-            r.champion.meta["generalization"] = generalization(r.champion, backend_for(config))
-        r.champion.save(target / "champions" / f"seed-{r.seed}.json")
-        results.append(r)
-        gen = r.champion.meta.get("generalization")
-        gtxt = f", generalizes to {gen['successes']}/625" if gen else ""
-        status = "success" if r.success else f"FAILED (best {r.best_fitness})"
-        print(
-            f"[{len(kept) + len(results)}/{len(seeds)}] seed {r.seed}: {status} after {r.evaluations} evaluations "
-            f"({r.evaluations_performed} simulated), {r.wall_time:.1f} s{gtxt}",
-            file=sys.stderr,
-            flush=True,
-        )
-        write_json(target / "summary.json", summary(False))
-        if rerun_log is not None:
-            rerun_log.run_finished(r)
-
-    def on_error(seed: int, err: BaseException) -> None:
-        import traceback
-
-        live.pop(seed, None)
-        remote = getattr(err.__cause__, "tb", None)  # the worker's traceback (concurrent.futures)
-        failed[seed] = {
-            "seed": seed,
-            "error": f"{type(err).__name__}: {err}",
-            "traceback": remote or "".join(traceback.format_exception(type(err), err, err.__traceback__)),
-        }
-        print(
-            f"[{len(kept) + len(results)}/{len(seeds)}] seed {seed}: RAISED {type(err).__name__}: {err} (recorded "
-            "in summary.json as failed; a run is fixed by its seed, so --resume repeats it until its cause is "
-            "fixed)",
-            file=sys.stderr,
-            flush=True,
-        )
-        write_json(target / "summary.json", summary(False))
-
-    print(
-        f"evolving {len(todo)} runs of {args.method} on {args.backend}/{args.integrator}, {method_text(config)}, "
-        f"{task.init} start; {task_text(task)} -> {out}",
-        file=sys.stderr,
-    )
-    try:
-        run_many(config, todo, args.workers, on_result=on_result, on_progress=on_progress, on_error=on_error)
-    except KeyboardInterrupt:
-        write_json(target / "summary.json", summary(True))
-        n = len(kept) + len(results)
-        where = (
-            f"; the run {out} held is untouched, the new runs stay in {target} (a new --overwrite discards them)"
-            if target != out
-            else "; finish it with the same command and --resume"
-        )
-        print(
-            f"interrupted: {n} finished runs kept in {target}; wrote {target / 'summary.json'} and "
-            f"{len(results)} champion file(s) in {target / 'champions'}{where}",
-            file=sys.stderr,
-        )
-        if rerun_log is not None:
-            rerun_log.close()
-            print(rerun_log.report(), file=sys.stderr)
-        return 130
-    if rerun_log is not None:
-        rerun_log.close()
-        print(rerun_log.report(), file=sys.stderr)
-    doc = summary(False)
+    reporters: list[Reporter] = []
     if args.generalize:
-        per_seed = {int(k): v for k, v in ((old_summary.get("generalization") or {}).get("per_seed") or {}).items()}
-        per_seed.update({r.seed: r.champion.meta["generalization"]["successes"] for r in results})
-        per_seed = {s: per_seed[s] for s in sorted(per_seed) if s in {r["seed"] for r in doc["runs"]}}
-        if per_seed:
-            doc["generalization"] = {"mean": sum(per_seed.values()) / len(per_seed), "per_seed": per_seed}
-    write_json(target / "summary.json", doc)
-    if target != out:
-        replace_run(out, target)
-        print(f"replaced the run {out} held by the new one (written first in {target})", file=sys.stderr)
-    st = doc["stats"]
-    if st["runs"]:
-        print(
-            f"done in {doc['wall_time']:.1f} s: {st['successes']}/{st['runs']} runs reached the goal; evaluations "
-            f"mean {st['mean']:.1f}, median {st['median']:.1f}, std {st['std']:.1f}  ->  {out / 'summary.json'}"
-        )
-    print(f"wrote {out / 'summary.json'} and {len(results)} champion file(s) in {out / 'champions'}", file=sys.stderr)
-    if failed:
-        print(
-            f"{len(failed)} of {len(seeds)} runs raised an error (seeds {', '.join(map(str, sorted(failed)))}; "
-            "summary.json lists them under errors): exit status 1",
-            file=sys.stderr,
-        )
-        return 1
-    return 0
+        reporters.append(Generalization(backend_for(config)))
+    reporters.append(RunFiles(generalize=args.generalize))
+    describe = (
+        f"{args.method} on {args.backend}/{args.integrator}, {method_text(config)}, {task.init} start; "
+        f"{task_text(task)} -> {out}"
+    )
+    reporters.append(Console(describe))
+    if args.rerun is not None or args.rerun_spawn or args.rerun_connect is not None:
+        if (rerun := Rerun.open(args.rerun, args.rerun_spawn, args.rerun_connect, backend_for(config))) is not None:
+            reporters.append(rerun)
+    return reporters
 
 
 if __name__ == "__main__":
