@@ -26,6 +26,7 @@ from cgpann.params import TASK  # noqa: E402
 from cgpann.physics import PhysicsError  # noqa: E402
 from cgpann.starts import CANONICAL, RANDOM_THETA, RANDOM_X, random_start  # noqa: E402
 from cgpann.task import TaskError, make_task, task_of_champion  # noqa: E402
+from tests import rrd as readers  # noqa: E402
 
 BACKENDS = ("analytic", "mujoco")
 IDS = tuple(envs.ENV_IDS.values())
@@ -385,16 +386,16 @@ def test_episodes_logged_to_rerun(tmp_path):
     for _ in range(5):  # an episode cut short by close() is logged too
         env.step(1)
     env.close()
-    data = recording.read_rrd(path)
+    data = readers.read_rrd(path)
     for k, seen in enumerate(runs):
         for name, col in recording.STATE_COLUMN.items():
-            steps, values = recording.read_scalars(data[f"/episodes/{k}/trajectory/{name}"])
+            steps, values = readers.read_scalars(data[f"/episodes/{k}/trajectory/{name}"])
             np.testing.assert_array_equal(steps, np.arange(len(seen)))
             np.testing.assert_array_equal(values, seen[:, col])
-        _, forces = recording.read_scalars(data[f"/episodes/{k}/trajectory/force"])
+        _, forces = readers.read_scalars(data[f"/episodes/{k}/trajectory/force"])
         np.testing.assert_array_equal(forces, np.full(len(seen) - 1, 10.0 if k == 0 else -10.0))
         assert f"/episodes/{k}/scene/cart" in data
-    assert len(recording.read_scalars(data["/episodes/2/trajectory/x"])[0]) == 6
+    assert len(readers.read_scalars(data["/episodes/2/trajectory/x"])[0]) == 6
 
 
 def test_bench_rows():

@@ -1,6 +1,7 @@
 """Rerun recordings: written to .rrd files and read back with rerun.chunk.RrdReader."""
 
 import math
+import sys
 import time
 from pathlib import Path
 
@@ -12,6 +13,7 @@ from rerun.chunk import RrdReader
 from cgpann import evolve, recording
 from cgpann.genome import Genome, GenomeSpec
 from cgpann.params import TASK
+from tests import rrd as readers
 
 LONG = 100_000
 REPO = Path(__file__).resolve().parents[1]
@@ -62,24 +64,24 @@ def test_long_trajectory_rows_and_values(tmp_path, long_run):
     elapsed = time.perf_counter() - t0
     print(f"\n100k-decision trajectory + scene: {path.stat().st_size} bytes, {elapsed:.2f} s")
     assert elapsed < 10.0  # typically well under 2 s
-    data = recording.read_rrd(path)
+    data = readers.read_rrd(path)
     for name, col in recording.STATE_COLUMN.items():
-        steps, values = recording.read_scalars(data[f"/run/trajectory/{name}"])
+        steps, values = readers.read_scalars(data[f"/run/trajectory/{name}"])
         assert len(steps) == LONG + 1
         np.testing.assert_array_equal(steps, np.arange(LONG + 1))
         np.testing.assert_array_equal(values, states[:, col])
-    steps, values = recording.read_scalars(data["/run/trajectory/force"])
+    steps, values = readers.read_scalars(data["/run/trajectory/force"])
     assert len(values) == LONG
     np.testing.assert_array_equal(values, forces)
     # sim_time is the decision index times the decision interval
-    t, _ = recording.read_column(data["/run/trajectory/x"], "Scalars:scalars", index="sim_time")
+    t, _ = readers.read_column(data["/run/trajectory/x"], "Scalars:scalars", index="sim_time")
     assert t[-1] == pytest.approx(LONG * TASK.decision_interval * 1e9)  # nanoseconds
     # the scene follows the trajectory: cart translation x, poles rotated about +y by theta
-    _, trans = recording.read_column(data["/run/scene/cart"], "Transform3D:translation")
+    _, trans = readers.read_column(data["/run/scene/cart"], "Transform3D:translation")
     assert len(trans) == LONG + 1
     np.testing.assert_allclose([r[0][0] for r in trans[::997]], states[::997, 0], rtol=1e-6, atol=1e-6)
     for i, col in ((1, 2), (2, 4)):
-        _, quat = recording.read_column(data[f"/run/scene/cart/pole{i}/rod"], "Transform3D:quaternion")
+        _, quat = readers.read_column(data[f"/run/scene/cart/pole{i}/rod"], "Transform3D:quaternion")
         q = np.array([r[0] for r in quat[::991]])
         angle = 2.0 * np.arctan2(q[:, 1], q[:, 3])
         np.testing.assert_allclose(np.cos(angle), np.cos(states[::991, col]), atol=1e-5)
@@ -96,18 +98,18 @@ def test_force_is_drawn_with_minmax_and_summarized(tmp_path, long_run):
     recording.log_trajectory(rec, "run", states[:5001], forces[:5000])
     recording.log_difference(rec, "diff", (states[:5001], forces[:5000]), (states[:5001], -forces[:5000]))
     recording.close(rec)
-    data = recording.read_rrd(path)
+    data = readers.read_rrd(path)
     for p in ("/run/trajectory/force", "/diff/force", "/run/trajectory/x", "/run/trajectory/theta2"):
         assert static_value(data[p], "SeriesLines:aggregation_policy") == [MINMAX], p
     # the sliding share of +F decisions, in percent, over the last SHARE_WINDOW decisions
-    _, share = recording.read_scalars(data["/run/trajectory/push_share"])
+    _, share = readers.read_scalars(data["/run/trajectory/push_share"])
     w = recording.SHARE_WINDOW
     push = forces[:5000] > 0
     for t in (0, 7, w - 1, w, 1234, 4999):
         assert share[t] == pytest.approx(100.0 * push[max(0, t - w + 1) : t + 1].mean())
     assert "/run/trajectory/mean_force" not in data
     # the difference force keeps its true +-20 N
-    _, dforce = recording.read_scalars(data["/diff/force"])
+    _, dforce = readers.read_scalars(data["/diff/force"])
     np.testing.assert_array_equal(np.unique(np.abs(dforce)), [2 * TASK.force])
 
 
@@ -118,9 +120,9 @@ def test_continuous_force_gets_a_mean_force_series(tmp_path):
     rec = recording.open_recording(path)
     recording.log_trajectory(rec, "run", states, forces)  # mode read from the data: not all +-F
     recording.close(rec)
-    data = recording.read_rrd(path)
+    data = readers.read_rrd(path)
     assert "/run/trajectory/push_share" not in data
-    _, mean = recording.read_scalars(data["/run/trajectory/mean_force"])
+    _, mean = readers.read_scalars(data["/run/trajectory/mean_force"])
     assert mean[-1] == pytest.approx(forces[-recording.SHARE_WINDOW :].mean())
 
 
@@ -131,10 +133,10 @@ def test_champion_trajectory_matches_backend(tmp_path, genome, analytic):
     recording.close(rec)
     ref_states, ref_forces = analytic.trajectory(genome.network(), np.zeros(6), 500)
     np.testing.assert_array_equal(states, ref_states)
-    data = recording.read_rrd(path)
-    _, x = recording.read_scalars(data["/champ/trajectory/x"])
-    _, th2 = recording.read_scalars(data["/champ/trajectory/theta2"])
-    _, f = recording.read_scalars(data["/champ/trajectory/force"])
+    data = readers.read_rrd(path)
+    _, x = readers.read_scalars(data["/champ/trajectory/x"])
+    _, th2 = readers.read_scalars(data["/champ/trajectory/theta2"])
+    _, f = readers.read_scalars(data["/champ/trajectory/force"])
     np.testing.assert_array_equal(x, ref_states[:, 0])
     np.testing.assert_array_equal(th2, ref_states[:, 4])
     np.testing.assert_array_equal(f, ref_forces)
@@ -200,7 +202,7 @@ def test_network_drawing_in_file(tmp_path, genome):
     recording.log_network(rec, "c", genome)
     recording.close(rec)
     nodes, edges = recording.network_layout(genome)
-    data = recording.read_rrd(path)
+    data = readers.read_rrd(path)
     # the graph data for graph tools: every node and edge
     assert static_value(data["/c/network/graph"], "GraphNodes:node_ids") == [n["id"] for n in nodes]
     pairs = static_value(data["/c/network/graph"], "GraphEdges:edges")
@@ -246,8 +248,8 @@ def test_progress_and_blueprint(tmp_path):
         rec, recording.build_blueprint(["champions/seed-7"], progress=True, runs=["seed-7", "seed-8"])
     )
     recording.close(rec)
-    data = recording.read_rrd(path)
-    ev, fit = recording.read_scalars(data["/progress/seed-7"], index="evaluations")
+    data = readers.read_rrd(path)
+    ev, fit = readers.read_scalars(data["/progress/seed-7"], index="evaluations")
     np.testing.assert_array_equal(ev, [5, 40, 400])
     np.testing.assert_array_equal(fit, [3, 120, 2000])
     # each run is named once (no second series on the same entity) and has its own colour
@@ -256,9 +258,9 @@ def test_progress_and_blueprint(tmp_path):
     c7, c8 = (static_value(data[f"/progress/seed-{s}"], "SeriesLines:colors") for s in (7, 8))
     assert c7 != c8
     assert len(RrdReader(path).blueprints()) == 1
-    bp = recording.read_blueprint(path)
+    bp = readers.read_blueprint(path)
     assert bp["timeline"] == "step"
-    views = recording.blueprint_views(bp)
+    views = readers.blueprint_views(bp)
     charts = [v for v in views if "evolution progress" in v["tabs"] and v["class"] == "2D"]
     assert [v["origin"].strip("/") for v in charts] == ["progress_chart/seed-7", "progress_chart/seed-8"]
     # every chart has the same fixed bounds, so the runs compare at a glance
@@ -280,7 +282,7 @@ def test_progress_charts_share_axes_and_mark_the_end(tmp_path):
     ]
     recording.log_progress_charts(rec, runs, goal=2000)
     recording.close(rec)
-    data = recording.read_rrd(path)
+    data = readers.read_rrd(path)
     w, h = recording.CHART_W, recording.CHART_H
     # the curves are step functions on the same axes: x = evaluations / longest run (4000), y = -fitness / goal
     c1 = np.asarray(static_value(data["/progress_chart/seed-1/run/curve"], "LineStrips2D:strips")[0])
@@ -322,11 +324,11 @@ def test_crossval_generic_walk(tmp_path):
         "crossval/matrix/0",
         "crossval/matrix/1",
     ]
-    data = recording.read_rrd(path)
-    idx, v = recording.read_scalars(data["/crossval/trajectories/rk4/max_error_curve"], index="index")
+    data = readers.read_rrd(path)
+    idx, v = readers.read_scalars(data["/crossval/trajectories/rk4/max_error_curve"], index="index")
     np.testing.assert_array_equal(idx, [0, 1, 2])
     np.testing.assert_array_equal(v, [0.0, 1e-9, 3e-8])
-    _, col1 = recording.read_scalars(data["/crossval/matrix/1"], index="index")
+    _, col1 = readers.read_scalars(data["/crossval/matrix/1"], index="index")
     np.testing.assert_array_equal(col1, [2.0, 4.0, 6.0])
     assert list(tmp_path.glob("*partial*")) == []
 
@@ -344,7 +346,7 @@ def test_recording_files_are_renamed_into_place_when_complete(tmp_path, monkeypa
     recording.discard(rec)
     assert good.read_bytes() == before and not recording.partial_path(good).exists()
     # a logging function failing halfway: the earlier file survives
-    monkeypatch.setattr(recording, "send_blueprint", lambda *a: (_ for _ in ()).throw(RuntimeError("boom")))
+    monkeypatch.setattr(recording.crossval, "send_blueprint", lambda *a: (_ for _ in ()).throw(RuntimeError("boom")))
     with pytest.raises(RuntimeError, match="boom"):
         recording.log_crossval({"b": [4.0, 5.0]}, good)
     assert good.read_bytes() == before and list(tmp_path.glob("*partial*")) == []
@@ -352,7 +354,7 @@ def test_recording_files_are_renamed_into_place_when_complete(tmp_path, monkeypa
     rec = recording.open_recording(good)
     recording.log_trajectory(rec, "run", np.zeros((11, 6)), np.full(10, TASK.force))
     recording.close(rec)
-    assert "/run/trajectory/x" in recording.read_rrd(good) and list(tmp_path.glob("*partial*")) == []
+    assert "/run/trajectory/x" in readers.read_rrd(good) and list(tmp_path.glob("*partial*")) == []
 
 
 def test_unwritable_recording_path_is_one_clear_error(tmp_path):
@@ -368,7 +370,7 @@ def test_unwritable_recording_path_is_one_clear_error(tmp_path):
 def test_spawn_without_display_is_a_clear_error(monkeypatch, tmp_path):
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
-    monkeypatch.setattr(recording.sys, "platform", "linux")
+    monkeypatch.setattr(sys, "platform", "linux")
     with pytest.raises(recording.ViewerUnavailable, match="no display"):
         recording.open_recording(spawn=True)
     with pytest.raises(ValueError):
@@ -416,7 +418,7 @@ def test_evolve_with_unreachable_viewer_says_what_happened(tmp_path, capsys):
     assert f"cannot reach a Rerun viewer at {url}" in err
     report = next(line for line in err.splitlines() if line.startswith("rerun: "))
     assert report.startswith(f"rerun: logged 1 run to {rrd} in") and "viewer" not in report
-    assert "/champions/seed-0/trajectory/x" in recording.read_rrd(rrd)
+    assert "/champions/seed-0/trajectory/x" in readers.read_rrd(rrd)
 
 
 def test_logger_report_after_a_viewer_was_lost(tmp_path, analytic):
@@ -488,10 +490,10 @@ def test_evolve_writes_recording(tmp_path, monkeypatch, capsys):
     err = capsys.readouterr().err
     assert "no display" in err  # spawning was skipped, the file still written
     assert f"rerun: logged 2 runs to {rrd}" in err
-    data = recording.read_rrd(rrd)
+    data = readers.read_rrd(rrd)
     for seed in (0, 1):
         champ = Genome.load(tmp_path / "out" / "champions" / f"seed-{seed}.json")
-        steps, x = recording.read_scalars(data[f"/champions/seed-{seed}/trajectory/x"])
+        steps, x = readers.read_scalars(data[f"/champions/seed-{seed}/trajectory/x"])
         # fixed zero start: the trajectory replays the fitness run (plus the failing decision if it failed)
         assert len(x) == champ.meta["fitness"] + 1 + (0 if champ.meta["success"] else 1)
         assert x[0] == 0.0
@@ -499,7 +501,7 @@ def test_evolve_writes_recording(tmp_path, monkeypatch, capsys):
         assert f"/champions/seed-{seed}/network/graph" in data
         assert f"/champions/seed-{seed}/scene/cart/pole2/rod" in data
     assert len(RrdReader(rrd).blueprints()) == 1
-    bp = recording.read_blueprint(rrd)
+    bp = readers.read_blueprint(rrd)
     check_every_view_shows_data(bp, data)
     top = [c["name"] for c in bp["root"]["children"]]
     assert top[0].startswith("seed-0: ") and top[1].startswith("seed-1: ") and top[2] == "evolution progress"
@@ -520,8 +522,8 @@ def check_every_view_shows_data(bp: dict, data: dict) -> None:
             walk(k)
 
     walk(bp["root"])
-    for v in recording.blueprint_views(bp):
-        ents = recording.view_entities(v, data)
+    for v in readers.blueprint_views(bp):
+        ents = readers.view_entities(v, data)
         assert ents, f"view {v['name']!r} selects no entity"
         if v["class"] == "TimeSeries":
             assert all(timeline in c.to_record_batch().schema.names for e in ents for c in data[e] if not c.is_static)
@@ -532,7 +534,7 @@ def check_every_view_shows_data(bp: dict, data: dict) -> None:
 
 
 def test_quaternion_sign_convention():
-    q = recording._pole_quaternions(np.array([0.3]))[0]
+    q = recording.trajectory._pole_quaternions(np.array([0.3]))[0]
     # rotating +z about +y by +0.3 rad tilts the tip toward +x
     x, y, z, w = q
     tip_x = 2.0 * (x * z + w * y)

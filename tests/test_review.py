@@ -1,5 +1,6 @@
 """analysis.review: replay a champion file on one or both backends into a Rerun recording."""
 
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -11,6 +12,7 @@ from cgpann import recording
 from cgpann.genome import Genome, GenomeSpec
 from cgpann.starts import CANONICAL
 from cgpann.task import make_task, task_of_champion
+from tests import rrd as readers
 from tests.test_recording import REPO, check_every_view_shows_data, rgb, static_value
 
 
@@ -45,20 +47,20 @@ def test_both_backends_side_by_side(tmp_path, champion_file, analytic, mujoco_ba
     g = Genome.load(champion_file)
     sa, fa = analytic.trajectory(g.network(), CANONICAL, 300)
     sm, fm = mujoco_backend.trajectory(g.network(), CANONICAL, 300)
-    data = recording.read_rrd(rrd)
+    data = readers.read_rrd(rrd)
     for name, (s, f) in (("analytic", (sa, fa)), ("mujoco", (sm, fm))):
-        steps, x = recording.read_scalars(data[f"/{name}/trajectory/x"])
+        steps, x = readers.read_scalars(data[f"/{name}/trajectory/x"])
         np.testing.assert_array_equal(steps, np.arange(len(s)))
         np.testing.assert_array_equal(x, s[:, 0])
-        _, th1 = recording.read_scalars(data[f"/{name}/trajectory/theta1"])
+        _, th1 = readers.read_scalars(data[f"/{name}/trajectory/theta1"])
         np.testing.assert_array_equal(th1, s[:, 2])
-        _, force = recording.read_scalars(data[f"/{name}/trajectory/force"])
+        _, force = readers.read_scalars(data[f"/{name}/trajectory/force"])
         np.testing.assert_array_equal(force, f)
         assert f"/{name}/scene/cart/pole1/rod" in data
         assert f"/{name}/network/graph" not in data  # one genome: one network
     assert {"/network/graph", "/network/weights/edges", "/network/summary"} <= set(data)
     n = min(len(sa), len(sm))
-    steps, dth2 = recording.read_scalars(data["/difference/theta2"])
+    steps, dth2 = readers.read_scalars(data["/difference/theta2"])
     assert len(dth2) == n
     np.testing.assert_allclose(dth2, sm[:n, 4] - sa[:n, 4], rtol=0, atol=0)
     # the two scenes stand side by side, each cart in its backend's colour and labelled with its name
@@ -73,9 +75,9 @@ def test_both_backends_side_by_side(tmp_path, champion_file, analytic, mujoco_ba
         assert static_value(cart, "Boxes3D:labels") is None
     assert offsets["analytic"][1] == 0.0 and offsets["mujoco"][1] == pytest.approx(review.SIDE_BY_SIDE)
     assert len(RrdReader(rrd).blueprints()) == 1
-    bp = recording.read_blueprint(rrd)
+    bp = readers.read_blueprint(rrd)
     check_every_view_shows_data(bp, data)
-    views = recording.blueprint_views(bp)
+    views = readers.blueprint_views(bp)
     # one network view; one 3D view per backend, each in its own cart's frame (so its camera follows the cart)
     assert [v["origin"].strip("/") for v in views if v["class"] == "2D"] == ["network/weights"]
     scenes = [v for v in views if v["class"] == "3D"]
@@ -89,7 +91,7 @@ def test_both_backends_side_by_side(tmp_path, champion_file, analytic, mujoco_ba
     for v in views:
         if v["class"] != "TimeSeries":
             continue
-        lines = [e for e in recording.view_entities(v, data) if static_value(data[e], "SeriesLines:colors")]
+        lines = [e for e in readers.view_entities(v, data) if static_value(data[e], "SeriesLines:colors")]
         colors = [static_value(data[e], "SeriesLines:colors")[0] for e in lines]
         assert len(set(colors)) == len(colors), v["name"]
         if v["contents"][0].endswith("/force"):
@@ -103,12 +105,12 @@ def test_both_backends_side_by_side(tmp_path, champion_file, analytic, mujoco_ba
         fail = [e for e in data if e.startswith(f"/{name}/trajectory/failure/")]
         assert len(fail) == 1
         var = fail[0].rsplit("/", 1)[1]
-        steps, vals = recording.read_scalars(data[fail[0]])
+        steps, vals = readers.read_scalars(data[fail[0]])
         assert list(steps) == [len(s) - 1]
         col = recording.STATE_COLUMN[var]
         assert vals[0] == s[-1, col]
         assert abs(vals[0]) > (task.track_limit if var == "x" else task.angle_limit)
-        label = recording.read_column(data[f"/{name}/scene/cart/failure"], "Points3D:labels")
+        label = readers.read_column(data[f"/{name}/scene/cart/failure"], "Points3D:labels")
         assert list(label[0]) == [len(s) - 1] and label[1][0][0].startswith(f"FAILED at decision {len(s) - 1}: ")
     # the whole-run tab shows the 10 s push share, not the +-F force (a solid band over many decisions)
     whole = [v for v in views if any("whole run" in t for t in v["tabs"]) and v["class"] == "TimeSeries"]
@@ -172,13 +174,13 @@ def test_continuous_force_task_is_shown(tmp_path, analytic):
     g.save(champ)
     rrd = tmp_path / "cont.rrd"
     assert review.main([str(champ), "--rrd", str(rrd)]) == 0
-    data = recording.read_rrd(rrd)
+    data = readers.read_rrd(rrd)
     assert "/analytic/trajectory/mean_force" in data and "/analytic/trajectory/push_share" not in data
     text = static_value(data["/analytic/network/summary"], "TextDocument:text")[0]
     assert "clip(u, -1, 1)" in text
     labels = static_value(data["/analytic/network/weights/nodes"], "Points2D:labels")
     assert any(lab.startswith("bias") for lab in labels)
-    names = [v["name"] for v in recording.blueprint_views(recording.read_blueprint(rrd))]
+    names = [v["name"] for v in readers.blueprint_views(readers.read_blueprint(rrd))]
     assert any(n.startswith("force (N): continuous") for n in names)
     assert not any("bang-bang" in n for n in names)
 
@@ -192,13 +194,13 @@ def test_default_backend_and_path(champion_file, capsys, tmp_path, monkeypatch):
     assert not champion_file.with_suffix(".rrd").exists()
     rrd = Path("runs") / "review" / champion_file.with_suffix(".rrd").name
     assert (work / rrd).exists()
-    data = recording.read_rrd(work / rrd)
+    data = readers.read_rrd(work / rrd)
     assert "/analytic/trajectory/x" in data and "/mujoco/trajectory/x" not in data
     out = capsys.readouterr().out
     assert f"no --rrd: writing the recording to {rrd}" in out and f"rerun {rrd}" in out
     # one backend: the scene and the series in the replay tab, the network in a tab of its own (not squeezed)
-    bp = recording.read_blueprint(work / rrd)
-    views = recording.blueprint_views(bp)
+    bp = readers.read_blueprint(work / rrd)
+    views = readers.blueprint_views(bp)
     tabs = [c["name"] for c in bp["root"]["children"]]
     assert tabs[1] == "network"
     assert [v["class"] for v in views if v["tabs"][1] == tabs[0]].count("3D") == 1  # a one-view column is read too
@@ -261,7 +263,7 @@ def test_init_choices(champion_file):
 def test_spawn_without_display(champion_file, monkeypatch, capsys):
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
-    monkeypatch.setattr(recording.sys, "platform", "linux")
+    monkeypatch.setattr(sys, "platform", "linux")
     assert review.main([str(champion_file), "--spawn"]) == 3
     err = capsys.readouterr().err
     assert "no display" in err and "rerun PATH.rrd" in err
@@ -308,7 +310,7 @@ def test_review_replays_the_champions_own_task(printed_champion, tmp_path, capsy
     assert "equations='printed'" in capsys.readouterr().out
     start = np.array(g.meta["start_state"])
     want, _ = make_backend("analytic", integrator="euler", task=task).trajectory(g.network(), start, 300)
-    _, th1 = recording.read_scalars(recording.read_rrd(rrd)["/analytic/trajectory/theta1"])
+    _, th1 = readers.read_scalars(readers.read_rrd(rrd)["/analytic/trajectory/theta1"])
     np.testing.assert_array_equal(th1, want[:, 2])
     # an explicit option overrides the recorded task: the upright reading with the paper's angle limit
     summary = review.review(

@@ -114,12 +114,14 @@ def keep_run(out: Path, dest: Path) -> None:
 
 def recording_facts(rrd: Path) -> dict:
     """What a recording's layout holds: top-level tab names and, per tab, its view names."""
-    from cgpann import recording
+    if str(REPO) not in sys.path:  # the readers live with the tests (tests/rrd.py)
+        sys.path.insert(0, str(REPO))
+    from tests.rrd import blueprint_views, read_blueprint
 
-    bp = recording.read_blueprint(rrd)
+    bp = read_blueprint(rrd)
     root = bp["root"]
     tops = root["children"] if root["kind"] == "tabs" else [root]
-    views = recording.blueprint_views(bp)
+    views = blueprint_views(bp)
     return {
         "tabs": [t["name"] for t in tops],
         "views": {t["name"]: [v["name"] for v in views if t["name"] in v["tabs"]] for t in tops},
