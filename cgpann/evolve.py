@@ -9,7 +9,8 @@ DIR/champions/ (cgpann-genome/1 for cgpann and random-search, cgpann-fixed-netwo
 for weights-es, cgpann-network/1 for neat, cma-es and cosyne; see cgpann/champion.py).
 A method option that does not apply to the chosen method is an error. A run that
 reaches --max-evals is recorded as a failure. Interrupting (Ctrl-C) keeps every
-finished run.
+finished run. What a run prints and writes is done by the reporters of
+cgpann/reporters.py (console, run files, generalization, Rerun), built from the options.
 """
 
 from __future__ import annotations
