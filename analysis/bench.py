@@ -195,15 +195,16 @@ ES_DRAWS = ("python-loop", "compiled")  # issue 8's profiled run (the Python loo
 
 
 def _es_run(sim, n_evals: int, draw: str = "python-loop", model: str | None = None):
-    from cgpann.experiment import RunConfig, seeded_start
-    from cgpann.genome import Genome
+    from cgpann.compat import python_loop_genome
     from cgpann.loop import Genotypes, run_search
+    from cgpann.methods.base import seeded_start
+    from cgpann.methods.cgpann import CGPANNConfig
 
-    cfg = RunConfig(backend=sim.name, max_evals=n_evals, model=model if sim.name == "mujoco" else None)
+    cfg = CGPANNConfig(backend=sim.name, max_evals=n_evals, model=model if sim.name == "mujoco" else None)
     rng, start_rng, start, _ = seeded_start(cfg.init, cfg.init_draw, ES_SEED)
     population = None
-    if draw == "python-loop":  # as run_evolution(draw="python-loop"): the run issue 8 profiled
-        population = [Genome.random_python_loop(cfg.spec(), rng) for _ in range(cfg.initial)]
+    if draw == "python-loop":  # as run_cgpann(draw="python-loop"): the run issue 8 profiled
+        population = [python_loop_genome(cfg.spec(), rng) for _ in range(cfg.initial)]
     return run_search(
         Genotypes(cfg.spec(), cfg.mutation()),
         sim,
@@ -253,13 +254,14 @@ def bench_es(size: dict, model: str | None = None) -> list[dict]:
     the unit, the run and its replay measured back to back in each repeat (median over
     repeats): a unit timed apart from the run once gave a negative share outside mj_step.
     """
-    from cgpann.experiment import RunConfig, backend_for
+    from cgpann.methods.cgpann import CGPANNConfig
+    from cgpann.physics import backend_for
 
     rows = []
     n = size["es_evals"]
     net = controller()
     for backend in ("analytic", "mujoco"):
-        sim = backend_for(RunConfig(backend=backend, model=model if backend == "mujoco" else None))
+        sim = backend_for(CGPANNConfig(backend=backend, model=model if backend == "mujoco" else None))
         if backend == "analytic":  # the unit of the target: one closed-loop rk4 decision of the 3-node controller
             d = size["analytic_decisions"]
 
@@ -340,10 +342,11 @@ def bench_cell(
     backend: str, runs: int = 50, workers: int = 2, max_evals: int = 100_000, model: str | None = None
 ) -> dict:
     """Wall time of one full cell of the paper (15x15, rate 0.1, 4 outputs, zero start), measured."""
-    from cgpann.experiment import RunConfig, run_many
+    from cgpann.experiment import run_many
+    from cgpann.methods.cgpann import CGPANNConfig
     from cgpann.stats import summarize
 
-    cfg = RunConfig(backend=backend, max_evals=max_evals, model=model if backend == "mujoco" else None)
+    cfg = CGPANNConfig(backend=backend, max_evals=max_evals, model=model if backend == "mujoco" else None)
     t = time.perf_counter()
     res = run_many(cfg, range(runs), workers)
     wall = time.perf_counter() - t
@@ -436,6 +439,7 @@ def bench_startup(size: dict, model: str | None = None) -> list[dict]:
 BENCHMARKS: list[Callable[[dict, str | None], list[dict]]] = [bench_backends, bench_native, bench_es, bench_startup]
 
 # One ES run (issue 8's: the paper cell, seed 3, the Python loop's draw) timed inside a process after a warm-up.
+# It imports by the old path (cgpann.compat): it runs in another checkout's interpreter too.
 _AGAINST_SNIPPET = """
 import sys, time
 from cgpann.experiment import RunConfig, run_evolution

@@ -17,9 +17,8 @@ import argparse
 import sys
 import time
 
-from cgpann import baselines, experiment
-from cgpann.experiment import backend_for
 from cgpann.methods import METHODS, base, make_config
+from cgpann.physics import backend_for
 from cgpann.provenance import versions
 from cgpann.task import make_task
 
@@ -27,7 +26,7 @@ from cgpann.task import make_task
 def measure(method: str, task_name: str, evals: int, seed: int) -> dict:
     """Run one method once and split its wall time into simulation and overhead."""
     cfg = make_config(method, task=make_task(task_name, init="canonical"), max_evals=evals)
-    sim = backend_for(cfg if method not in ("weights-es",) else cfg.physics_config())
+    sim = backend_for(cfg)
     spent = {"t": 0.0, "n": 0}
     original = sim.evaluate
 
@@ -41,7 +40,7 @@ def measure(method: str, task_name: str, evals: int, seed: int) -> dict:
 
     in_search = {"t": 0.0}
     patched = []
-    for mod in (experiment, baselines, base):  # the search loops, where the modules look them up
+    for mod in (base,):  # the Python search loop, where run_python looks it up
         loop = mod.search
 
         def timed_search(*a, _loop=loop, **k):

@@ -25,16 +25,15 @@ import dataclasses
 import json
 import math
 import os
-import platform
 import sys
 import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import mujoco
-import numba
 import numpy as np
 
+from cgpann import provenance
 from cgpann.cli import OutputError, add_model_option, nonnegative_int, prepare_dir
 from cgpann.network import Network
 from cgpann.params import PHYSICS, TASK, CartPoleParams
@@ -91,15 +90,8 @@ SIZES = {
 
 
 def versions() -> dict:
-    """Versions of the packages the numbers depend on."""
-    return {
-        "python": platform.python_version(),
-        "numpy": np.__version__,
-        "mujoco": mujoco.__version__,
-        "numba": numba.__version__,
-        "platform": platform.platform(),
-        "cpu_count": os.cpu_count(),
-    }
+    """Versions of the packages the numbers depend on (cgpann.provenance.versions), and the CPU count."""
+    return {**provenance.versions(), "cpu_count": os.cpu_count()}
 
 
 def frictionless(params: CartPoleParams = PHYSICS) -> CartPoleParams:

@@ -124,19 +124,11 @@ TARGETS = {
             "digest",
         ),
         Target(
-            "experiment-search",
-            "cgpann/experiment.py",
-            ("search", "seeded_start", "run_evolution_reference"),
-            ("tests/test_rules_counting.py", "tests/test_mutation_es.py"),
-            "fixed",
-        ),
-        Target(
-            "methods-counting",
+            "methods-search",
             "cgpann/methods/base.py",
-            ("search",),
-            ("tests/test_rules_counting.py", "tests/test_methods.py"),
+            ("search", "seeded_start", "run_python"),
+            ("tests/test_rules_counting.py", "tests/test_mutation_es.py", "tests/test_methods.py"),
             "fixed",
-            "neat or search",
         ),
         Target(
             "methods-neat",

@@ -39,15 +39,17 @@ from analysis.paper import (
     RATES,
     SIZES,
 )
-from cgpann.baselines import WeightsESConfig, run_weights_es
 from cgpann.cli import HelpFormatter, OutputError, add_model_option, nonnegative_int, positive_int, prepare_dir
-from cgpann.experiment import RunConfig, backend_for, run_evolution
+from cgpann.experiment import run_parallel
 from cgpann.jsonio import write_json
 from cgpann.lock import FolderLock, LockHeld, describe_holder
+from cgpann.methods import MethodConfig
+from cgpann.methods.cgpann import CGPANNConfig
+from cgpann.methods.weights_es import WeightsESConfig
 from cgpann.params import TASK
+from cgpann.physics import backend_for
 from cgpann.provenance import versions
 from cgpann.task import make_task
-from cgpann.workers import pool_worker
 
 RUN_FORMAT = "cgpann-study-run/1"
 ERROR_FORMAT = "cgpann-study-error/1"  # a run that raised: seed-<S>.error.json, listed in the report, retried
@@ -64,7 +66,7 @@ class Cell:
 
     id: str
     group: str  # "II", "III", "IV", "backend", "T4"
-    config: RunConfig | WeightsESConfig
+    config: MethodConfig
     label: str
     paper: float | None = None
     note: str = ""
@@ -100,7 +102,7 @@ def define_cells(s: Settings) -> list[Cell]:
         for rate in RATES:
             for size in s.sizes:
                 for outputs in OUTPUTS:
-                    cfg = RunConfig(
+                    cfg = CGPANNConfig(
                         task=make_task(init=init, init_draw="run", goal=s.goal),
                         backend=s.backend,
                         rows=size,
@@ -123,7 +125,7 @@ def define_cells(s: Settings) -> list[Cell]:
     big = max(s.sizes)
     headline = {"rows": big, "cols": big, "outputs": 4, "mutation_rate": 0.1}
     start_canonical = make_task(init="canonical", goal=s.goal)
-    canonical = RunConfig(task=start_canonical, backend=s.backend, **headline, **common)
+    canonical = CGPANNConfig(task=start_canonical, backend=s.backend, **headline, **common)
     cells += [
         Cell(
             "IV-cgpann",
@@ -136,7 +138,7 @@ def define_cells(s: Settings) -> list[Cell]:
         Cell(
             "IV-random-search",
             "IV",
-            RunConfig(task=start_canonical, backend=s.backend, method="random-search", **headline, **common),
+            CGPANNConfig(task=start_canonical, backend=s.backend, method="random-search", **headline, **common),
             f"random search over the same {big}x{big} CGPANN genotype",
         ),
         Cell(
@@ -147,7 +149,7 @@ def define_cells(s: Settings) -> list[Cell]:
         ),
     ]
     for backend, integrator in (("mujoco", "rk4"), ("analytic", "euler"), ("analytic", "rk4")):
-        cfg = RunConfig(
+        cfg = CGPANNConfig(
             task=make_task(init="zero", goal=s.goal),
             backend=backend,
             integrator=integrator,
@@ -247,7 +249,7 @@ def error_doc(job: Job, err: BaseException) -> dict:
     }
 
 
-def normalized(config: RunConfig | WeightsESConfig) -> dict:
+def normalized(config: MethodConfig) -> dict:
     """The configuration as it reads back from JSON (tuples become lists, etc.)."""
     return json.loads(json.dumps(config.as_dict()))
 
@@ -267,7 +269,7 @@ class ConfigMismatch(Exception):
     """A valid run file made with another configuration than the cell's current one."""
 
 
-def load_run(path: Path, config: RunConfig | WeightsESConfig, seed: int, champion: bool = True) -> dict:
+def load_run(path: Path, config: MethodConfig, seed: int, champion: bool = True) -> dict:
     """Read and check one run file (and its champion unless ``champion`` is False); raise CorruptRun or ConfigMismatch."""
     try:
         doc = json.loads(path.read_text())
@@ -478,7 +480,7 @@ class Job:
 
     storage: str
     seed: int
-    config: RunConfig | WeightsESConfig
+    config: MethodConfig
     generalize: bool = True
 
 
@@ -486,12 +488,8 @@ def execute(job: Job) -> dict:
     """Run one seed, test its champion on the 625 starts, return the documents to write."""
     from cgpann.generalize import generalization
 
-    if isinstance(job.config, WeightsESConfig):
-        result = run_weights_es(job.config, job.seed)
-        sim = backend_for(job.config.physics_config())
-    else:
-        result = run_evolution(job.config, job.seed)
-        sim = backend_for(job.config)
+    result = job.config.run(job.seed)
+    sim = backend_for(job.config)
     gen = generalization(result.champion, sim) if job.generalize else None
     if gen is not None:
         result.champion.meta["generalization"] = gen
@@ -528,45 +526,16 @@ OnError = Callable[[Job, BaseException], None]
 
 
 def run_local(tasks: list[Job], workers: int, on_done: OnDone, on_error: OnError) -> None:
-    """Spread the tasks over ``workers`` spawned processes (in this process when workers is 1)."""
-    if workers <= 1:
-        for t in tasks:
-            try:
-                docs = execute(t)
-            except Exception as err:  # noqa: BLE001 - reported, the other runs go on
-                on_error(t, err)
-                continue
-            on_done(t, docs)
-        return
-    import multiprocessing
-    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+    """Spread the tasks over ``workers`` spawned processes (in this process when workers is 1): experiment.run_parallel."""
 
-    pool = ProcessPoolExecutor(
-        max_workers=workers,
-        mp_context=multiprocessing.get_context("spawn"),
-        initializer=pool_worker,
-        initargs=(os.getpid(),),
-    )  # a killed driver leaves no workers behind; Ctrl-C is ours
-    try:
-        pending = {pool.submit(execute, t): t for t in tasks}
-        while pending:
-            done, _ = wait(pending, timeout=60, return_when=FIRST_COMPLETED)
-            if not done:
-                print(f"  ... {len(pending)} runs pending, none finished in the last minute", file=sys.stderr)
-            for fut in done:
-                t = pending.pop(fut)
-                err = fut.exception()
-                if err is not None:
-                    on_error(t, err)
-                else:
-                    on_done(t, fut.result())
-    except BaseException:
-        procs = list((getattr(pool, "_processes", None) or {}).values())
-        pool.shutdown(wait=False, cancel_futures=True)
-        for p in procs:  # our own workers: stop them now rather than after their current run
-            p.terminate()
-        raise
-    pool.shutdown(wait=True)
+    def quiet(pending: int) -> None:
+        print(f"  ... {pending} runs pending, none finished in the last minute", file=sys.stderr)
+
+    run_parallel(_execute, tasks, workers, on_result=on_done, on_error=on_error, on_quiet=quiet)
+
+
+def _execute(job: Job, _progress=None) -> dict:
+    return execute(job)
 
 
 def check_ray_address(address: str, timeout: float = 5.0) -> None:

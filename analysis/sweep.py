@@ -64,9 +64,9 @@ from analysis.study import (
     store,
 )
 from cgpann.cli import HelpFormatter, OutputError, positive_int, prepare_dir
-from cgpann.experiment import RunConfig
 from cgpann.jsonio import write_json
 from cgpann.lock import FolderLock, LockHeld
+from cgpann.methods.cgpann import CGPANNConfig
 from cgpann.provenance import versions
 from cgpann.stats import bootstrap_ci, fisher_exact, permutation_test_means, summarize
 from cgpann.task import Task, make_task
@@ -111,7 +111,7 @@ class Setting:
         )
 
     def options(self) -> dict:
-        """The RunConfig fields of this setting (also what ``--preset tuned`` applies)."""
+        """The CGPANNConfig fields of this setting (also what ``--preset tuned`` applies)."""
         return {
             "rows": self.rows,
             "cols": self.cols,
@@ -123,11 +123,11 @@ class Setting:
             "mutation_rate": self.rate,
         }
 
-    def config(self, task: Task, budget: int) -> RunConfig:
+    def config(self, task: Task, budget: int) -> CGPANNConfig:
         """The run configuration of this setting on a task and budget."""
         o = self.options()
         o["functions"] = tuple(o["functions"])
-        return RunConfig(task=task, max_evals=budget, **o)
+        return CGPANNConfig(task=task, max_evals=budget, **o)
 
     def replace(self, **kw) -> Setting:
         """A copy with some options changed."""
@@ -231,7 +231,7 @@ class Group:
         """The run-file folder (shared by groups with the same context, setting and budget)."""
         return f"{self.context}--{self.setting.id}--b{self.budget}"
 
-    def config(self, grid: Grid) -> RunConfig:
+    def config(self, grid: Grid) -> CGPANNConfig:
         """The run configuration."""
         return self.setting.config(context_task(self.context, grid.goal), self.budget)
 

@@ -7,7 +7,7 @@ the champion's metadata (``task``, ``physics``, ``seed``, ``fitness``, ``evaluat
 - ``cgpann-genome/1``: a CGPANN genotype (cgpann/genome.py; methods ``cgpann``,
   ``random-search``);
 - ``cgpann-fixed-network/1``: the weights of the fixed 6-H-1 tanh network of the
-  weight-only ES (cgpann/baselines.py; method ``weights-es``);
+  weight-only ES (cgpann/methods/weights_es.py; method ``weights-es``);
 - ``cgpann-network/1`` (this module; methods ``neat``, ``cma-es``, ``cosyne``): any
   feedforward :class:`~cgpann.network.Network`, node by node.
 
@@ -158,9 +158,9 @@ class NetworkChampion:
 
 def from_json(doc: dict, source: str = "champion"):
     """A champion of any of the three formats from its JSON document."""
-    from cgpann.baselines import FORMAT as FIXED
-    from cgpann.baselines import FixedNetwork
     from cgpann.genome import FORMAT as GENOME
+    from cgpann.methods.weights_es import FORMAT as FIXED
+    from cgpann.methods.weights_es import FixedNetwork
 
     fmt = doc.get("format") if isinstance(doc, dict) else None
     if fmt == GENOME:

@@ -34,14 +34,14 @@ from cgpann.cli import (
     rate,
     task_from_args,
 )
-from cgpann.experiment import RunConfig, RunResult, run_many
+from cgpann.experiment import run_many
 from cgpann.functions import FUNCTION_NAMES
 from cgpann.genome import GenomeError
 from cgpann.jsonio import write_json
 from cgpann.lock import FolderLock, LockHeld, describe_holder
-from cgpann.methods import METHODS, make_config, option_defaults
+from cgpann.methods import METHODS, MethodConfig, RunResult, make_config, option_defaults
 from cgpann.mutation import MODES
-from cgpann.physics import BACKENDS, PhysicsError
+from cgpann.physics import BACKENDS, PhysicsError, backend_for
 from cgpann.physics.model import ModelError
 from cgpann.presets import PRESETS, preset_options
 from cgpann.provenance import versions
@@ -155,14 +155,13 @@ def rerun_path_problem(args) -> str | None:
     return None
 
 
-def open_rerun_logger(args, config: RunConfig):
+def open_rerun_logger(args, config: MethodConfig):
     """The Rerun logger the flags ask for, or None; a viewer that cannot start or be reached is skipped with a warning.
 
     The file is written under a temporary name and renamed to --rerun when the logger closes.
     """
     if args.rerun is None and not args.rerun_spawn and args.rerun_connect is None:
         return None
-    from cgpann.experiment import backend_for
     from cgpann.recording import EvolutionLogger, ViewerUnavailable, open_recording
 
     spawn, connect = args.rerun_spawn, args.rerun_connect
@@ -287,7 +286,7 @@ def resumed_runs(out: Path, config, seeds: list[int]) -> tuple[list[dict], dict]
 
 
 def summary_doc(
-    config: RunConfig,
+    config: MethodConfig,
     seeds: list[int],
     results: list[RunResult],
     wall: float,
@@ -336,8 +335,6 @@ def main(argv: list[str] | None = None) -> int:
             model=args.model,
             **options,
         )
-        from cgpann.experiment import backend_for
-
         backend_for(config)  # fail now on a bad backend, integrator or model
     except (GenomeError, PhysicsError, ModelError, ValueError) as err:
         ap.error(str(err))
@@ -419,7 +416,6 @@ def _evolve(ap: argparse.ArgumentParser, args: argparse.Namespace, config, task,
     def on_result(r: RunResult) -> None:
         live.pop(r.seed, None)
         if args.generalize:
-            from cgpann.experiment import backend_for
             from cgpann.generalize import generalization
 
             r.champion.meta["generalization"] = generalization(r.champion, backend_for(config))

@@ -188,24 +188,6 @@ class Genome:
         return cls.from_uniforms(spec, rng.random(spec.length))
 
     @classmethod
-    def random_python_loop(cls, spec: GenomeSpec, rng: np.random.Generator) -> Genome:
-        """The random genome of the Python loop (cgpann before the compiled loop): its draws, in its order.
-
-        Kept so runs made before the compiled loop (the one in tests/data, and any older run file) are
-        reproduced seed for seed by ``experiment.run_evolution_reference`` (or ``run_evolution``) with
-        ``draw="python-loop"``; the mutation stream of both loops is the same.
-        """
-        n, a = spec.n_nodes, spec.arity
-        cols = np.repeat(spec.node_column(np.arange(n)), a).reshape(n, a)
-        idx = np.floor(rng.random((n, a)) * spec.n_sources(cols)).astype(np.int64)
-        connections = spec.source_id(cols, idx).astype(np.int64)
-        weights = rng.uniform(-1.0, 1.0, (n, a))
-        switches = rng.random((n, a)) < 0.5
-        functions = rng.integers(0, spec.n_functions, n).astype(np.int64)
-        outputs = rng.integers(0, spec.n_inputs + n, spec.outputs).astype(np.int64)
-        return cls(spec, connections, weights, switches, functions, outputs)
-
-    @classmethod
     def from_uniforms(cls, spec: GenomeSpec, u: np.ndarray) -> Genome:
         """The genome whose gene i is drawn from its legal values by u[i] in [0, 1), in gene order.
 

@@ -1,8 +1,8 @@
 """The compiled search loop: a whole (1 + lambda)-ES or random-search run in numba, back in Python every chunk.
 
-:func:`run_search` runs exactly the algorithm that :func:`cgpann.experiment.search`
+:func:`run_search` runs exactly the algorithm that :func:`cgpann.methods.base.search`
 runs with :class:`cgpann.es.OnePlusLambda` or :class:`cgpann.es.RandomSearch` (the
-counting rules of :mod:`cgpann.experiment`, selection with ties to the newest, the
+counting rules of :mod:`cgpann.methods.base`, selection with ties to the newest, the
 history of parent changes, the best genotype so far), but new genotypes, point
 mutation, decoding to the active network, the identical-network skip, the closed-loop
 episode, selection and counting all run in compiled code. Python gets control back
@@ -10,13 +10,13 @@ after every chunk of about ``CHUNK_SECONDS`` of work, for progress reports and C
 
 Genotypes are CGPANN genomes (:mod:`cgpann.genome`). A search may let only some genes
 vary (:class:`Genotypes`): the weight-only baseline is a fixed 6-H-1 genome whose
-weights alone are drawn and mutated (:mod:`cgpann.baselines`).
+weights alone are drawn and mutated (:mod:`cgpann.methods.weights_es`).
 
 Random numbers. The loop takes uniforms in [0, 1) from buffers that Python fills from
 the run's two numpy Generators (evolution and start streams). It stops a chunk before
 a generation that could run a buffer dry; the unused tail is carried into the next
 buffer. So a run consumes exactly the sequence of ``rng.random()`` values, whatever
-the chunk sizes, and the plain-Python ES (``experiment.search`` with OnePlusLambda,
+the chunk sizes, and the plain-Python ES (``methods.base.search`` with OnePlusLambda,
 ``Genome.random`` and ``Mutation``) given the same Generators makes an identical run
 (tests/test_loop.py). The uniforms are taken in this order:
 
@@ -42,9 +42,9 @@ history rows of a chunk).
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import numba
 import numpy as np
@@ -55,6 +55,9 @@ from cgpann.network import NetArrays
 from cgpann.physics import kernels
 from cgpann.physics.kernels import closed_loop
 from cgpann.starts import RANDOM_THETA, RANDOM_X
+
+if TYPE_CHECKING:
+    from cgpann.methods.base import ProgressFn
 
 CHUNK_SECONDS = 0.25  # work between returns to Python
 BUFFER = 1 << 20  # uniforms per buffer refill (8 MiB)
@@ -431,8 +434,6 @@ run_chunk_uncached = numba.njit(_run_chunk)
 # The Python driver.
 # ---------------------------------------------------------------------------------------
 
-ProgressFn = Callable[[int, int, float], None]  # (seed, evaluations, best fitness)
-
 
 def _genome_arrays(genomes: Sequence[Genome], spec: GenomeSpec) -> GenomeArrays:
     """Genomes stacked into a pool (zero genomes: an empty pool of spec's shape)."""
@@ -509,7 +510,7 @@ def run_search(
     ``sim`` is a backend (its ``physics()`` and ``task``). ``start`` None means each
     evaluation draws its own start from ``start_rng``. ``skip_identical`` is honoured only
     with a fixed start and the ES. ``population``: the first generation's genotypes
-    (``initial`` of them; 1 for random search), e.g. drawn by ``Genome.random_python_loop``,
+    (``initial`` of them; 1 for random search), e.g. drawn by ``compat.python_loop_genome``,
     instead of drawn from ``rng``; later draws come from rng.
     """
     spec = genotypes.spec

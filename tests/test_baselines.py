@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 from independent import generalization_successes
 
-from cgpann.baselines import FixedNetwork, WeightsESConfig, run_weights_es
-from cgpann.experiment import RunConfig, run_evolution
 from cgpann.generalize import generalization
+from cgpann.methods.cgpann import CGPANNConfig, run_cgpann
+from cgpann.methods.weights_es import FixedNetwork, WeightsESConfig, run_weights_es
 from cgpann.params import NETWORK_INPUT_ORDER
 from cgpann.task import PAPER, make_task
 
@@ -76,7 +76,7 @@ def test_failure_is_recorded_at_the_budget():
 
 def test_same_random_start_as_cgpann_for_the_same_seed():
     w = run_weights_es(WeightsESConfig(task=make_task(init="random", goal=100_000), max_evals=5), 11)
-    c = run_evolution(RunConfig(task=make_task(init="random", goal=100_000), rows=3, cols=3, max_evals=5), 11)
+    c = run_cgpann(CGPANNConfig(task=make_task(init="random", goal=100_000), rows=3, cols=3, max_evals=5), 11)
     assert w.start_state == c.start_state and w.start_state is not None
 
 

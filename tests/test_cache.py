@@ -56,15 +56,15 @@ def test_the_search_loop_and_the_kernels_are_kept_on_disk_for_both_backends():
     every process (issue 21: 25-31 s per evolve). Reads numba's cache through its dispatcher.
     """
     from cgpann import loop
-    from cgpann.experiment import RunConfig, run_evolution
     from cgpann.genome import Genome, GenomeSpec
+    from cgpann.methods.cgpann import CGPANNConfig, run_cgpann
     from cgpann.physics import kernels, make_backend, mujoco_backend
     from cgpann.task import make_task
 
     dispatchers = [loop.run_chunk, kernels.evaluate_starts]
     net = Genome.random(GenomeSpec(rows=2, cols=2), np.random.default_rng(0)).network()
     for backend in ("analytic", "mujoco"):
-        run_evolution(RunConfig(backend=backend, task=make_task(goal=50), rows=2, cols=2, max_evals=20), 0)
+        run_cgpann(CGPANNConfig(backend=backend, task=make_task(goal=50), rows=2, cols=2, max_evals=20), 0)
         sim = make_backend(backend)
         sim.evaluate(net, np.zeros((1, 6)), 5)
         sim.trajectory(net, np.zeros(6), 5)

@@ -89,10 +89,10 @@ def test_same_configuration_runs_are_checked_run_for_run(tmp_path, capsys):
 
 
 def test_a_field_added_since_counts_at_its_default(tmp_path):
-    """A run file written before RunConfig.functions existed is the same configuration as one with the default set."""
-    from cgpann.experiment import RunConfig
+    """A run file written before CGPANNConfig.functions existed is the same configuration as one with the default set."""
+    from cgpann.methods.cgpann import CGPANNConfig
 
-    new = json.loads(json.dumps(RunConfig().as_dict()))
+    new = json.loads(json.dumps(CGPANNConfig().as_dict()))
     old = {k: v for k, v in new.items() if k != "functions"}
     other = {**new, "functions": ["tanh"]}
     for root, config in ((tmp_path / "a", old), (tmp_path / "b", new), (tmp_path / "c", other)):

@@ -123,6 +123,82 @@ def test_known_fitness_is_resimulated_when_every_evaluation_draws_its_start():
     assert search(opt, sim, 10, 100, None, np.random.default_rng(0))[:2] == (2, 2) and sim.calls == 2
 
 
+class _Net(_Cand):
+    """A candidate whose network has a key: two with the same key are the same network."""
+
+    def __init__(self, fit, key):
+        super().__init__(fit)
+        self._key = key
+
+    def key(self):
+        return self._key
+
+
+def _es(cands):
+    """A (1+2)-ES with 3 initial candidates, drawing the given candidates in order (random and mutate alike)."""
+    from cgpann.es import OnePlusLambda
+
+    it = iter(cands)
+    return OnePlusLambda(lambda r: next(it), lambda parent, r: next(it), np.random.default_rng(0), 2, 3)
+
+
+def test_search_rules_history_and_skip_worked_by_hand():
+    # initial 3 (fitness 1, 3, 2): parent = the 2nd (3); generation 1: 3 (same network as the parent) and 4;
+    # generation 2: 6 reaches the goal at the 6th evaluation, mid generation
+    def cands():
+        return [_Net(1, "a"), _Net(3, "b"), _Net(2, "c"), _Net(99, "b"), _Net(4, "d"), _Net(6, "e"), _Net(0, "f")]
+
+    z, rng = np.zeros(6), np.random.default_rng(0)
+    es, sim = _es(cands()), _Sim()
+    counted, performed, best, cand, history = search(es, sim, 6, 100, z, rng, skip="parent", history="parent")
+    # the 4th has the parent's network: counted with the parent's fitness (3, not its scripted 99), not simulated;
+    # the ES is told every generation, the last one's evaluated prefix too: parent changes at 3 (3), 5 (4), 6 (6)
+    assert (counted, performed, best, cand.fit, sim.calls) == (6, 5, 6, 6, 5)
+    assert history == [[3, 3], [5, 4], [6, 6]] and es.generation == 3
+    es, sim = _es(cands()), _Sim()
+    counted, performed, best, _, history = search(es, sim, 6, 100, z, rng, skip="none", history="best")
+    # nothing skipped: the 4th is simulated (99 >= the goal ends the run there); history at each new best;
+    # the generation the run ends in is not told
+    assert (counted, performed, best, sim.calls) == (4, 4, 99, 4)
+    assert history == [[1, 1], [2, 3], [4, 99]] and es.generation == 1
+    with pytest.raises(ValueError, match="skip must be one of"):
+        search(_es(cands()), _Sim(), 6, 100, z, rng, skip="identical")
+
+
+def test_old_import_paths_are_the_objects_at_their_new_homes():
+    from cgpann.compat import OLD_IMPORT_PATHS
+
+    def obj(path):
+        module, name = path.split(":")
+        return getattr(importlib.import_module(module), name)
+
+    for old, new in OLD_IMPORT_PATHS.items():
+        assert obj(old) is obj(new), old
+
+
+def test_every_method_config_says_its_options_and_runs_through_its_class():
+    from cgpann.methods import CONFIG_CLASSES
+
+    assert {name for cls in CONFIG_CLASSES for name in cls.OPTIONS} == set(METHODS)
+    for name, m in METHODS.items():
+        assert isinstance(m.config_class, type) and name in m.config_class.OPTIONS and m.summary
+        assert make_config(name, task=PAPER, max_evals=5).method == name
+
+
+def test_an_analytic_evolve_run_does_not_import_mujoco(tmp_path):
+    import subprocess
+    import sys
+
+    code = (
+        "import sys; from cgpann import evolve; "
+        f"rc = evolve.main(['--rows', '2', '--cols', '2', '--runs', '1', '--workers', '1', '--max-evals', '20', "
+        f"'--goal', '20', '--out', {str(tmp_path / 'e')!r}]); "
+        "print(rc, 'mujoco' in sys.modules, 'cgpann.physics.mujoco_backend' in sys.modules)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=600)
+    assert out.stdout.split()[-3:] == ["0", "False", "False"], out.stderr[-2000:]
+
+
 # --- NEAT ----------------------------------------------------------------------------
 
 ALL_ACTIVATIONS = "sigmoid tanh identity relu clamped sin gauss abs"

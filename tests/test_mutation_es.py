@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from cgpann.es import OnePlusLambda
-from cgpann.experiment import RunConfig, run_evolution
 from cgpann.genome import Genome, GenomeError, GenomeSpec
+from cgpann.methods.cgpann import CGPANNConfig, run_cgpann
 from cgpann.mutation import Mutation
 from cgpann.task import make_task
 
@@ -93,44 +93,44 @@ def test_es_selection_ties_go_to_the_offspring():
 
 
 def test_evaluation_counting_and_skipping():
-    cfg = RunConfig(task=make_task(goal=100), rows=5, cols=5, outputs=1, max_evals=3000)
-    r = run_evolution(cfg, 2)
+    cfg = CGPANNConfig(task=make_task(goal=100), rows=5, cols=5, outputs=1, max_evals=3000)
+    r = run_cgpann(cfg, 2)
     # the goal in generation G (the initial one is 1) counts 5 + 4 (G - 2) + k, k = 1..4
     assert 5 + 4 * (r.generations - 2) < r.evaluations <= 5 + 4 * (r.generations - 1)
     assert r.evaluations_performed < r.evaluations  # the skip fires on this cell (measured: 452 of 1,870)
     assert r.success == (r.best_fitness >= 100)
     # skipping identical networks never changes the outcome, only the work done
-    r2 = run_evolution(
-        RunConfig(task=make_task(goal=100), rows=5, cols=5, outputs=1, max_evals=3000, skip_identical=False), 2
+    r2 = run_cgpann(
+        CGPANNConfig(task=make_task(goal=100), rows=5, cols=5, outputs=1, max_evals=3000, skip_identical=False), 2
     )
     assert (r2.evaluations, r2.best_fitness, r2.success) == (r.evaluations, r.best_fitness, r.success)
     assert r2.evaluations_performed == r2.evaluations
 
 
 def test_budget_exhausted_is_a_failure():
-    r = run_evolution(RunConfig(rows=3, cols=3, max_evals=37), 0)
+    r = run_cgpann(CGPANNConfig(rows=3, cols=3, max_evals=37), 0)
     assert not r.success and r.evaluations == 37
 
 
 def test_determinism_by_seed():
-    cfg = RunConfig(task=make_task(init="random", goal=200), max_evals=2000)
-    a, b, c = run_evolution(cfg, 5), run_evolution(cfg, 5), run_evolution(cfg, 6)
+    cfg = CGPANNConfig(task=make_task(init="random", goal=200), max_evals=2000)
+    a, b, c = run_cgpann(cfg, 5), run_cgpann(cfg, 5), run_cgpann(cfg, 6)
     assert a.as_dict() | {"wall_time": 0} == b.as_dict() | {"wall_time": 0}
     assert a.champion.network().key() == b.champion.network().key()
     assert a.start_state != c.start_state
 
 
 def test_random_start_drawn_per_evaluation_has_no_single_start():
-    r = run_evolution(RunConfig(task=make_task(init="random", init_draw="evaluation", goal=50), max_evals=500), 1)
+    r = run_cgpann(CGPANNConfig(task=make_task(init="random", init_draw="evaluation", goal=50), max_evals=500), 1)
     assert r.start_state is None and r.evaluations_performed == r.evaluations
 
 
 @pytest.mark.parametrize("backend", ["analytic", "mujoco"])
 def test_short_real_evolution_reaches_the_goal(backend):
-    from cgpann.experiment import backend_for
+    from cgpann.physics import backend_for
 
-    cfg = RunConfig(task=make_task(goal=100), backend=backend, max_evals=5000)
-    r = run_evolution(cfg, 0)
+    cfg = CGPANNConfig(task=make_task(goal=100), backend=backend, max_evals=5000)
+    r = run_cgpann(cfg, 0)
     assert r.success
     survived = backend_for(cfg).evaluate(r.champion.network(), np.zeros((1, 6)), 100)
     assert survived[0] == 100
@@ -139,6 +139,6 @@ def test_short_real_evolution_reaches_the_goal(backend):
 
 def test_full_goal_evolution_on_the_analytic_backend():
     """A real run of the paper's cell to 100,000 decisions (seed 1 takes 23,950 evaluations, ~2 s)."""
-    cfg = RunConfig(max_evals=60000)
-    r = run_evolution(cfg, 1)
+    cfg = CGPANNConfig(max_evals=60000)
+    r = run_cgpann(cfg, 1)
     assert r.success and r.best_fitness == 100_000

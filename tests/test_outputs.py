@@ -203,12 +203,12 @@ def test_bench_es_reports_both_runs_and_targets_issue_8s():
         ("mujoco", "python-loop"),
         ("mujoco", "compiled"),
     ]
-    from cgpann.experiment import RunConfig, run_evolution
+    from cgpann.methods.cgpann import CGPANNConfig, run_cgpann
 
     for r in rows:
         assert r["evaluations"] == 150 and r["cpu_us_per_evaluation"] > 0 and r["loop_only_cpu_us_per_evaluation"] > 0
-        if r["backend"] == "analytic":  # the run measured is the run of run_evolution with that draw
-            ref = run_evolution(RunConfig(max_evals=150), bench.ES_SEED, draw=r["draw"])
+        if r["backend"] == "analytic":  # the run measured is the run of run_cgpann with that draw
+            ref = run_cgpann(CGPANNConfig(max_evals=150), bench.ES_SEED, draw=r["draw"])
             assert r["performed"] == ref.evaluations_performed and r["evaluation_in_decisions"] > 0
         if r["backend"] == "mujoco":  # the loop's share of the time outside mj_step (a noisy 150-evaluation run)
             assert 0 < r["share_loop"] < 1 and r["loop_per_mj_step_time"] > 0

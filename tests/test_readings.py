@@ -213,13 +213,14 @@ def test_committed_reading_runs_are_reproduced(cell, seed):
     """
     from pathlib import Path
 
-    from cgpann.experiment import RunConfig, backend_for, run_evolution
     from cgpann.generalize import generalization
+    from cgpann.methods.cgpann import CGPANNConfig, run_cgpann
+    from cgpann.physics import backend_for
 
     folder = Path(__file__).resolve().parents[1] / "results" / "study-readings"
     doc = json.loads((folder / "runs" / cell / f"seed-{seed}.json").read_text())
-    cfg = RunConfig.from_dict(doc["config"])
-    r = run_evolution(cfg, seed)
+    cfg = CGPANNConfig.from_dict(doc["config"])
+    r = run_cgpann(cfg, seed)
     rec = doc["result"]
     assert (r.evaluations, r.best_fitness, r.success, r.history) == (
         rec["evaluations"],

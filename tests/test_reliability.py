@@ -107,15 +107,17 @@ def test_partial_study_adds_runs_and_reports_the_whole_folder(made, tmp_path, ca
 
 
 def test_study_records_a_run_that_raises_and_retries_it(tmp_path, monkeypatch, capsys):
+    from cgpann.methods.cgpann import CGPANNConfig
+
     out = tmp_path / "s"
-    real = study.run_evolution
+    real = CGPANNConfig.run
 
     def flaky(config, seed, *a, **k):
         if seed == 1:
             raise RuntimeError("could not match pop_size=150 with min_species_size=2")
         return real(config, seed, *a, **k)
 
-    monkeypatch.setattr(study, "run_evolution", flaky)
+    monkeypatch.setattr(CGPANNConfig, "run", flaky)
     assert study.main([*TINY, "--runs", "3", "--cells", CELLS[0], "--no-figures", "--out", str(out)]) == 1
     err = capsys.readouterr().err
     assert "seed 1: RuntimeError: could not match" in err and "exit status 1" in err
@@ -131,7 +133,7 @@ def test_study_records_a_run_that_raises_and_retries_it(tmp_path, monkeypatch, c
     assert "1 run(s) raised an error" in md and "| II-3x3-r0.1-o1 | 1 | RuntimeError: could not match" in md
     assert "2/3 (incomplete, 1 raised)" in md
     assert report(out)["cells"][CELLS[0]]["errors"] == [{"seed": 1, "error": rec["error"]}]
-    monkeypatch.setattr(study, "run_evolution", real)  # the cause removed: running again retries that seed only
+    monkeypatch.setattr(CGPANNConfig, "run", real)  # the cause removed: running again retries that seed only
     assert study.main(["--out", str(out), "--workers", "1", "--no-figures"]) == 0
     assert not (folder / "seed-1.error.json").exists() and (folder / "seed-1.json").exists()
     assert "raised" not in (out / "report.md").read_text()
@@ -159,16 +161,17 @@ EVOLVE = ["--rows", "2", "--cols", "2", "--workers", "1", "--max-evals", "200", 
 
 
 def test_evolve_records_a_run_that_raises(tmp_path, monkeypatch, capsys):
-    from cgpann import evolve, experiment
+    from cgpann import evolve
+    from cgpann.methods.cgpann import CGPANNConfig
 
-    real = experiment.run_evolution
+    real = CGPANNConfig.run
 
     def flaky(config, seed, *a, **k):
         if seed == 1:
             raise RuntimeError("could not match pop_size=150 with min_species_size=2")
         return real(config, seed, *a, **k)
 
-    monkeypatch.setattr(experiment, "run_evolution", flaky)
+    monkeypatch.setattr(CGPANNConfig, "run", flaky)
     out = tmp_path / "e"
     assert evolve.main([*EVOLVE, "--runs", "3", "--out", str(out)]) == 1
     err = capsys.readouterr().err
@@ -178,7 +181,7 @@ def test_evolve_records_a_run_that_raises(tmp_path, monkeypatch, capsys):
     assert [r["seed"] for r in doc["runs"]] == [0, 2] and doc["stats"]["runs"] == 2
     assert doc["errors"][0]["seed"] == 1 and doc["errors"][0]["error"].startswith("RuntimeError: could not match")
     assert sorted(p.name for p in (out / "champions").iterdir()) == ["seed-0.json", "seed-2.json"]
-    monkeypatch.setattr(experiment, "run_evolution", real)  # cause removed: --resume runs seed 1 only
+    monkeypatch.setattr(CGPANNConfig, "run", real)  # cause removed: --resume runs seed 1 only
     assert evolve.main([*EVOLVE, "--runs", "3", "--out", str(out), "--resume"]) == 0
     doc = json.loads((out / "summary.json").read_text())
     assert doc["completed"] == 3 and doc["failed"] == 0 and "resuming" in capsys.readouterr().err
@@ -316,24 +319,25 @@ def test_resume_finishes_an_interrupted_evolve(tmp_path, capsys):
 
 
 def test_overwrite_deletes_the_old_run_only_after_the_new_one_is_written(tmp_path, monkeypatch):
-    from cgpann import evolve, experiment
+    from cgpann import evolve
+    from cgpann.methods.cgpann import CGPANNConfig
 
     out = tmp_path / "e"
     assert evolve.main([*EVOLVE, "--runs", "2", "--out", str(out)]) == 0
     before = {str(p.relative_to(out)): p.read_bytes() for p in out.rglob("*.json")}
-    real = experiment.run_evolution
+    real = CGPANNConfig.run
 
     def interrupted(config, seed, *a, **k):
         if seed == 8:
             raise KeyboardInterrupt
         return real(config, seed, *a, **k)
 
-    monkeypatch.setattr(experiment, "run_evolution", interrupted)
+    monkeypatch.setattr(CGPANNConfig, "run", interrupted)
     assert evolve.main([*EVOLVE, "--runs", "2", "--seed", "7", "--out", str(out), "--overwrite"]) == 130
     assert {
         str(p.relative_to(out)): p.read_bytes() for p in out.rglob("*.json") if ".overwrite-new" not in str(p)
     } == before
-    monkeypatch.setattr(experiment, "run_evolution", real)
+    monkeypatch.setattr(CGPANNConfig, "run", real)
     assert evolve.main([*EVOLVE, "--runs", "2", "--seed", "7", "--out", str(out), "--overwrite"]) == 0
     assert sorted(p.name for p in (out / "champions").iterdir()) == ["seed-7.json", "seed-8.json"]
     assert json.loads((out / "summary.json").read_text())["seeds"] == [7, 8] and not (out / ".overwrite-new").exists()

@@ -212,9 +212,9 @@ def test_gitignore_keeps_recordings_out_of_results():
 
 
 def test_help_names_every_champion_format(capsys):
-    from cgpann.baselines import FORMAT as FIXED
     from cgpann.champion import FORMAT as NETWORK
     from cgpann.genome import FORMAT as GENOME
+    from cgpann.methods.weights_es import FORMAT as FIXED
 
     with pytest.raises(SystemExit):
         review.main(["--help"])

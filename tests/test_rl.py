@@ -7,8 +7,10 @@ import json
 import numpy as np
 import pytest
 
-from cgpann.experiment import CountingBackend, RunConfig, backend_for, run_evolution
 from cgpann.methods import make_config
+from cgpann.methods.base import CountingBackend
+from cgpann.methods.cgpann import CGPANNConfig, run_cgpann
+from cgpann.physics import backend_for
 from cgpann.starts import gruau_starts
 from cgpann.task import make_task
 
@@ -37,10 +39,10 @@ def test_counting_backend_counts_the_failing_decision_and_caps_at_the_steps():
 def test_runs_record_decisions_simulated(method):
     task = make_task("paper", init="canonical", goal=200)
     if method == "cgpann":
-        cfg = RunConfig(task=task, rows=5, cols=5, max_evals=400)
+        cfg = CGPANNConfig(task=task, rows=5, cols=5, max_evals=400)
     else:
         cfg = make_config("cma-es", task=task, hidden=5, max_evals=400)
-    r = run_evolution(cfg, 1)
+    r = run_cgpann(cfg, 1)
     assert r.decisions is not None and r.as_dict()["decisions"] == r.decisions
     # every simulated evaluation costs at least one decision and at most the goal; a success simulated the goal
     assert r.evaluations_performed <= r.decisions <= r.evaluations_performed * task.goal
@@ -68,7 +70,7 @@ def test_closed_loop_counts_what_evaluate_counts():
     from tests.test_envs import lqr_genome
 
     task = rl.table4_task("paper")
-    sim = backend_for(RunConfig(task=task))
+    sim = backend_for(CGPANNConfig(task=task))
     genome = lqr_genome(task)
     starts = gruau_starts()[::25]  # 25 of the 625, balanced and failing ones
     got = rl.closed_loop(_NetworkPolicy(genome.network(), task), sim, starts, 300)
@@ -104,10 +106,10 @@ def test_ppo_run_is_seeded_recorded_and_resumable(tmp_path, capsys):
     from analysis.report import num
     from analysis.report_table4 import decisions_txt, ppo_row
 
-    cell = SimpleNamespace(config=RunConfig(task=rl.table4_task("paper", 50)))
+    cell = SimpleNamespace(config=CGPANNConfig(task=rl.table4_task("paper", 50)))
     row = ppo_row([cell], "paper", tmp_path)
     assert row[1] == "1" and row[8] == num(float(r["decisions"])) and row[0].startswith("ppo: PPO")
-    assert ppo_row([SimpleNamespace(config=RunConfig(task=rl.table4_task("paper", 60)))], "paper", tmp_path) is None
+    assert ppo_row([SimpleNamespace(config=CGPANNConfig(task=rl.table4_task("paper", 60)))], "paper", tmp_path) is None
     assert ppo_row([cell], "canonical", tmp_path) is None
     assert decisions_txt([{"result": {"decisions": 10}}, {"result": {}}]) == "not recorded (1/2 runs)"
     assert decisions_txt([{"result": {"decisions": 10}}, {"result": {"decisions": 20}}]) == num(15.0)

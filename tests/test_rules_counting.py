@@ -4,9 +4,9 @@ A scripted backend returns a fixed fitness per simulated evaluation (in the orde
 loop simulates), so the counts follow from the paper's rule alone: the five initial
 genotypes count 1..5, generation g >= 1 counts its children 5 + 4 (g - 1) + 1 ..
 5 + 4 g, and the run stops at the first genotype that reaches the goal or at
-``max_evals``, even mid generation. The compiled loop (``cgpann.loop.run_search``), the
-plain-Python loop (``cgpann.experiment.search``) and the methods' loop
-(``cgpann.methods.base.search``, NEAT) are each held to it.
+``max_evals``, even mid generation. The compiled loop (``cgpann.loop.run_search``) and the
+plain-Python loop (``cgpann.methods.base.search``, with the ES's rules and with NEAT's) are
+each held to it.
 
 The identical-network skip is checked by what it must never skip: a child whose network
 differs from its parent's in an active weight (every weight of a fixed 6-5-1 network is
@@ -21,11 +21,12 @@ import numba
 import numpy as np
 import pytest
 
-from cgpann.baselines import FixedNetwork, WeightsESConfig, weight_genotypes
 from cgpann.es import OnePlusLambda
-from cgpann.experiment import RunConfig, run_evolution, run_evolution_reference, search
 from cgpann.genome import Genome, GenomeSpec
 from cgpann.loop import Genotypes, run_search
+from cgpann.methods.base import search
+from cgpann.methods.cgpann import CGPANNConfig, run_cgpann, run_cgpann_reference
+from cgpann.methods.weights_es import FixedNetwork, WeightsESConfig, weight_genotypes
 from cgpann.mutation import Mutation
 from cgpann.physics.kernels import register_episode
 from cgpann.starts import ZERO, random_start
@@ -135,8 +136,13 @@ def python_loop(
     """(counted, performed, best, history) of the plain-Python loop on the scripted backend."""
     rng, start_rng = np.random.default_rng(seed), np.random.default_rng(seed + 1)
     es = OnePlusLambda(lambda r: Genome.random(SPEC, r), MUTATION, rng)
-    counted, performed, best, _, history = search(es, sim, GOAL, max_evals, start, start_rng, skip)
+    counted, performed, best, _, history = es_search(es, sim, max_evals, start, start_rng, skip)
     return counted, performed, best, history
+
+
+def es_search(es, sim, max_evals: int, start, start_rng, skip: bool):
+    """methods.base.search with the ES's rules (skip an offspring with its parent's network, parent history)."""
+    return search(es, sim, GOAL, max_evals, start, start_rng, skip="parent" if skip else "none", history="parent")
 
 
 LOOPS = {"compiled": compiled, "python": python_loop}
@@ -205,7 +211,7 @@ def test_python_skip_never_skips_a_child_that_differs_in_an_active_weight():
     sim = ScriptedSim([1, 2, 3, 4, 5] + [0] * 200)
     rng = np.random.default_rng(0)
     es = OnePlusLambda(lambda r: FixedNetwork.random(5, r), lambda parent, r: parent.mutated(1, r), rng)
-    counted, performed, _, _, _ = search(es, sim, GOAL, 105, np.zeros(6), rng, True)
+    counted, performed, _, _, _ = es_search(es, sim, 105, np.zeros(6), rng, True)
     assert (counted, performed, sim.simulated) == (105, 105, 105)
 
 
@@ -252,7 +258,7 @@ def test_the_champion_is_the_first_genotype_with_the_best_fitness():
             best = out.best
         else:
             es = OnePlusLambda(lambda r: Genome.random(SPEC, r), MUTATION, rng)
-            best = search(es, sim, GOAL, 9, ZERO, start_rng, False)[3]
+            best = es_search(es, sim, 9, ZERO, start_rng, False)[3]
         prints = sim.networks
         assert not np.array_equal(prints[1], prints[4]) and not np.array_equal(prints[1], prints[6])
         assert np.array_equal(network_fingerprint(best.network()), prints[1]), loop
@@ -267,14 +273,16 @@ def test_a_fixed_start_is_the_start_of_every_evaluation(loop):
     assert np.array_equal(sim.starts, np.tile(start, (17, 1)))
 
 
-@pytest.mark.parametrize("run", [run_evolution, run_evolution_reference], ids=["compiled", "python"])
+@pytest.mark.parametrize("run", [run_cgpann, run_cgpann_reference], ids=["compiled", "python"])
 def test_skip_never_fires_with_a_start_drawn_per_evaluation(run):
     # The 5x5 / 1-output cell, where a fixed start skips often (below): with a start per evaluation the same
     # network meets another start, so every evaluation must be simulated.
-    per_eval = RunConfig(
+    per_eval = CGPANNConfig(
         task=make_task(init="random", init_draw="evaluation", goal=50), rows=5, cols=5, outputs=1, max_evals=300
     )
-    fixed = RunConfig(task=make_task(init="random", init_draw="run", goal=50), rows=5, cols=5, outputs=1, max_evals=300)
+    fixed = CGPANNConfig(
+        task=make_task(init="random", init_draw="run", goal=50), rows=5, cols=5, outputs=1, max_evals=300
+    )
     r = run(per_eval, 4)
     assert r.evaluations_performed == r.evaluations and r.start_state is None
     f = run(fixed, 4)

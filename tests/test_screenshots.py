@@ -116,7 +116,9 @@ def test_the_review_command_still_records_what_its_images_show(shots, plan, fact
 
 def test_the_evolve_recording_rebuilt_from_its_runs_holds_what_its_images_show(shots, plan, facts, tmp_path):
     from cgpann.champion import load_champion
-    from cgpann.experiment import RunConfig, RunResult, backend_for
+    from cgpann.methods.base import RunResult
+    from cgpann.methods.cgpann import CGPANNConfig
+    from cgpann.physics import backend_for
 
     (p,) = [p for p in plan if p["command"].startswith("python -m cgpann.evolve")]
     (saved,) = [f for f in facts if f["command"] == p["command"]]
@@ -131,7 +133,7 @@ def test_the_evolve_recording_rebuilt_from_its_runs_holds_what_its_images_show(s
         int(opt["--cols"]),
         int(opt["--max-evals"]),
     )
-    config = RunConfig.from_dict(cfg)
+    config = CGPANNConfig.from_dict(cfg)
     assert config.task.goal == int(opt["--goal"])
     rrd = tmp_path / "evolve.rrd"
     log = recording.EvolutionLogger(recording.open_recording(rrd), backend_for(config), path=rrd)

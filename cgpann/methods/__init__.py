@@ -1,107 +1,64 @@
-"""Every search method behind one registry: its configuration class, its run function, its options.
+"""Every search method behind one registry: ``METHODS[name]``, a :class:`Method` holding its configuration class.
 
-``METHODS[name]`` is a :class:`Method`: the configuration dataclass (with a seed it
-fixes a run), the function running one seed (``run(config, seed, progress=None) ->
-RunResult``), the champion format it writes and the command-line options that apply
-to it. ``cgpann.evolve`` and ``analysis.study`` dispatch here, so a method is added in
-one place. The run functions live beside their optimizers:
+A method's configuration class (a :class:`~cgpann.methods.base.MethodConfig`) fixes a
+run with a seed, says the command-line options that apply to it (``OPTIONS``), its
+one-line summary, its champion format, makes its optimizer and its champion, and runs
+one seed (``config.run(seed, progress=None) -> RunResult``). ``cgpann.evolve`` and
+``analysis.study`` dispatch here, so a method is added in one place: its module here
+and its class in ``CONFIG_CLASSES``.
 
-- ``cgpann``, ``random-search``: cgpann/experiment.py (the (1+4)-ES over CGPANN genotypes,
-  and fresh random genotypes), champion ``cgpann-genome/1``;
-- ``weights-es``: cgpann/baselines.py (the (1+4)-ES on a fixed 6-5-1 network's weights),
-  ``cgpann-fixed-network/1``;
-- ``neat`` (neat-python 2.0.0), ``cma-es`` (pycma), ``cosyne`` (ours): this package,
-  ``cgpann-network/1``. neat-python and pycma are the optional extra ``baselines``.
+- ``cgpann``, ``random-search``: :mod:`cgpann.methods.cgpann` (the (1+4)-ES over CGPANN
+  genotypes, and fresh random genotypes; one class, its ``method`` field), champion
+  ``cgpann-genome/1``;
+- ``weights-es``: :mod:`cgpann.methods.weights_es` (the (1+4)-ES on a fixed 6-5-1
+  network's weights), ``cgpann-fixed-network/1``;
+- ``neat`` (neat-python 2.0.0), ``cma-es`` (pycma), ``cosyne`` (ours): ``cgpann-network/1``.
+  neat-python and pycma are the optional extra ``baselines``, imported when a run starts.
 """
 
 from __future__ import annotations
 
-import importlib
+import dataclasses
 from dataclasses import dataclass
+
+from cgpann.methods.base import MethodConfig, ProgressFn, RunResult
+from cgpann.methods.cgpann import CGPANNConfig
+from cgpann.methods.cmaes import CMAESConfig
+from cgpann.methods.cosyne import CoSyNEConfig
+from cgpann.methods.neat import NEATConfig
+from cgpann.methods.weights_es import WeightsESConfig
+
+CONFIG_CLASSES: tuple[type[MethodConfig], ...] = (CGPANNConfig, WeightsESConfig, NEATConfig, CMAESConfig, CoSyNEConfig)
 
 
 @dataclass(frozen=True)
 class Method:
-    """One search method: where its configuration and run function live, and which CLI options apply."""
+    """One search method: its name and configuration class (which says the rest)."""
 
     name: str
-    config_path: str  # "module:Class"
-    run_path: str  # "module:function"
-    champion_format: str
-    options: tuple[str, ...]  # evolve options (argparse dest names) that apply to this method
-    summary: str
-
-    def _load(self, path: str):
-        module, attr = path.split(":")
-        return getattr(importlib.import_module(module), attr)
+    config_class: type[MethodConfig]
 
     @property
-    def config_class(self) -> type:
-        """The configuration dataclass."""
-        return self._load(self.config_path)
+    def options(self) -> tuple[str, ...]:
+        """Evolve options (argparse dest names) that apply to this method."""
+        return self.config_class.OPTIONS[self.name]
 
-    def run(self, config, seed: int, progress=None):
+    @property
+    def summary(self) -> str:
+        """One line for --help."""
+        return self.config_class.SUMMARY[self.name]
+
+    @property
+    def champion_format(self) -> str:
+        """The format of the champion files it writes."""
+        return self.config_class.CHAMPION_FORMAT
+
+    def run(self, config: MethodConfig, seed: int, progress: ProgressFn | None = None) -> RunResult:
         """One run of this method from a seed."""
-        fn = self._load(self.run_path)
-        if self.name == "weights-es":  # its run function takes no progress callback
-            return fn(config, seed)
-        return fn(config, seed, progress)
+        return config.run(seed, progress)
 
 
-CGP_OPTIONS = ("rows", "cols", "arity", "outputs", "levels_back", "functions")
-METHODS: dict[str, Method] = {
-    m.name: m
-    for m in (
-        Method(
-            "cgpann",
-            "cgpann.experiment:RunConfig",
-            "cgpann.experiment:run_evolution",
-            "cgpann-genome/1",
-            (*CGP_OPTIONS, "mutation_rate", "mutation_mode", "no_skip"),
-            "the paper's (1+4)-ES over CGPANN genotypes",
-        ),
-        Method(
-            "random-search",
-            "cgpann.experiment:RunConfig",
-            "cgpann.experiment:run_evolution",
-            "cgpann-genome/1",
-            CGP_OPTIONS,
-            "fresh random CGPANN genotypes until one reaches the goal",
-        ),
-        Method(
-            "weights-es",
-            "cgpann.baselines:WeightsESConfig",
-            "cgpann.baselines:run_weights_es",
-            "cgpann-fixed-network/1",
-            ("hidden", "mutation_rate"),
-            "the (1+4)-ES on the weights of a fixed 6-H-1 tanh network",
-        ),
-        Method(
-            "neat",
-            "cgpann.methods.neat:NEATConfig",
-            "cgpann.methods.neat:run_neat",
-            "cgpann-network/1",
-            ("pop_size",),
-            "NEAT through neat-python 2.0.0, the published double-pole settings",
-        ),
-        Method(
-            "cma-es",
-            "cgpann.methods.cmaes:CMAESConfig",
-            "cgpann.methods.cmaes:run_cmaes",
-            "cgpann-network/1",
-            ("hidden", "sigma0", "popsize"),
-            "CMA-ES (pycma) on the weights of a fixed 6-H-1 tanh network",
-        ),
-        Method(
-            "cosyne",
-            "cgpann.methods.cosyne:CoSyNEConfig",
-            "cgpann.methods.cosyne:run_cosyne",
-            "cgpann-network/1",
-            ("hidden", "pop_size", "mutation_prob"),
-            "CoSyNE (Gomez et al. 2008) on the weights of a fixed 6-H-1 tanh network",
-        ),
-    )
-}
+METHODS: dict[str, Method] = {name: Method(name, cls) for cls in CONFIG_CLASSES for name in cls.OPTIONS}
 
 
 class UnknownMethod(ValueError):
@@ -120,9 +77,9 @@ def config_from_dict(d: dict):
     return get_method(d.get("method", "cgpann")).config_class.from_dict(d)
 
 
-def run(config, seed: int, progress=None):
-    """One run of the configuration's method from a seed (a RunResult)."""
-    return get_method(config.method).run(config, seed, progress)
+def run(config: MethodConfig, seed: int, progress: ProgressFn | None = None) -> RunResult:
+    """One run of the configuration's method from a seed."""
+    return config.run(seed, progress)
 
 
 class MethodOptionError(ValueError):
@@ -143,7 +100,7 @@ def make_config(
     max_evals: int = 100_000,
     model: str | None = None,
     **options,
-):
+) -> MethodConfig:
     """The configuration of method ``name`` with the given method options (None: the method's default).
 
     MethodOptionError when an option does not apply to the method (e.g. ``rows`` for
@@ -160,22 +117,19 @@ def make_config(
                 f"{flag} does not apply to --method {name} ({where}); {name} takes "
                 f"{', '.join('--' + o.replace('_', '-') for o in m.options) or 'no method options'}"
             )
-    kw = {("skip_identical" if k == "no_skip" else k): (not v if k == "no_skip" else v) for k, v in given.items()}
-    if m.config_class.__name__ == "RunConfig":
-        kw["method"] = name
-    return m.config_class(task=task, backend=backend, integrator=integrator, max_evals=max_evals, model=model, **kw)
+    cls = m.config_class
+    fields = cls.option_fields(given)
+    return cls(
+        task=task, backend=backend, integrator=integrator, max_evals=max_evals, model=model, method=name, **fields
+    )
 
 
 def option_defaults() -> dict[str, dict[str, object]]:
     """option -> {method: default value} from the configuration classes (for help texts)."""
-    import dataclasses
-
     out: dict[str, dict[str, object]] = {}
     for m in METHODS.values():
         defaults = {f.name: f.default for f in dataclasses.fields(m.config_class)}
         for o in m.options:
-            if o == "no_skip":
-                continue
-            if defaults.get(o) is not None:
+            if defaults.get(o) is not None:  # a flag without a field of its name (no_skip) has no default shown
                 out.setdefault(o, {})[m.name] = defaults[o]
     return out

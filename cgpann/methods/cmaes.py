@@ -19,11 +19,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 
 from cgpann.champion import NetworkChampion
-from cgpann.methods.base import MethodConfig, ProgressFn, check_positive, run_method
+from cgpann.methods.base import MethodConfig, ProgressFn, RunResult, check_positive, run_python
 from cgpann.methods.dense import WeightVector, n_weights
 
 
@@ -36,10 +37,11 @@ class CMAESConfig(MethodConfig):
     popsize: int | None = None  # None: pycma's default 4 + floor(3 ln n)
     method: str = "cma-es"
 
+    OPTIONS: ClassVar[dict[str, tuple[str, ...]]] = {"cma-es": ("hidden", "sigma0", "popsize")}
+    SUMMARY: ClassVar[dict[str, str]] = {"cma-es": "CMA-ES (pycma) on the weights of a fixed 6-H-1 tanh network"}
+
     def check(self) -> None:
         """ValueError naming a bad field."""
-        if self.method != "cma-es":
-            raise ValueError(f"method must be 'cma-es'; got {self.method!r}")
         if isinstance(self.hidden, bool) or not isinstance(self.hidden, int) or self.hidden < 0:
             raise ValueError(f"cma-es hidden must be an integer >= 0; got {self.hidden!r}")
         if not (isinstance(self.sigma0, int | float) and 0.0 < self.sigma0 < math.inf):
@@ -53,6 +55,14 @@ class CMAESConfig(MethodConfig):
     def n_weights(self) -> int:
         """Number of weights searched."""
         return n_weights(self.task.n_inputs, self.hidden)
+
+    def optimizer(self, rng: np.random.Generator, seed: int) -> CMAES:
+        """pycma's strategy, its mean and seed drawn from the run's evolution stream."""
+        return CMAES(self.task.n_inputs, self.hidden, rng, self.sigma0, self.popsize)
+
+    def champion(self, candidate: WeightVector, optimizer) -> NetworkChampion:
+        """The best weight vector's network."""
+        return NetworkChampion(candidate.network(), "cma-es")
 
 
 class CMAES:
@@ -116,13 +126,6 @@ class CMAES:
         }
 
 
-def run_cmaes(config: CMAESConfig, seed: int, progress: ProgressFn | None = None):
+def run_cmaes(config: CMAESConfig, seed: int, progress: ProgressFn | None = None) -> RunResult:
     """One CMA-ES run from a seed (counting and stopping rules: cgpann.methods.base)."""
-
-    def make(cfg: CMAESConfig, rng, _seed):
-        return CMAES(cfg.task.n_inputs, cfg.hidden, rng, cfg.sigma0, cfg.popsize)
-
-    def champion(cand: WeightVector, cfg: CMAESConfig) -> NetworkChampion:
-        return NetworkChampion(cand.network(), "cma-es")
-
-    return run_method(config, seed, make, champion, progress)
+    return run_python(config, seed, progress)

@@ -26,11 +26,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 
 from cgpann.champion import NetworkChampion
-from cgpann.methods.base import MethodConfig, ProgressFn, check_positive, run_method
+from cgpann.methods.base import MethodConfig, ProgressFn, RunResult, check_positive, run_python
 from cgpann.methods.dense import WeightVector, n_weights
 
 
@@ -44,10 +45,13 @@ class CoSyNEConfig(MethodConfig):
     cauchy_scale: float = 0.3
     method: str = "cosyne"
 
+    OPTIONS: ClassVar[dict[str, tuple[str, ...]]] = {"cosyne": ("hidden", "pop_size", "mutation_prob")}
+    SUMMARY: ClassVar[dict[str, str]] = {
+        "cosyne": "CoSyNE (Gomez et al. 2008) on the weights of a fixed 6-H-1 tanh network"
+    }
+
     def check(self) -> None:
         """ValueError naming a bad field."""
-        if self.method != "cosyne":
-            raise ValueError(f"method must be 'cosyne'; got {self.method!r}")
         if isinstance(self.hidden, bool) or not isinstance(self.hidden, int) or self.hidden < 0:
             raise ValueError(f"cosyne hidden must be an integer >= 0; got {self.hidden!r}")
         check_positive(self, "pop_size")
@@ -57,6 +61,14 @@ class CoSyNEConfig(MethodConfig):
             raise ValueError(f"cosyne mutation_prob must be in [0, 1]; got {self.mutation_prob}")
         if not 0.0 < self.cauchy_scale < math.inf:
             raise ValueError(f"cosyne cauchy_scale must be positive; got {self.cauchy_scale}")
+
+    def optimizer(self, rng: np.random.Generator, seed: int) -> CoSyNE:
+        """The population of weight vectors, drawn from the run's evolution stream."""
+        return CoSyNE(self.task.n_inputs, self.hidden, rng, self.pop_size, self.mutation_prob, self.cauchy_scale)
+
+    def champion(self, candidate: WeightVector, optimizer) -> NetworkChampion:
+        """The best weight vector's network."""
+        return NetworkChampion(candidate.network(), "cosyne")
 
 
 def one_point_crossover(a: np.ndarray, b: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
@@ -144,13 +156,6 @@ class CoSyNE:
         self.generation += 1
 
 
-def run_cosyne(config: CoSyNEConfig, seed: int, progress: ProgressFn | None = None):
+def run_cosyne(config: CoSyNEConfig, seed: int, progress: ProgressFn | None = None) -> RunResult:
     """One CoSyNE run from a seed (counting and stopping rules: cgpann.methods.base)."""
-
-    def make(cfg: CoSyNEConfig, rng, _seed):
-        return CoSyNE(cfg.task.n_inputs, cfg.hidden, rng, cfg.pop_size, cfg.mutation_prob, cfg.cauchy_scale)
-
-    def champion(cand: WeightVector, cfg: CoSyNEConfig) -> NetworkChampion:
-        return NetworkChampion(cand.network(), "cosyne")
-
-    return run_method(config, seed, make, champion, progress)
+    return run_python(config, seed, progress)

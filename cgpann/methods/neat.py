@@ -54,6 +54,7 @@ import functools
 import os
 import tempfile
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 
@@ -68,7 +69,7 @@ from cgpann.functions import (
     NEAT_SIN,
     NEAT_TANH,
 )
-from cgpann.methods.base import MethodConfig, ProgressFn, check_positive, run_method
+from cgpann.methods.base import MethodConfig, ProgressFn, RunResult, check_positive, run_python
 from cgpann.network import Network
 
 NEAT_VERSION = "2.0.0"
@@ -101,13 +102,22 @@ class NEATConfig(MethodConfig):
     pop_size: int = 150
     method: str = "neat"
 
+    OPTIONS: ClassVar[dict[str, tuple[str, ...]]] = {"neat": ("pop_size",)}
+    SUMMARY: ClassVar[dict[str, str]] = {"neat": "NEAT through neat-python 2.0.0, the published double-pole settings"}
+
     def check(self) -> None:
         """ValueError naming a bad field."""
-        if self.method != "neat":
-            raise ValueError(f"method must be 'neat'; got {self.method!r}")
         check_positive(self, "pop_size")
         if self.pop_size < 2:
             raise ValueError(f"neat pop_size must be >= 2; got {self.pop_size}")
+
+    def optimizer(self, rng: np.random.Generator, seed: int) -> NEAT:
+        """neat-python's population, seeded from the run's evolution stream."""
+        return NEAT(self.task.n_inputs, self.pop_size, self.goal, int(rng.integers(0, 2**31 - 1)))
+
+    def champion(self, candidate: NEATCandidate, optimizer) -> NetworkChampion:
+        """The best genome's network, with its key in neat-python's population."""
+        return NetworkChampion(candidate.network(), "neat", {"neat_genome_key": int(candidate.key)})
 
 
 def neat_config_text(n_inputs: int, pop_size: int, goal: int) -> str:
@@ -411,14 +421,6 @@ class NEAT:
         return {**info, "neat_species_dropped": dropped} if dropped else info  # recorded only where it happened
 
 
-def run_neat(config: NEATConfig, seed: int, progress: ProgressFn | None = None):
+def run_neat(config: NEATConfig, seed: int, progress: ProgressFn | None = None) -> RunResult:
     """One NEAT run from a seed (counting and stopping rules: cgpann.methods.base and this module)."""
-
-    def make(cfg: NEATConfig, rng, _seed):
-        return NEAT(cfg.task.n_inputs, cfg.pop_size, cfg.goal, int(rng.integers(0, 2**31 - 1)))
-
-    def champion(cand: NEATCandidate, cfg: NEATConfig) -> NetworkChampion:
-        return NetworkChampion(cand.network(), "neat", {"neat_genome_key": int(cand.key)})
-
-    result = run_method(config, seed, make, champion, progress)
-    return result
+    return run_python(config, seed, progress)

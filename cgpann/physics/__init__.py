@@ -1,4 +1,9 @@
-"""Physics backends for the double-pole cart: ``make_backend("analytic" | "mujoco", ...)``."""
+"""Physics backends for the double-pole cart: ``make_backend("analytic" | "mujoco", ...)``, and a per-process cache.
+
+:func:`backend_for` builds a run configuration's backend once per process and reuses
+it (a MuJoCo model is compiled once; the compiled kernels are shared), keyed by what
+fixes the physics: backend, integrator, task and model file.
+"""
 
 from __future__ import annotations
 
@@ -27,4 +32,17 @@ def make_backend(
     raise PhysicsError(f"unknown backend {name!r}; choose one of {BACKENDS}")
 
 
-__all__ = ["BACKENDS", "Backend", "PhysicsError", "make_backend"]
+_BACKENDS: dict[tuple, Backend] = {}
+
+
+def backend_for(config) -> Backend:
+    """A backend for a config's ``backend``, ``integrator``, ``task`` and ``model``, built once per process and reused."""
+    key = (config.backend, config.integrator, config.task, config.model)
+    if key not in _BACKENDS:
+        _BACKENDS[key] = make_backend(
+            config.backend, integrator=config.integrator, task=config.task, model=config.model
+        )
+    return _BACKENDS[key]
+
+
+__all__ = ["BACKENDS", "Backend", "PhysicsError", "backend_for", "make_backend"]

@@ -1,0 +1,178 @@
+"""CGPANN (the paper's method) and random search over CGPANN genotypes: one configuration, two methods.
+
+A run is fixed by its :class:`CGPANNConfig` and its seed. Fitness is the number of
+decisions balanced from the run's start state, capped at ``goal``. The run ends at
+the first genotype whose fitness reaches the goal, or when ``max_evals`` genotype
+evaluations have been counted (then it is a failure). Evaluations are counted as
+the paper counts them: every genotype asked for, the initial ones included, in the
+order asked, up to and including the one that reached the goal. An offspring whose
+active network equals its parent's has the parent's fitness when the start state is
+fixed, so it is not simulated (``evaluations_performed`` counts the simulations).
+
+``method="cgpann"`` is the (1 + 4)-ES (:class:`cgpann.es.OnePlusLambda`);
+``method="random-search"`` draws fresh random genotypes until one succeeds
+(:class:`cgpann.es.RandomSearch`).
+
+:func:`run_cgpann` runs the whole search in compiled code (:mod:`cgpann.loop`),
+returning to Python every chunk of about 0.25 s for progress and Ctrl-C.
+:func:`run_cgpann_reference` is the same algorithm in the Python loop
+(:func:`cgpann.methods.base.search`); fed the same random draws it makes exactly the
+same run (tests/test_loop.py), so it is the compiled loop's readable reference.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import ClassVar
+
+import numpy as np
+
+from cgpann.compat import CGPANN_CONFIG_KEYS, check_draw, python_loop_genome
+from cgpann.es import OnePlusLambda, RandomSearch
+from cgpann.functions import FUNCTION_NAMES
+from cgpann.genome import Genome, GenomeSpec
+from cgpann.methods.base import MethodConfig, ProgressFn, RunResult, run_compiled, run_python
+from cgpann.mutation import Mutation
+
+CGP_OPTIONS = ("rows", "cols", "arity", "outputs", "levels_back", "functions")
+
+
+@dataclass(frozen=True)
+class CGPANNConfig(MethodConfig):
+    """Everything that, with a seed, fixes a CGPANN (or random-search) run."""
+
+    rows: int = 15
+    cols: int = 15
+    arity: int = 6
+    outputs: int = 4
+    levels_back: int | None = None
+    functions: tuple[str, ...] = FUNCTION_NAMES  # the node function set (names of cgpann.functions.FUNCTION_NAMES)
+    mutation_rate: float = 0.1
+    mutation_mode: str = "count"
+    offspring: int = 4
+    initial: int = 5
+    skip_identical: bool = True
+    method: str = "cgpann"  # or "random-search": fresh random genotypes until one succeeds
+
+    OPTIONS: ClassVar[dict[str, tuple[str, ...]]] = {
+        "cgpann": (*CGP_OPTIONS, "mutation_rate", "mutation_mode", "no_skip"),
+        "random-search": CGP_OPTIONS,
+    }
+    SUMMARY: ClassVar[dict[str, str]] = {
+        "cgpann": "the paper's (1+4)-ES over CGPANN genotypes",
+        "random-search": "fresh random CGPANN genotypes until one reaches the goal",
+    }
+    CHAMPION_FORMAT: ClassVar[str] = "cgpann-genome/1"
+    HISTORY: ClassVar[str] = "parent"
+
+    def __post_init__(self) -> None:
+        if isinstance(self.functions, list):  # as read back from JSON
+            object.__setattr__(self, "functions", tuple(self.functions))
+        super().__post_init__()
+
+    def check(self) -> None:
+        """The genotype shape and the mutation operator are valid (ValueError naming the problem)."""
+        self.spec()
+        self.mutation()
+
+    @classmethod
+    def option_fields(cls, options: dict) -> dict:
+        """Constructor fields from evolve options: ``no_skip`` is ``skip_identical=False``."""
+        fields = dict(options)
+        if "no_skip" in fields:
+            fields["skip_identical"] = not fields.pop("no_skip")
+        return fields
+
+    def spec(self) -> GenomeSpec:
+        """The genotype shape of this run."""
+        return GenomeSpec(
+            rows=self.rows,
+            cols=self.cols,
+            arity=self.arity,
+            outputs=self.outputs,
+            levels_back=self.levels_back,
+            n_inputs=self.task.n_inputs,
+            functions=self.functions,
+        )
+
+    def mutation(self) -> Mutation:
+        """The mutation operator of this run."""
+        return Mutation(self.mutation_rate, self.mutation_mode)
+
+    def as_dict(self) -> dict:
+        """The configuration as JSON-ready values, keys in the order files have recorded them (cgpann.compat)."""
+        d = super().as_dict()
+        return {**{k: d.pop(k) for k in CGPANN_CONFIG_KEYS if k in d}, **d}
+
+    def genotypes(self):
+        """The compiled loop's search space: every gene of this shape varies, mutated by this run's operator."""
+        from cgpann.loop import Genotypes
+
+        return Genotypes(self.spec(), self.mutation())
+
+    def optimizer(self, rng: np.random.Generator, seed: int, draw: str = "compiled") -> OnePlusLambda:
+        """The ES (or random search) of the Python loop; ``draw`` "python-loop": the old loop's genomes (compat)."""
+        spec = self.spec()
+        draw_genome = Genome.random if draw == "compiled" else python_loop_genome
+
+        def random_genome(r: np.random.Generator) -> Genome:
+            return draw_genome(spec, r)
+
+        if self.method == "random-search":
+            return RandomSearch(random_genome, rng)
+        return OnePlusLambda(random_genome, self.mutation(), rng, self.offspring, self.initial)
+
+    def champion(self, candidate: Genome, optimizer) -> Genome:
+        """A copy of the best genome."""
+        return candidate.copy()
+
+    def skip_rule(self) -> str:
+        """The ES skips an offspring whose network equals its parent's (unless skip_identical is off)."""
+        return "parent" if self.skip_identical and self.method == "cgpann" else "none"
+
+    def run(self, seed: int, progress: ProgressFn | None = None) -> RunResult:
+        """One run from a seed in the compiled loop."""
+        return run_cgpann(self, seed, progress)
+
+
+def run_cgpann(
+    config: CGPANNConfig, seed: int, progress: ProgressFn | None = None, draw: str = "compiled"
+) -> RunResult:
+    """One independent run from a seed, in the compiled loop; see the module docstring for the counting rules.
+
+    ``draw="python-loop"``: the initial genotypes are drawn as the Python loop drew them
+    (cgpann.compat.python_loop_genome, as :func:`run_cgpann_reference` with that draw),
+    so the compiled loop reproduces that loop's ES runs seed for seed. Random search draws
+    every genotype afresh, so it takes only the compiled draw.
+    """
+    check_draw(draw)
+    random_search = config.method == "random-search"
+    if random_search and draw != "compiled":
+        raise ValueError("random search draws every genotype afresh: only draw='compiled' runs in the compiled loop")
+    spec = config.spec()
+
+    def python_loop_population(rng: np.random.Generator) -> list[Genome]:  # drawn as OnePlusLambda's first ask
+        return [python_loop_genome(spec, rng) for _ in range(config.initial)]
+
+    return run_compiled(
+        config,
+        seed,
+        config.genotypes(),
+        progress,
+        skip_identical=config.skip_identical,
+        offspring=config.offspring,
+        initial=config.initial,
+        random_search=random_search,
+        first=python_loop_population if draw == "python-loop" else None,
+    )
+
+
+def run_cgpann_reference(config: CGPANNConfig, seed: int, draw: str = "compiled") -> RunResult:
+    """The same run as run_cgpann by the plain-Python ask/tell loop (slow; the compiled loop's reference).
+
+    ``draw="python-loop"`` draws random genomes as the Python loop did before the compiled
+    loop existed (cgpann.compat); the mutation stream is the same in both, so this
+    reproduces, seed for seed, the runs committed by that loop.
+    """
+    check_draw(draw)
+    return run_python(config, seed, optimizer=lambda rng, _seed: config.optimizer(rng, seed, draw))
