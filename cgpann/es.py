@@ -14,7 +14,7 @@ last one asked wins, so the newest genotype is always preferred on ties.
 :class:`RandomSearch`: every ``ask`` returns one fresh random genotype; its "parent"
 is the best genotype so far (ties: the newest), so progress reads the same way.
 
-Driven by :func:`cgpann.experiment.search`, these are the readable reference of the
+Driven by :func:`cgpann.methods.base.search`, these are the readable reference of the
 compiled search loop (:mod:`cgpann.loop`), which runs the same rules without a Python
 call per genotype.
 """

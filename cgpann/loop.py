@@ -349,7 +349,7 @@ def network_of(search, slot):
 
 @numba.njit(inline="always")  # compiled (and cached) only as part of run_chunk
 def generation(phys, ctrl, search, es, run, u, su, start):
-    """Ask, evaluate and tell one generation (the rules of experiment.search with OnePlusLambda / RandomSearch)."""
+    """Ask, evaluate and tell one generation (the rules of methods.base.search with OnePlusLambda / RandomSearch)."""
     st, order, history = run.state[0], run.order, run.history
     first = st.parent_fitness < 0
     k = es.initial if first else es.offspring

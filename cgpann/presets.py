@@ -84,7 +84,7 @@ def task_context(task: Task) -> str | None:
 
 
 def preset_options(preset: str, task: Task) -> dict:
-    """The CGPANN options (RunConfig field -> value) of a preset for a task; raise PresetError if none."""
+    """The CGPANN options (CGPANNConfig field -> value) of a preset for a task; raise PresetError if none."""
     if preset == "paper":
         return dict(PAPER_OPTIONS)
     if preset != "tuned":

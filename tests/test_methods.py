@@ -183,6 +183,10 @@ def test_every_method_config_says_its_options_and_runs_through_its_class():
     for name, m in METHODS.items():
         assert isinstance(m.config_class, type) and name in m.config_class.OPTIONS and m.summary
         assert make_config(name, task=PAPER, max_evals=5).method == name
+    from cgpann.methods.cgpann import run_cgpann
+
+    with pytest.raises(TypeError, match="run_cgpann runs a CGPANNConfig, not a CoSyNEConfig"):
+        run_cgpann(make_config("cosyne", task=PAPER, max_evals=5), 0)
 
 
 def test_an_analytic_evolve_run_does_not_import_mujoco(tmp_path):

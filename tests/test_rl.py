@@ -9,7 +9,7 @@ import pytest
 
 from cgpann.methods import make_config
 from cgpann.methods.base import CountingBackend
-from cgpann.methods.cgpann import CGPANNConfig, run_cgpann
+from cgpann.methods.cgpann import CGPANNConfig
 from cgpann.physics import backend_for
 from cgpann.starts import gruau_starts
 from cgpann.task import make_task
@@ -42,7 +42,7 @@ def test_runs_record_decisions_simulated(method):
         cfg = CGPANNConfig(task=task, rows=5, cols=5, max_evals=400)
     else:
         cfg = make_config("cma-es", task=task, hidden=5, max_evals=400)
-    r = run_cgpann(cfg, 1)
+    r = cfg.run(1)
     assert r.decisions is not None and r.as_dict()["decisions"] == r.decisions
     # every simulated evaluation costs at least one decision and at most the goal; a success simulated the goal
     assert r.evaluations_performed <= r.decisions <= r.evaluations_performed * task.goal

@@ -145,6 +145,10 @@ def run_cgpann(
     so the compiled loop reproduces that loop's ES runs seed for seed. Random search draws
     every genotype afresh, so it takes only the compiled draw.
     """
+    if not isinstance(config, CGPANNConfig):
+        raise TypeError(
+            f"run_cgpann runs a CGPANNConfig, not a {type(config).__name__}: run any method by config.run(seed)"
+        )
     check_draw(draw)
     random_search = config.method == "random-search"
     if random_search and draw != "compiled":
