@@ -41,7 +41,7 @@ from cgpann.genome import GenomeError
 from cgpann.lock import FolderLock, LockHeld, describe_holder
 from cgpann.methods import METHODS, make_config, option_defaults
 from cgpann.mutation import MODES
-from cgpann.physics import BACKENDS, PhysicsError
+from cgpann.physics import BACKENDS, PhysicsError, backend_for
 from cgpann.physics.model import ModelError
 from cgpann.presets import PRESETS, preset_options
 from cgpann.reporters import (
@@ -282,8 +282,6 @@ def main(argv: list[str] | None = None) -> int:
             model=args.model,
             **options,
         )
-        from cgpann.experiment import backend_for
-
         backend_for(config)  # fail now on a bad backend, integrator or model
     except (GenomeError, PhysicsError, ModelError, ValueError) as err:
         ap.error(str(err))
@@ -356,8 +354,6 @@ def runs_to_keep(
 
 def make_reporters(args: argparse.Namespace, config, task, out: Path) -> list[Reporter]:
     """The reporters the options ask for, in the order they hear of each run."""
-    from cgpann.experiment import backend_for
-
     reporters: list[Reporter] = []
     if args.generalize:
         reporters.append(Generalization(backend_for(config)))

@@ -28,7 +28,7 @@ from cgpann.provenance import versions
 from cgpann.stats import summarize
 
 if TYPE_CHECKING:
-    from cgpann.experiment import RunResult
+    from cgpann.methods import RunResult
 
 STAGING = ".overwrite-new"  # --overwrite writes the new run here; the old one is replaced only once it is complete
 

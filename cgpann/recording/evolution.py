@@ -66,7 +66,7 @@ class EvolutionLogger:
         )
 
     def run_finished(self, result) -> None:
-        """Log one finished run (a cgpann.experiment.RunResult)."""
+        """Log one finished run (a cgpann.methods.RunResult)."""
         t0 = time.perf_counter()
         label = f"seed-{result.seed}"
         log_progress(self.rec, label, result.history, end=result.evaluations)
