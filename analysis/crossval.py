@@ -35,6 +35,7 @@ import mujoco
 import numba
 import numpy as np
 
+from analysis.markdown import sig3
 from cgpann.cli import OutputError, add_model_option, nonnegative_int, prepare_dir
 from cgpann.network import Network
 from cgpann.params import PHYSICS, TASK, CartPoleParams
@@ -824,10 +825,6 @@ def run(quick: bool = False, seed: int = 0, model: str | None = None) -> dict:
     return results
 
 
-def _g(v: float) -> str:
-    return f"{v:.3g}"
-
-
 def _curve_table(cases: dict) -> list[str]:
     lines = []
     decisions = [d for d in map(str, REPORT_DECISIONS) if any(d in c["at_decision"] for c in cases.values())]
@@ -835,7 +832,9 @@ def _curve_table(cases: dict) -> list[str]:
     lines.append(f"| comparison | {head} | horizon median (min) |")
     lines.append("|" + " --- |" * (len(decisions) + 2))
     for label, c in cases.items():
-        cells = " | ".join(f"{_g(c['at_decision'][d]['p50'])} / {_g(c['at_decision'][d]['max'])}" for d in decisions)
+        cells = " | ".join(
+            f"{sig3(c['at_decision'][d]['p50'])} / {sig3(c['at_decision'][d]['max'])}" for d in decisions
+        )
         cens = f", {c['horizon_censored']} never" if c["horizon_censored"] else ""
         lines.append(f"| {label} | {cells} | {c['horizon_median']:.0f} ({c['horizon_min']}{cens}) |")
     return lines
@@ -864,7 +863,17 @@ def _reference_table(refs: dict) -> list[str]:
 
 
 def to_markdown(results: dict) -> str:
-    """Render the results dict as the Markdown report."""
+    """Render the results dict as the Markdown report: the header, then one function per section."""
+    L = header_md(results)
+    for section in (accelerations_md, trajectories_md, euler_vs_rk4_md, energy_md, friction_md):
+        L += section(results)
+    if "reversed_gravity" in results:
+        L += reversed_gravity_md(results["reversed_gravity"])
+    return "\n".join(L)
+
+
+def header_md(results: dict) -> list[str]:
+    """The report's title and the run's seed, versions and time."""
     cfg, ver = results["config"], results["versions"]
     L: list[str] = []
     L.append("# Cross-validation: MJCF model (MuJoCo) vs Wieland's equations (analytic)")
@@ -875,8 +884,12 @@ def to_markdown(results: dict) -> str:
         f"Run time {results['timings_s']['total']:.1f} s."
     )
     L.append("")
+    return L
 
-    # 1
+
+def accelerations_md(results: dict) -> list[str]:
+    """Section 1: instantaneous accelerations, MuJoCo against the closed form."""
+    L: list[str] = []
     acc = results["accelerations"]
     L.append("## 1. Instantaneous accelerations")
     L.append("")
@@ -894,20 +907,24 @@ def to_markdown(results: dict) -> str:
     for label, res in acc["comparisons"].items():
         for grp in ("sliding", "x_dot_zero"):
             r = res[grp]
-            cells = " | ".join(f"{_g(r[k]['max_abs'])} / {_g(r[k]['max_rel'])}" for k in r)
+            cells = " | ".join(f"{sig3(r[k]['max_abs'])} / {sig3(r[k]['max_rel'])}" for k in r)
             L.append(f"| {label} | {'random x_dot' if grp == 'sliding' else 'x_dot = 0'} | {cells} |")
     L.append("")
     L.append(
         f"Expectation: {acc['expected_roundoff']}. Friction off and Coulomb-vs-Coulomb agree to round-off. "
         "Against frictionloss the difference is the friction law itself: it enters as a generalized force "
         "on the cart dof only, so |delta qacc_k| <= 2 mu_c |M^-1_k0| (x_ddot bound over these states: "
-        f"{_g(acc['bound_x_ddot_frictionloss'])} m/s^2). At x_dot = 0 the analytic sgn(0) = 0 applies no friction while "
+        f"{sig3(acc['bound_x_ddot_frictionloss'])} m/s^2). At x_dot = 0 the analytic sgn(0) = 0 applies no friction while "
         "frictionloss acts as static friction (up to mu_c against the would-be motion), so the difference "
         "there is one-sided but of the same size."
     )
     L.append("")
+    return L
 
-    # 2
+
+def trajectories_md(results: dict) -> list[str]:
+    """Section 2: trajectories with matched integrators, error curves and horizons."""
+    L: list[str] = []
     tr = results["trajectories"]
     L.append("## 2. Trajectories with matched integrators")
     L.append("")
@@ -939,8 +956,12 @@ def to_markdown(results: dict) -> str:
         "below ~0.1 m/s (section 5), i.e. far more often, so its horizon is shorter still."
     )
     L.append("")
+    return L
 
-    # 3
+
+def euler_vs_rk4_md(results: dict) -> list[str]:
+    """Section 3: the paper's explicit Euler against RK4, open and closed loop."""
+    L: list[str] = []
     ev = results["euler_vs_rk4"]
     L.append("## 3. The paper's explicit Euler vs RK4")
     L.append("")
@@ -982,8 +1003,12 @@ def to_markdown(results: dict) -> str:
     L.append("")
     L.extend(_class_table(ev["class_change"]))
     L.append("")
+    return L
 
-    # 4
+
+def energy_md(results: dict) -> list[str]:
+    """Section 4: energy conservation of every integrator."""
+    L: list[str] = []
     en = results["energy"]
     L.append("## 4. Energy conservation")
     L.append("")
@@ -999,8 +1024,8 @@ def to_markdown(results: dict) -> str:
     for label, c in en["cases"].items():
         note = "" if c["finite_decisions"] == en["n_decisions"] else f" (non-finite after {c['finite_decisions']})"
         L.append(
-            f"| {label} | {c['step_size']:g} | {_g(c['max_abs_rel_drift'])}{note} | {_g(c['final_rel_drift'])} | "
-            f"{_g(c['max_abs_momentum'])} |"
+            f"| {label} | {c['step_size']:g} | {sig3(c['max_abs_rel_drift'])}{note} | {sig3(c['final_rel_drift'])} | "
+            f"{sig3(c['max_abs_momentum'])} |"
         )
     L.append("")
     L.append(
@@ -1016,8 +1041,12 @@ def to_markdown(results: dict) -> str:
         "MuJoCo's RK4 and semi-implicit Euler reproduce the analytic drift of the same method and h."
     )
     L.append("")
+    return L
 
-    # 5
+
+def friction_md(results: dict) -> list[str]:
+    """Section 5: MuJoCo's frictionloss against Coulomb friction, and the decision."""
+    L: list[str] = []
     fr = results["friction"]
     L.append("## 5. MuJoCo's frictionloss vs Coulomb friction")
     L.append("")
@@ -1075,12 +1104,10 @@ def to_markdown(results: dict) -> str:
         "collected), and the backend refuses to run if another passive callback has replaced it."
     )
     L.append("")
-    if "reversed_gravity" in results:
-        L.extend(_reversed_gravity_md(results["reversed_gravity"]))
-    return "\n".join(L)
+    return L
 
 
-def _reversed_gravity_md(rg: dict) -> list[str]:
+def reversed_gravity_md(rg: dict) -> list[str]:
     """Section 6 of the report: MuJoCo with gravity flipped vs the analytic printed equations."""
     L = ["## 6. The printed equations: MuJoCo with gravity flipped vs the analytic printed reading", ""]
     L.append(
@@ -1096,7 +1123,7 @@ def _reversed_gravity_md(rg: dict) -> list[str]:
     L.append("| cart friction | x_ddot abs / rel | theta1_ddot abs / rel | theta2_ddot abs / rel |")
     L.append("| --- | --- | --- | --- |")
     for label, r in rg["accelerations"].items():
-        L.append(f"| {label} | " + " | ".join(f"{_g(r[k]['max_abs'])} / {_g(r[k]['max_rel'])}" for k in r) + " |")
+        L.append(f"| {label} | " + " | ".join(f"{sig3(r[k]['max_abs'])} / {sig3(r[k]['max_rel'])}" for k in r) + " |")
     L.append("")
     L.append(
         f"Trajectories: {rg['n_starts']} starts (the sampler of section 2: near theta = 0, which is now the bottom) "
@@ -1109,7 +1136,7 @@ def _reversed_gravity_md(rg: dict) -> list[str]:
     d1 = ctl["at_decision"]["1"]
     L.append(
         f"Control (the check can fail): the analytic upright (correct) equations against MuJoCo flipped, rk4, "
-        f"friction off, differ by {_g(d1['p50'])} (median) / {_g(d1['max'])} (max) after one decision."
+        f"friction off, differ by {sig3(d1['p50'])} (median) / {sig3(d1['max'])} (max) after one decision."
     )
     L.append("")
     eig = rg["eigenvalues_at_zero"]
@@ -1121,7 +1148,7 @@ def _reversed_gravity_md(rg: dict) -> list[str]:
         "and the acceleration table shows it. For trajectories section 2's prediction does not carry over: "
         "hanging, the linearization at zero is stable (a free cart: a double zero eigenvalue; pole modes "
         f"oscillating at {', '.join(f'{w:g}' for w in freqs)} rad/s with real parts "
-        f"{', '.join(_g(e[0]) for e in poles[::2])} /s), so there is no upright instability to amplify round-off. "
+        f"{', '.join(sig3(e[0]) for e in poles[::2])} /s), so there is no upright instability to amplify round-off. "
         "Under +-10 N bang-bang forcing, though, the short pole is driven through large swings and full turns (a "
         "chaotic driven pendulum) and round-off is amplified anyway. So we measure the amplification on the "
         f"analytic side alone, A(d): the growth of a {rg['perturbation']:g} perturbation of the start under the "
@@ -1141,7 +1168,7 @@ def _reversed_gravity_md(rg: dict) -> list[str]:
     for label, c in rg["cases"].items():
         r = c["roundoff_ratio"]
         cells = " | ".join(
-            f"{_g(r[d]['p50'])} / {_g(r[d]['max'])} ({r[d]['n']})" if d in r else "saturated" for d in ds
+            f"{sig3(r[d]['p50'])} / {sig3(r[d]['max'])} ({r[d]['n']})" if d in r else "saturated" for d in ds
         )
         L.append(
             f"| {label} | {cells} | {'yes' if c['roundoff_within_bound'] else 'NO'} | "
@@ -1155,7 +1182,7 @@ def _reversed_gravity_md(rg: dict) -> list[str]:
         "Ratios are taken over the starts whose perturbed analytic run is still within 1e-3 of the unperturbed one "
         "(linear growth); n counts them, 'saturated' means none is. "
         + (
-            f"Verdict: accelerations agree to {_g(acc_rel)} relative, trajectories to {_g(early)} over the first "
+            f"Verdict: accelerations agree to {sig3(acc_rel)} relative, trajectories to {sig3(early)} over the first "
             "10 decisions, and every difference stays within the round-off bound, so MuJoCo with its gravity "
             "flipped is the analytic printed reading to round-off, with friction off and with Coulomb friction, "
             "for RK4 and semi-implicit Euler."

@@ -47,6 +47,18 @@ PAPER_NOTES = {
 # Paper Table IV. The peer figures come from the canonical benchmark (continuous force,
 # long pole at 0.07 rad, RK4), not from the paper's own setup.
 LITERATURE_TABLE_IV = {"CNE": 22100, "SANE": 12600, "ESP": 3800, "NEAT": 3600, "CoSyNE": 954, "CGPANN": 77}
+# Where each peer figure comes from, as the CGPANN paper's Table IV quotes it.
+LITERATURE_SOURCES = {
+    "CNE": "conventional neuroevolution; as quoted by Gomez, Schmidhuber & Miikkulainen (JMLR 9, 2008)",
+    "SANE": "Moriarty & Miikkulainen; as quoted by Stanley & Miikkulainen (Evol. Comput. 10(2), 2002) "
+    "and Gomez et al. (2008)",
+    "ESP": "Gomez & Miikkulainen; as quoted by Stanley & Miikkulainen (2002) and Gomez et al. (2008)",
+    "NEAT": "Stanley & Miikkulainen (2002), Table 1 (double pole, velocities)",
+    "CoSyNE": "Gomez, Schmidhuber & Miikkulainen (2008), double pole with velocities",
+}
+# The method of cgpann/methods each published peer figure stands beside (the others have no cell).
+LITERATURE_METHODS = {"NEAT": "neat", "CoSyNE": "cosyne"}
+PUBLISHED_BY_METHOD = {m: LITERATURE_TABLE_IV[name] for name, m in LITERATURE_METHODS.items()}
 PAPER_GENERALIZATION = 532  # mean successes out of 625 over 28 champions (Section VIII)
 PAPER_GENERALIZATION_CHAMPIONS = 28
 PAPER_HEADLINE = (15, 0.1, 4)  # Table II's 77: 15x15, rate 0.1, 4 outputs, zero start

@@ -1,7 +1,12 @@
-"""The study report: statistics per cell, Markdown tables, report.json and PNG figures.
+"""The study report: statistics per cell, its sections in report order, report.md and report.json.
 
 ``build_report`` reads nothing but the run documents it is given (see analysis/study.py)
-and writes ``report.md``, ``report.json`` and ``fig-*.png`` into the study folder.
+and writes ``report.md``, ``report.json`` and ``fig-*.png`` into the study folder. The
+report is a sequence of sections, each a function of the study's ``ReportData`` that
+returns its Markdown lines (and draws its figures): the ones here, Table IV on equal
+terms (analysis/report_table4.py) and the readings (analysis/report_readings.py).
+Tables and numbers are written by analysis/markdown.py, figures by analysis/figures.py;
+the paper's figures come from analysis/paper.py.
 Every statistic counts a failed run at its budget (what the run spent); the
 "successful" columns use only the runs that reached the goal.
 """
@@ -9,18 +14,28 @@ Every statistic counts a failed run at its budget (what the run spent); the
 from __future__ import annotations
 
 import json
-import re
 import time
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
-from analysis.paper import LITERATURE_TABLE_IV, PAPER_GENERALIZATION
+from analysis.figures import (
+    evaluations_figure,
+    generalization_bars,
+    generalization_figure,
+    pick_trajectory_champion,
+    trajectory_figure,
+)
+from analysis.markdown import EVAL_HEADER, blank_after_tables, eval_cells, eval_ratio, num, ratio, table
+from analysis.paper import LITERATURE_TABLE_IV, PAPER_GENERALIZATION, PAPER_GENERALIZATION_CHAMPIONS
+from analysis.report_readings import readings_section
+from analysis.report_table4 import table4_section
+from cgpann.generalize import PASS_MARK
+from cgpann.jsonio import update_json, update_text
 from cgpann.params import TASK
 from cgpann.stats import bootstrap_ci, fisher_exact, permutation_test_means, summarize
-
-PASS_MARK = 200  # classic generalization pass mark out of 625
-
 
 # ---------------------------------------------------------------------------------------
 # Statistics
@@ -65,259 +80,6 @@ def generalization_stats(pairs: list[tuple[int, bool]]) -> dict | None:
         }
 
     return {"all": block(allv), "successful": block(succ)}
-
-
-# ---------------------------------------------------------------------------------------
-# Markdown helpers
-# ---------------------------------------------------------------------------------------
-
-
-def num(v: float | None, digits: int | None = None) -> str:
-    """A figure for a table: thousands separated, a decimal only for small values."""
-    if v is None or (isinstance(v, float) and not np.isfinite(v)):
-        return "n/a"
-    if digits is None:
-        digits = 0 if abs(v) >= 100 else 1
-    return f"{v:,.{digits}f}"
-
-
-def ci(v: list[float] | None) -> str:
-    """A confidence interval as '[lo, hi]' text."""
-    return "n/a" if not v else f"[{num(v[0])}, {num(v[1])}]"
-
-
-def table(header: list[str], rows: list[list[str]]) -> str:
-    """A Markdown table."""
-    lines = ["| " + " | ".join(header) + " |", "|" + "|".join(" --- " for _ in header) + "|"]
-    lines += ["| " + " | ".join(r) + " |" for r in rows]
-    return "\n".join(lines)
-
-
-def runs_txt(st: dict, planned: int) -> str:
-    """Runs finished, marked when fewer than planned (and how many of the missing ones raised an error)."""
-    if st["runs"] == planned:
-        return f"{st['runs']}"
-    raised = f", {st['raised']} raised" if st.get("raised") else ""
-    return f"{st['runs']}/{planned} (incomplete{raised})"
-
-
-def ratio(ours: float | None, paper: float | None, lower_bound: bool = False) -> str:
-    """ours / paper; marked >= when failed runs (counted at the budget) make ours a lower bound."""
-    if ours is None or not paper:
-        return "n/a"
-    return f"{'>= ' if lower_bound else ''}{ours / paper:,.1f}x"
-
-
-def eval_ratio(st: dict, paper: float | None) -> str:
-    """Our mean over the paper's, as a lower bound ('>=') when any run failed."""
-    return ratio(st.get("mean"), paper, lower_bound=st["successes"] < st["runs"])
-
-
-EVAL_HEADER = [
-    "cell",
-    "runs",
-    "success",
-    "mean",
-    "median",
-    "std",
-    "95% CI of mean",
-    "mean (successful)",
-    "median (successful)",
-]
-
-
-def eval_cells(st: dict, planned: int) -> list[str]:
-    """The statistics columns of one cell's table row."""
-    rate = "n/a" if st["success_rate"] is None else f"{st['successes']}/{st['runs']} ({100 * st['success_rate']:.0f}%)"
-    return [
-        runs_txt(st, planned),
-        rate,
-        num(st.get("mean")),
-        num(st.get("median")),
-        num(st.get("std")),
-        ci(st.get("ci95")),
-        num(st.get("mean_successful")),
-        num(st.get("median_successful")),
-    ]
-
-
-# ---------------------------------------------------------------------------------------
-# Figures
-# ---------------------------------------------------------------------------------------
-
-
-def _plt():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
-def evaluations_figure(path: Path, title: str, cells: list, runs: dict, budget: int, lines: dict | None = None) -> None:
-    """Evaluations of every run per cell (log scale): box, points, failures as red x at the budget."""
-    plt = _plt()
-    fig, ax = plt.subplots(figsize=(max(6.0, 0.6 * len(cells) + 2), 4.8))
-    rng = np.random.default_rng(0)
-    for i, c in enumerate(cells):
-        docs = runs.get(c.id, [])
-        ev = np.array([d["result"]["evaluations"] for d in docs], dtype=float)
-        ok = np.array([d["result"]["success"] for d in docs], dtype=bool)
-        if len(ev):
-            ax.boxplot([ev], positions=[i], widths=0.5, showfliers=False)
-            jit = i + rng.uniform(-0.18, 0.18, len(ev))
-            ax.scatter(jit[ok], ev[ok], s=10, alpha=0.6, color="tab:blue")
-            ax.scatter(jit[~ok], ev[~ok], s=18, marker="x", color="tab:red")
-        if c.paper:
-            ax.scatter([i], [c.paper], marker="D", color="black", zorder=5)
-    for k, (name, v) in enumerate(sorted((lines or {}).items(), key=lambda kv: kv[1])):
-        ax.axhline(v, color="grey", lw=0.8, ls=":")
-        # labels just outside the right edge, alternately above and below their line (close values don't collide)
-        ax.text(
-            len(cells) - 0.45,
-            v,
-            f" {name} {v:,}",
-            va="bottom" if k % 2 == 0 else "top",
-            ha="left",
-            fontsize=7,
-            color="grey",
-            clip_on=False,
-        )
-    ax.axhline(budget, color="tab:red", lw=0.8, ls="--")
-    ax.set_yscale("log")
-    ax.set_xticks(range(len(cells)), [c.id for c in cells], rotation=60, ha="right", fontsize=7)
-    ax.set_ylabel("evaluations to reach the goal")
-    ax.set_title(
-        f"{title}\nblue: runs; red x: failed at the budget ({budget:,}, dashed); black diamond: paper", fontsize=9
-    )
-    ax.set_xlim(-0.5, len(cells) - 0.5)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120, bbox_inches="tight")
-    plt.close(fig)
-
-
-def generalization_figure(path: Path, cells: list, runs: dict, paper: float) -> None:
-    """Successes out of 625 of every champion, per cell (the Fig. 10 test)."""
-    plt = _plt()
-    cells = [c for c in cells if any(d.get("generalization") for d in runs.get(c.id, []))]
-    if not cells:
-        return
-    fig, ax = plt.subplots(figsize=(max(6.0, 0.6 * len(cells) + 2), 4.8))
-    rng = np.random.default_rng(0)
-    for i, c in enumerate(cells):
-        docs = [d for d in runs[c.id] if d.get("generalization")]
-        g = np.array([d["generalization"]["successes"] for d in docs], dtype=float)
-        ok = np.array([d["result"]["success"] for d in docs], dtype=bool)
-        ax.boxplot([g], positions=[i], widths=0.5, showfliers=False)
-        jit = i + rng.uniform(-0.18, 0.18, len(g))
-        ax.scatter(jit[ok], g[ok], s=10, alpha=0.6, color="tab:blue")
-        ax.scatter(jit[~ok], g[~ok], s=14, marker="x", color="tab:red")
-    ax.axhline(paper, color="black", ls="--", lw=0.8)
-    ax.axhline(PASS_MARK, color="grey", ls=":", lw=0.8)
-    ax.set_ylim(-10, 635)
-    ax.set_xticks(range(len(cells)), [c.id for c in cells], rotation=60, ha="right", fontsize=7)
-    ax.set_ylabel("start states balanced 1,000 decisions (of 625)")
-    ax.set_title(
-        f"Generalization of every champion; dashed: paper mean {paper}; dotted: pass mark {PASS_MARK}\n"
-        "blue: champions that reached the goal; red x: best genotype of a failed run",
-        fontsize=9,
-    )
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-
-
-def generalization_bars(path: Path, cell, docs: list[dict], paper: float) -> None:
-    """Paper Fig. 10 for one cell: a bar per champion, successes out of 625."""
-    plt = _plt()
-    docs = [d for d in docs if d.get("generalization") and d["result"]["success"]]
-    if not docs:
-        return
-    g = [d["generalization"]["successes"] for d in docs]
-    fig, ax = plt.subplots(figsize=(max(6.0, 0.2 * len(g) + 2), 3.8))
-    ax.bar(range(len(g)), g, color="tab:blue")
-    ax.axhline(paper, color="black", ls="--", lw=0.8, label=f"paper mean {paper}")
-    ax.axhline(np.mean(g), color="tab:orange", lw=1.0, label=f"our mean {np.mean(g):.0f}")
-    ax.set_xticks(range(len(g)), [str(d["seed"]) for d in docs], fontsize=6)
-    ax.set_xlabel("champion (seed)")
-    ax.set_ylabel("successes of 625")
-    ax.set_ylim(0, 640)
-    ax.legend(fontsize=8)
-    ax.set_title(f"Generalization of the champions of {cell.id} (cf. paper Fig. 10)", fontsize=9)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-
-
-def load_champion(path: Path):
-    """A champion file of any method (cgpann/champion.py)."""
-    from cgpann.champion import load_champion as load
-
-    return load(path)
-
-
-def trajectory_figure(
-    path: Path, champion_file: Path, cell_id: str, steps: int = TASK.goal, model: str | None = None
-) -> dict:
-    """Closed-loop run of one champion from its start state for ``steps`` decisions (paper Figs. 6-9; model: MJCF)."""
-    from cgpann.physics import make_backend
-    from cgpann.task import task_of_champion
-
-    champ = load_champion(champion_file)
-    phys = champ.meta.get("physics", {})
-    sim = make_backend(
-        phys.get("backend", "analytic"),
-        integrator=phys.get("integrator", "rk4"),
-        task=task_of_champion(champ.meta),
-        model=model if phys.get("backend") == "mujoco" else None,
-    )
-    start = np.array(champ.meta.get("start_state") or np.zeros(6), dtype=float)
-    states, forces = sim.trajectory(champ.network(), start, steps)
-    n = len(forces)
-    t = np.arange(len(states)) * TASK.decision_interval / 60.0
-    plt = _plt()
-    fig, axes = plt.subplots(3, 1, figsize=(8, 6), sharex=True)
-    for ax, k, name in zip(
-        axes, (0, 2, 4), ("cart position x (m)", "long pole theta1 (rad)", "short pole theta2 (rad)"), strict=True
-    ):
-        ax.plot(t, states[:, k], lw=0.4)
-        ax.set_ylabel(name, fontsize=8)
-    axes[-1].set_xlabel("time (minutes)")
-    fig.suptitle(
-        f"Champion {champion_file.name} of {cell_id} on {phys.get('backend')}/{phys.get('integrator')}:\n"
-        f"{n:,} of {steps:,} decisions balanced (cf. paper Figs. 6-9)",
-        fontsize=9,
-    )
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return {
-        "champion": str(champion_file),
-        "cell": cell_id,
-        "decisions_balanced": int(n),
-        "steps": int(steps),
-        "max_abs": {
-            "x": float(np.abs(states[:, 0]).max()),
-            "theta1": float(np.abs(states[:, 2]).max()),
-            "theta2": float(np.abs(states[:, 4]).max()),
-        },
-    }
-
-
-def pick_trajectory_champion(cells: list, runs: dict, owners: dict, out: Path, headline: str | None):
-    """The champion to plot: the headline cell's first successful one, else any cell's, else the fittest."""
-    order = sorted(cells, key=lambda c: (c.id != headline, c.method != "cgpann"))
-    for c in order:
-        for d in runs.get(c.id, []):
-            if d["result"]["success"]:
-                return c, out / "runs" / owners[c.id] / d["champion_file"]
-    best = None
-    for c in order:
-        for d in runs.get(c.id, []):
-            if best is None or d["result"]["best_fitness"] > best[0]:
-                best = (d["result"]["best_fitness"], c, out / "runs" / owners[c.id] / d["champion_file"])
-    return (best[1], best[2]) if best else (None, None)
 
 
 # ---------------------------------------------------------------------------------------
@@ -377,6 +139,71 @@ def previous_loop_comparison(
     }
 
 
+@dataclass
+class ReportData:
+    """What every section of the study report reads: the folder, its cells and runs, their statistics.
+
+    ``fig_files`` (figure key -> file name) is filled by the sections in report order as they
+    draw; report.json lists it in that order.
+    """
+
+    out: Path
+    cells: list
+    runs: dict
+    owners: dict
+    settings: Any
+    seeds: list[int]
+    study: dict
+    figures: bool
+    errors: dict
+    stats: dict
+    fig_files: dict[str, str] = field(default_factory=dict)
+
+    @property
+    def planned(self) -> int:
+        """Runs planned per cell (one per seed)."""
+        return len(self.seeds)
+
+    @property
+    def budget(self) -> int:
+        """The evaluation budget of every run."""
+        return self.settings.max_evals
+
+    @property
+    def big(self) -> int:
+        """The largest grid size of the study."""
+        return max(self.settings.sizes)
+
+    @property
+    def headline(self) -> str:
+        """The id of the paper's headline cell (largest grid, rate 0.1, 4 outputs, zero start)."""
+        return f"II-{self.big}x{self.big}-r0.1-o4"
+
+    def group(self, name: str) -> list:
+        """The cells of one group ("II", "III", "IV", "backend", ...), in report order."""
+        return [c for c in self.cells if c.group == name]
+
+
+def report_data(
+    out: Path,
+    cells: list,
+    runs: dict,
+    owners: dict,
+    settings,
+    seeds: list[int],
+    study: dict,
+    figures: bool = True,
+    errors: dict | None = None,
+) -> ReportData:
+    """The report's input with every cell's statistics (runs that raised counted apart as ``raised``)."""
+    errors = errors or {}
+    stats = {c.id: cell_stats(runs.get(c.id, [])) for c in cells}
+    for c in cells:
+        if errors.get(c.id):
+            stats[c.id]["raised"] = len(errors[c.id])
+    return ReportData(out, cells, runs, owners, settings, seeds, study, figures, errors, stats)
+
+
 def build_report(
     out: Path,
     cells: list,
@@ -394,19 +221,33 @@ def build_report(
     in the report and never counted. Returns {"report": report.md path, "written": [...],
     "unchanged": [...]} (paths of report.md and report.json).
     """
-    errors = errors or {}
-    planned = len(seeds)
-    stats = {c.id: cell_stats(runs.get(c.id, [])) for c in cells}
-    for c in cells:
-        if errors.get(c.id):
-            stats[c.id]["raised"] = len(errors[c.id])
-    groups = {g: [c for c in cells if c.group == g] for g in ("II", "III", "IV", "backend")}
-    budget = settings.max_evals
-    big = max(settings.sizes)
-    headline = f"II-{big}x{big}-r0.1-o4"
-    fig_files: dict[str, str] = {}
-    md: list[str] = []
+    r = report_data(out, cells, runs, owners, settings, seeds, study, figures, errors)
+    md = header_section(r) + reading_guide_section(r) + paper_tables_section(r) + literature_section(r)
+    md += table4_section(cells, r.stats, runs, r.planned, r.budget, out, figures, r.fig_files, owners)
+    md += backend_section(r)
+    readings = readings_section(out, cells, runs, r.stats, settings, r.planned, figures)
+    md += readings["markdown"]
+    r.fig_files.update(readings["figures"])
+    md += generalization_section(r)
+    previous = previous_loop_comparison(out, cells, runs, owners, r.budget, seeds)
+    md += previous_loop_section(previous)
+    trajectory = trajectory_of_champion(r)
+    md += trajectory_section(r, trajectory) + configuration_section(r)
+    return write_report_files(out, md, report_json(r, trajectory, readings["json"], previous))
 
+
+def header_section(r: ReportData) -> list[str]:
+    """Title, source folder, a warning when the settings are not the paper's, and the runs that raised."""
+    out, cells, runs, owners, settings, planned, errors = (
+        r.out,
+        r.cells,
+        r.runs,
+        r.owners,
+        r.settings,
+        r.planned,
+        r.errors,
+    )
+    md: list[str] = []
     md.append("# CGPANN double-pole study: the paper's experiments on our physics\n")
     n_files = len({(owners[c], d["seed"]) for c, v in runs.items() for d in v})
     md.append(f"Generated {time.strftime('%Y-%m-%d %H:%M:%S %z')} from {n_files} run files in `{out}/runs/`.\n")
@@ -430,6 +271,13 @@ def build_report(
             )
         )
         md.append("")
+    return md
+
+
+def reading_guide_section(r: ReportData) -> list[str]:
+    """How to read the figures: goal, budget, failures at the budget, CI, counting, seeds."""
+    settings, budget, planned, seeds = r.settings, r.budget, r.planned, r.seeds
+    md: list[str] = []
     md.append("## How to read the figures\n")
     md.append(
         f"- Goal: balance {settings.goal:,} decisions (0.02 s each). Budget: {budget:,} genotype evaluations per run.\n"
@@ -443,7 +291,22 @@ def build_report(
         f"- Runs per cell: {planned} (seeds {seeds[0]}..{seeds[-1]}; the same seeds in every cell, so a random-start "
         "cell draws the same start states as every other random-start cell).\n"
     )
+    return md
 
+
+def paper_tables_section(r: ReportData) -> list[str]:
+    """Tables II (zero start) and III (random start): every cell beside the paper's figure."""
+    out, runs, stats, planned, budget, figures, fig_files = (
+        r.out,
+        r.runs,
+        r.stats,
+        r.planned,
+        r.budget,
+        r.figures,
+        r.fig_files,
+    )
+    groups = {g: r.group(g) for g in ("II", "III")}
+    md: list[str] = []
     for group, title, note in (
         ("II", "Table II: zero start", "Start state all zero."),
         (
@@ -475,205 +338,276 @@ def build_report(
             evaluations_figure(out / name, title, groups[group], runs, budget)
             fig_files[group] = name
             md.append(f"\n![{title}]({name})\n")
+    return md
 
-    if groups["IV"]:
-        md.append("## Table IV: against the literature and two baselines, canonical start\n")
-        md.append(
-            "Canonical start: long pole at 0.07 rad, everything else 0. The published figures were measured "
-            "on the canonical benchmark with a continuous force; the paper's CGPANN 77 is its own zero-start "
-            "15x15 cell with a bang-bang force. Our three rows share physics, start state, goal and budget: "
-            "CGPANN; random search over the same genotype (fresh random genotypes until one reaches the goal, "
-            "every one counted); and the (1+4)-ES mutating only the weights of a fixed fully connected network "
-            "(cgpann/baselines.py).\n"
-        )
-        rows = [
-            [f"{name} (published)", "", "", num(v), "", "", "", "", "", ""] for name, v in LITERATURE_TABLE_IV.items()
-        ]
-        for c in groups["IV"]:
-            rows.append(
-                [
-                    f"{c.id}: {c.label}",
-                    *eval_cells(stats[c.id], planned)[:7],
-                    num(c.paper),
-                    eval_ratio(stats[c.id], c.paper),
-                ]
-            )
-        md.append(
-            table(
-                [
-                    "method",
-                    "runs",
-                    "success",
-                    "mean",
-                    "median",
-                    "std",
-                    "95% CI of mean",
-                    "mean (successful)",
-                    "published",
-                    "ours/published",
-                ],
-                rows,
-            )
-        )
-        if figures:
-            name = "fig-tableiv.png"
-            evaluations_figure(
-                out / name, "Table IV: canonical start", groups["IV"], runs, budget, lines=LITERATURE_TABLE_IV
-            )
-            fig_files["IV"] = name
-            md.append(f"\n![Table IV]({name})\n")
 
-    from analysis.report_table4 import table4_section
-
-    md += table4_section(cells, stats, runs, planned, budget, out, figures, fig_files, owners)
-
-    if groups["backend"]:
-        md.append("## Backend effect\n")
-        md.append(
-            f"The same cell ({big}x{big}, rate 0.1, 4 outputs, zero start) on MuJoCo RK4, on the analytic "
-            "equations with the paper's explicit Euler (one 0.02 s step per decision), and on the analytic "
-            "equations with RK4 (two 0.01 s steps per decision, the benchmark's integrator). Cells with the "
-            "same configuration as a Table II cell reuse its runs.\n"
-        )
-        ref = stats.get("backend-analytic-rk4", {}).get("mean")
-        rows = []
-        for c in groups["backend"]:
-            st = stats[c.id]
-            g = (st["generalization"] or {}).get("successful", {})
-            shared = f" (runs of {owners[c.id]})" if owners[c.id] != c.id else ""
-            rows.append([c.id + shared, *eval_cells(st, planned)[:7], num(g.get("mean")), ratio(st.get("mean"), ref)])
-        md.append(
-            table(
-                [*EVAL_HEADER[:8], "generalization (mean of 625)", "mean / analytic-rk4 mean"],
-                rows,
-            )
-        )
-        if figures:
-            name = "fig-backend.png"
-            evaluations_figure(out / name, "Backend effect", groups["backend"], runs, budget)
-            fig_files["backend"] = name
-            md.append(f"\n![Backend effect]({name})\n")
-
-    from analysis.report_readings import readings_section  # the paper's alternative readings, their own section
-
-    readings = readings_section(out, cells, runs, stats, settings, planned, figures)
-    md += readings["markdown"]
-    fig_files.update(readings["figures"])
-
-    gen_cells = [c for c in cells if stats[c.id]["generalization"] and c.group != "readings"]
-    if gen_cells:
-        md.append("## Generalization (paper Section VIII, Fig. 10)\n")
-        md.append(
-            f"Every champion is tested on Gruau's 625 start states for 1,000 decisions on the physics it "
-            f"was evolved on. The paper reports a mean of {PAPER_GENERALIZATION} over 28 champions; the "
-            f"classic pass mark is {PASS_MARK}. 'Successful' = champions of runs that reached the goal (the "
-            "paper tested evolved solutions); 'all' includes the best genotype of failed runs.\n"
-        )
-        rows = []
-        for c in gen_cells:
-            g = stats[c.id]["generalization"]
-            s, a = g["successful"], g["all"]
-            rows.append(
-                [
-                    c.id,
-                    str(s["n"]),
-                    num(s["mean"]),
-                    num(s["median"]),
-                    f"{num(s['min'])}-{num(s['max'])}" if s["n"] else "n/a",
-                    f"{s['passing']}/{s['n']}",
-                    str(a["n"]),
-                    num(a["mean"]),
-                    num(a["median"]),
-                    str(PAPER_GENERALIZATION),
-                    ratio(s["mean"], PAPER_GENERALIZATION),
-                ]
-            )
-        md.append(
-            table(
-                [
-                    "cell",
-                    "champions (successful)",
-                    "mean",
-                    "median",
-                    "range",
-                    f">= {PASS_MARK}",
-                    "champions (all)",
-                    "mean (all)",
-                    "median (all)",
-                    "paper",
-                    "ours/paper",
-                ],
-                rows,
-            )
-        )
-        if figures:
-            generalization_figure(out / "fig-generalization.png", gen_cells, runs, PAPER_GENERALIZATION)
-            fig_files["generalization"] = "fig-generalization.png"
-            md.append("\n![Generalization](fig-generalization.png)\n")
-            gcell = next((c for c in gen_cells if c.id == headline), gen_cells[0])
-            generalization_bars(out / "fig-generalization-bars.png", gcell, runs[gcell.id], PAPER_GENERALIZATION)
-            if (out / "fig-generalization-bars.png").exists():
-                fig_files["generalization_bars"] = "fig-generalization-bars.png"
-                md.append("![Generalization per champion](fig-generalization-bars.png)\n")
-
-    previous = previous_loop_comparison(out, cells, runs, owners, budget, seeds)
-    if previous:
-        md.append("## Against the previous (Python) loop\n")
-        md.append(
-            "Until issue 8 these cells were run by a Python ask/tell loop; the compiled loop (cgpann/loop.py) "
-            "makes the same runs from the same random draws, but takes its draws in another order, so a seed "
-            "gives another run. `previous-loop.json` keeps the previous loop's per-cell figures (from commit "
-            f"{str(previous['source'])[:10]}). Per cell: successes compared by a two-sided Fisher exact test, "
-            "mean evaluations (failures at the budget) by a two-sided permutation test (20,000 permutations). "
-            f"With {previous['cells']} cells and no real difference about {0.05 * previous['cells']:.1f} p-values "
-            "per column fall below 0.05 by chance.\n"
-        )
-        rows = [
+def literature_section(r: ReportData) -> list[str]:
+    """Table IV from the canonical start: the published figures, then our CGPANN and two baselines."""
+    out, runs, stats, planned, budget, figures, fig_files = (
+        r.out,
+        r.runs,
+        r.stats,
+        r.planned,
+        r.budget,
+        r.figures,
+        r.fig_files,
+    )
+    cells = r.group("IV")
+    if not cells:
+        return []
+    md: list[str] = []
+    md.append("## Table IV: against the literature and two baselines, canonical start\n")
+    md.append(
+        "Canonical start: long pole at 0.07 rad, everything else 0. The published figures were measured "
+        "on the canonical benchmark with a continuous force; the paper's CGPANN "
+        f"{LITERATURE_TABLE_IV['CGPANN']} is its own zero-start "
+        "15x15 cell with a bang-bang force. Our three rows share physics, start state, goal and budget: "
+        "CGPANN; random search over the same genotype (fresh random genotypes until one reaches the goal, "
+        "every one counted); and the (1+4)-ES mutating only the weights of a fixed fully connected network "
+        "(cgpann/baselines.py).\n"
+    )
+    rows = [[f"{name} (published)", "", "", num(v), "", "", "", "", "", ""] for name, v in LITERATURE_TABLE_IV.items()]
+    for c in cells:
+        rows.append(
             [
-                r["cell"],
-                f"{r['previous_successes']}/{r['previous_runs']}",
-                f"{r['successes']}/{r['runs']}",
-                f"{r['p_successes']:.3f}",
-                num(r["previous_mean"]),
-                num(r["mean"]),
-                f"{r['p_mean']:.3f}",
+                f"{c.id}: {c.label}",
+                *eval_cells(stats[c.id], planned)[:7],
+                num(c.paper),
+                eval_ratio(stats[c.id], c.paper),
             ]
-            for r in previous["rows"]
-        ]
-        md.append(
-            table(
-                [
-                    "cell",
-                    "successes (previous)",
-                    "successes (compiled)",
-                    "p (Fisher)",
-                    "mean (previous)",
-                    "mean (compiled)",
-                    "p (permutation)",
-                ],
-                rows,
-            )
         )
-        md.append(
-            f"\np < 0.05: {previous['p_successes_below_0.05']} of {previous['cells']} cells for the success "
-            f"counts, {previous['p_mean_below_0.05']} of {previous['cells']} for the means.\n"
+    md.append(
+        table(
+            [
+                "method",
+                "runs",
+                "success",
+                "mean",
+                "median",
+                "std",
+                "95% CI of mean",
+                "mean (successful)",
+                "published",
+                "ours/published",
+            ],
+            rows,
         )
-
-    trajectory = None
+    )
     if figures:
-        tcell, tfile = pick_trajectory_champion(cells, runs, owners, out, headline)
-        if tfile is not None:
-            trajectory = trajectory_figure(out / "fig-trajectory.png", tfile, tcell.id, model=settings.model)
-            fig_files["trajectory"] = "fig-trajectory.png"
-            md.append("## One champion over 100,000 decisions (paper Figs. 6-9)\n")
-            md.append(
-                f"Champion `{Path(trajectory['champion']).relative_to(out)}` of {tcell.id}, from its own start "
-                f"state: balanced {trajectory['decisions_balanced']:,} of {trajectory['steps']:,} decisions; "
-                f"max |x| {trajectory['max_abs']['x']:.3f} m, max |theta1| {trajectory['max_abs']['theta1']:.4f}"
-                f" rad, max |theta2| {trajectory['max_abs']['theta2']:.4f} rad.\n"
-            )
-            md.append("![Trajectory](fig-trajectory.png)\n")
+        name = "fig-tableiv.png"
+        evaluations_figure(out / name, "Table IV: canonical start", cells, runs, budget, lines=LITERATURE_TABLE_IV)
+        fig_files["IV"] = name
+        md.append(f"\n![Table IV]({name})\n")
+    return md
 
+
+def backend_section(r: ReportData) -> list[str]:
+    """The backend effect: one cell on MuJoCo RK4, analytic Euler and analytic RK4."""
+    out, runs, owners, stats, planned, budget, big, figures, fig_files = (
+        r.out,
+        r.runs,
+        r.owners,
+        r.stats,
+        r.planned,
+        r.budget,
+        r.big,
+        r.figures,
+        r.fig_files,
+    )
+    cells = r.group("backend")
+    if not cells:
+        return []
+    md: list[str] = []
+    md.append("## Backend effect\n")
+    md.append(
+        f"The same cell ({big}x{big}, rate 0.1, 4 outputs, zero start) on MuJoCo RK4, on the analytic "
+        "equations with the paper's explicit Euler (one 0.02 s step per decision), and on the analytic "
+        "equations with RK4 (two 0.01 s steps per decision, the benchmark's integrator). Cells with the "
+        "same configuration as a Table II cell reuse its runs.\n"
+    )
+    ref = stats.get("backend-analytic-rk4", {}).get("mean")
+    rows = []
+    for c in cells:
+        st = stats[c.id]
+        g = (st["generalization"] or {}).get("successful", {})
+        shared = f" (runs of {owners[c.id]})" if owners[c.id] != c.id else ""
+        rows.append([c.id + shared, *eval_cells(st, planned)[:7], num(g.get("mean")), ratio(st.get("mean"), ref)])
+    md.append(
+        table(
+            [*EVAL_HEADER[:8], "generalization (mean of 625)", "mean / analytic-rk4 mean"],
+            rows,
+        )
+    )
+    if figures:
+        name = "fig-backend.png"
+        evaluations_figure(out / name, "Backend effect", cells, runs, budget)
+        fig_files["backend"] = name
+        md.append(f"\n![Backend effect]({name})\n")
+    return md
+
+
+def generalization_section(r: ReportData) -> list[str]:
+    """Generalization (paper Section VIII, Fig. 10): every cell's champions on the 625 start states."""
+    out, cells, runs, stats, headline, figures, fig_files = (
+        r.out,
+        r.cells,
+        r.runs,
+        r.stats,
+        r.headline,
+        r.figures,
+        r.fig_files,
+    )
+    gen_cells = [c for c in cells if stats[c.id]["generalization"] and c.group != "readings"]
+    if not gen_cells:
+        return []
+    md: list[str] = []
+    md.append("## Generalization (paper Section VIII, Fig. 10)\n")
+    md.append(
+        f"Every champion is tested on Gruau's 625 start states for 1,000 decisions on the physics it "
+        f"was evolved on. The paper reports a mean of {PAPER_GENERALIZATION} over "
+        f"{PAPER_GENERALIZATION_CHAMPIONS} champions; the "
+        f"classic pass mark is {PASS_MARK}. 'Successful' = champions of runs that reached the goal (the "
+        "paper tested evolved solutions); 'all' includes the best genotype of failed runs.\n"
+    )
+    rows = []
+    for c in gen_cells:
+        g = stats[c.id]["generalization"]
+        s, a = g["successful"], g["all"]
+        rows.append(
+            [
+                c.id,
+                str(s["n"]),
+                num(s["mean"]),
+                num(s["median"]),
+                f"{num(s['min'])}-{num(s['max'])}" if s["n"] else "n/a",
+                f"{s['passing']}/{s['n']}",
+                str(a["n"]),
+                num(a["mean"]),
+                num(a["median"]),
+                str(PAPER_GENERALIZATION),
+                ratio(s["mean"], PAPER_GENERALIZATION),
+            ]
+        )
+    md.append(
+        table(
+            [
+                "cell",
+                "champions (successful)",
+                "mean",
+                "median",
+                "range",
+                f">= {PASS_MARK}",
+                "champions (all)",
+                "mean (all)",
+                "median (all)",
+                "paper",
+                "ours/paper",
+            ],
+            rows,
+        )
+    )
+    if figures:
+        generalization_figure(out / "fig-generalization.png", gen_cells, runs, PAPER_GENERALIZATION)
+        fig_files["generalization"] = "fig-generalization.png"
+        md.append("\n![Generalization](fig-generalization.png)\n")
+        gcell = next((c for c in gen_cells if c.id == headline), gen_cells[0])
+        generalization_bars(out / "fig-generalization-bars.png", gcell, runs[gcell.id], PAPER_GENERALIZATION)
+        if (out / "fig-generalization-bars.png").exists():
+            fig_files["generalization_bars"] = "fig-generalization-bars.png"
+            md.append("![Generalization per champion](fig-generalization-bars.png)\n")
+    return md
+
+
+def previous_loop_section(previous: dict | None) -> list[str]:
+    """Against the previous (Python) loop: per run folder, Fisher and permutation p-values (none without the file)."""
+    if not previous:
+        return []
+    md: list[str] = []
+    md.append("## Against the previous (Python) loop\n")
+    md.append(
+        "Until issue 8 these cells were run by a Python ask/tell loop; the compiled loop (cgpann/loop.py) "
+        "makes the same runs from the same random draws, but takes its draws in another order, so a seed "
+        "gives another run. `previous-loop.json` keeps the previous loop's per-cell figures (from commit "
+        f"{str(previous['source'])[:10]}). Per cell: successes compared by a two-sided Fisher exact test, "
+        "mean evaluations (failures at the budget) by a two-sided permutation test (20,000 permutations). "
+        f"With {previous['cells']} cells and no real difference about {0.05 * previous['cells']:.1f} p-values "
+        "per column fall below 0.05 by chance.\n"
+    )
+    rows = [
+        [
+            r["cell"],
+            f"{r['previous_successes']}/{r['previous_runs']}",
+            f"{r['successes']}/{r['runs']}",
+            f"{r['p_successes']:.3f}",
+            num(r["previous_mean"]),
+            num(r["mean"]),
+            f"{r['p_mean']:.3f}",
+        ]
+        for r in previous["rows"]
+    ]
+    md.append(
+        table(
+            [
+                "cell",
+                "successes (previous)",
+                "successes (compiled)",
+                "p (Fisher)",
+                "mean (previous)",
+                "mean (compiled)",
+                "p (permutation)",
+            ],
+            rows,
+        )
+    )
+    md.append(
+        f"\np < 0.05: {previous['p_successes_below_0.05']} of {previous['cells']} cells for the success "
+        f"counts, {previous['p_mean_below_0.05']} of {previous['cells']} for the means.\n"
+    )
+    return md
+
+
+def trajectory_of_champion(r: ReportData) -> dict | None:
+    """The trajectory figure of one champion (paper Figs. 6-9) and its figures; None without figures or runs."""
+    if not r.figures:
+        return None
+    tcell, tfile = pick_trajectory_champion(r.cells, r.runs, r.owners, r.out, r.headline)
+    if tfile is None:
+        return None
+    trajectory = trajectory_figure(r.out / "fig-trajectory.png", tfile, tcell.id, model=r.settings.model)
+    r.fig_files["trajectory"] = "fig-trajectory.png"
+    return trajectory
+
+
+def trajectory_section(r: ReportData, trajectory: dict | None) -> list[str]:
+    """One champion over 100,000 decisions: how long it balanced and how far it moved."""
+    if trajectory is None:
+        return []
+    out = r.out
+    md: list[str] = []
+    md.append("## One champion over 100,000 decisions (paper Figs. 6-9)\n")
+    md.append(
+        f"Champion `{Path(trajectory['champion']).relative_to(out)}` of {trajectory['cell']}, from its own start "
+        f"state: balanced {trajectory['decisions_balanced']:,} of {trajectory['steps']:,} decisions; "
+        f"max |x| {trajectory['max_abs']['x']:.3f} m, max |theta1| {trajectory['max_abs']['theta1']:.4f}"
+        f" rad, max |theta2| {trajectory['max_abs']['theta2']:.4f} rad.\n"
+    )
+    md.append("![Trajectory](fig-trajectory.png)\n")
+    return md
+
+
+def run_sources(runs: dict) -> dict:
+    """The git commits and cgpann source digests the runs were made at, and whether any code was modified."""
+    commits = sorted({str(d.get("versions", {}).get("git_commit")) for v in runs.values() for d in v})
+    digests = sorted({str((d.get("source") or {}).get("cgpann_sha256"))[:12] for v in runs.values() for d in v})
+    flags = [(d.get("source") or {}).get("cgpann_modified_since_commit") for v in runs.values() for d in v]
+    modified, unknown = any(flags), sum(f is None for f in flags)
+    return {"commits": commits, "digests": digests, "modified": modified, "unknown": unknown}
+
+
+def configuration_section(r: ReportData) -> list[str]:
+    """Configuration of every cell, seeds, command lines, commits, source digests and package versions."""
+    cells, runs, owners, seeds, study = r.cells, r.runs, r.owners, r.seeds, r.study
+    md: list[str] = []
     md.append("## Configuration, seeds and versions\n")
     rows = []
     for c in cells:
@@ -712,10 +646,8 @@ def build_report(
     md.append("Command lines (every invocation on this folder):\n")
     for inv in study.get("invocations", []):
         md.append(f"- `{' '.join(inv['command'])}` ({inv['started_at']}, {inv['host']})")
-    commits = sorted({str(d.get("versions", {}).get("git_commit")) for v in runs.values() for d in v})
-    digests = sorted({str((d.get("source") or {}).get("cgpann_sha256"))[:12] for v in runs.values() for d in v})
-    flags = [(d.get("source") or {}).get("cgpann_modified_since_commit") for v in runs.values() for d in v]
-    modified, unknown = any(flags), sum(f is None for f in flags)
+    src = run_sources(runs)
+    commits, digests, modified, unknown = src["commits"], src["digests"], src["modified"], src["unknown"]
     md.append(
         f"\nGit commits the runs were made at: {', '.join(commits) or 'n/a'}; cgpann source digests "
         f"(sha256, first 12): {', '.join(digests) or 'n/a'}"
@@ -727,8 +659,23 @@ def build_report(
     vers = (study.get("invocations") or [{}])[-1].get("versions", {})
     md.append(table(["package", "version"], [[k, str(v)] for k, v in vers.items()]))
     md.append("")
+    return md
 
-    doc = {
+
+def report_json(r: ReportData, trajectory: dict | None, readings: dict | None, previous: dict | None) -> dict:
+    """The report.json document: settings, every cell's configuration, statistics and runs, and the sections' data."""
+    cells, runs, owners, seeds, study, errors, stats, fig_files = (
+        r.cells,
+        r.runs,
+        r.owners,
+        r.seeds,
+        r.study,
+        r.errors,
+        r.stats,
+        r.fig_files,
+    )
+    src = run_sources(runs)
+    return {
         "generated_at": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
         "settings": study.get("settings"),
         "seeds": seeds,
@@ -766,15 +713,17 @@ def build_report(
             for c in cells
         },
         "trajectory": trajectory,
-        "readings": readings["json"],
+        "readings": readings,
         "previous_loop": previous,
         "figures": fig_files,
         "invocations": study.get("invocations", []),
-        "git_commits": commits,
-        "cgpann_source_digests": digests,
+        "git_commits": src["commits"],
+        "cgpann_source_digests": src["digests"],
     }
-    from cgpann.jsonio import update_json, update_text
 
+
+def write_report_files(out: Path, md: list[str], doc: dict) -> dict:
+    """Write report.md and report.json, each only when more than its generation time changed."""
     path = out / "report.md"
     done: dict[str, list[str]] = {"written": [], "unchanged": []}
     # the same figures give the same bytes: a file is rewritten only when more than its generation time changed
@@ -783,8 +732,3 @@ def build_report(
     changed = update_json(out / "report.json", doc, ignore=("generated_at",))
     done["written" if changed else "unchanged"].append(str(out / "report.json"))
     return {"report": path, **done}
-
-
-def blank_after_tables(text: str) -> str:
-    """The Markdown with a blank line wherever a table's last row runs straight into other text."""
-    return re.sub(r"^(\|.*\|)\n(?=[^|\n])", r"\1\n\n", text, flags=re.M)

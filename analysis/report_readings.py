@@ -1,4 +1,4 @@
-"""Report section "Which reading reproduces the paper" for a study of the readings (analysis/cells_readings.py).
+"""Report section "Which reading reproduces the paper" for a study of the readings (analysis/cells.py).
 
 Per reading: the cell means of Tables II and III beside the paper's, the ratio, the
 success rate, whether the paper's trends hold (bigger grids need fewer evaluations;
@@ -17,13 +17,23 @@ import json
 import math
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
-from analysis.cells_readings import READINGS, REFERENCE, TABLE_INITS, Reading, parse_cell_id
-from analysis.paper import OUTPUTS, PAPER_GENERALIZATION, PAPER_HEADLINE, PAPER_TABLES, RATES
-from analysis.report import ci, eval_ratio, num, table
+from analysis.cells import READINGS, REFERENCE, TABLE_INITS, Reading, parse_cell_id
+from analysis.figures import plt_module
+from analysis.markdown import ci, eval_ratio, num, pct, table, times
+from analysis.paper import (
+    OUTPUTS,
+    PAPER_GENERALIZATION,
+    PAPER_GENERALIZATION_CHAMPIONS,
+    PAPER_HEADLINE,
+    PAPER_TABLES,
+    RATES,
+)
 from cgpann.stats import spearman
 
 RANDOM_GENOMES = 2000
@@ -206,14 +216,6 @@ def reading_summary(reading: str, table_id: str, by_key: dict, sizes: tuple[int,
 # ---------------------------------------------------------------------------------------
 
 
-def _pct(v: float | None) -> str:
-    return "n/a" if v is None else f"{100 * v:.0f}%"
-
-
-def _x(v: float | None) -> str:
-    return "n/a" if v is None else f"{v:,.2f}x"
-
-
 def _rho(s: dict) -> str:
     r = s["spearman"]
     return "n/a" if r["rho"] is None else f"{r['rho']:+.2f} (p {r['p']:.3f}, n {r['n']})"
@@ -239,6 +241,21 @@ def _runs(s: dict) -> str:
 
 def _paper(v: float | None) -> str:
     return num(v, 0)
+
+
+@dataclass(frozen=True)
+class ReadingsData:
+    """What every part of the readings section reads: the study's reading cells, their summaries, the random genomes."""
+
+    out: Path
+    runs: dict
+    settings: Any
+    found: dict  # reading -> table -> (size, rate, outputs) -> (cell, stats)
+    order: list  # the readings found, in READINGS order
+    summaries: dict  # reading -> table -> reading_summary
+    rnd: dict  # the random-genome solve rates (random-genomes.json)
+    big: int  # the largest grid size
+    head_key: tuple  # the headline cell's (size, rate, outputs)
 
 
 def readings_section(
@@ -268,6 +285,28 @@ def readings_section(
         r: {t: reading_summary(r, t, found[r][t], sizes, planned) for t in TABLE_INITS if t in found[r]} for r in order
     }
     rnd = load_or_compute_random(out, big, settings.goal, random_genomes)
+    v = ReadingsData(out, runs, settings, found, order, summaries, rnd, big, head_key)
+    md: list[str] = []
+    for section in (intro_md, summary_md, verdict_and_trends_md, cells_md, generalization_md, random_genomes_md):
+        md += section(v)
+    fig_files = {}
+    if figures:
+        name = "fig-readings.png"
+        if readings_figure(out / name, order, found):
+            fig_files["readings"] = name
+            md.append(f"![Our cell means against the paper's, per reading]({name})\n")
+    doc = {
+        "summaries": summaries,
+        "random_genomes": rnd,
+        "headline_cell": list(head_key),
+        "paper_size_rule": f"geometric-mean ratio ours/paper within [1/{PAPER_SIZE:g}, {PAPER_SIZE:g}]",
+    }
+    return {"markdown": md, "json": doc, "figures": fig_files}
+
+
+def intro_md(v: ReadingsData) -> list[str]:
+    """The section's title, why the readings exist, and what each one simulates."""
+    order = v.order
     md: list[str] = ["## Which reading reproduces the paper\n"]
     md.append(
         "On the correct physics CGPANN needs orders of magnitude more evaluations than the paper reports (the "
@@ -288,8 +327,21 @@ def readings_section(
         opts = ", ".join(f"{k}={v!r}" for k, v in rd.options.items())
         md.append(f"| {r} | {rd.title} | {opts} | {rd.integrator} |")
     md.append("")
+    return md
 
-    # the answer first: one row per reading
+
+def summary_md(v: ReadingsData) -> list[str]:
+    """The answer first: one row per reading (headline cell, success, ratio, Spearman rho, random genomes)."""
+    settings, found, order, summaries, rnd, big, head_key = (
+        v.settings,
+        v.found,
+        v.order,
+        v.summaries,
+        v.rnd,
+        v.big,
+        v.head_key,
+    )
+    md: list[str] = []
     md.append(f"### Summary: one row per reading (headline cell {big}x{big} / rate 0.1 / 4 outputs, zero start)\n")
     rows = []
     for r in order:
@@ -309,7 +361,7 @@ def readings_section(
                     for s in (s2, s3)
                     for x in (
                         (f"{100 * s['success_rate']:.0f}%" if s and s["success_rate"] is not None else "n/a"),
-                        _x(s["geometric_mean_ratio"]) if s else "n/a",
+                        times(s["geometric_mean_ratio"]) if s else "n/a",
                         _rho(s) if s else "n/a",
                     )
                 ),
@@ -343,8 +395,13 @@ def readings_section(
         f"{rnd['config']['genomes']:,} random {big}x{big} genotypes (arity 6, 4 outputs) balancing "
         f"{settings.goal:,} decisions from the zero start, before any search.\n"
     )
+    return md
 
-    # the verdict, computed
+
+def verdict_and_trends_md(v: ReadingsData) -> list[str]:
+    """The verdict, computed, and the paper's two trends per reading and table."""
+    found, order, summaries, rnd, head_key = v.found, v.order, v.summaries, v.rnd, v.head_key
+    md: list[str] = []
     md.append("### Verdict\n")
     md.extend(verdict(order, summaries, found, head_key, rnd))
 
@@ -388,8 +445,13 @@ def readings_section(
         )
     )
     md.append("")
+    return md
 
-    # per reading: the cells
+
+def cells_md(v: ReadingsData) -> list[str]:
+    """Per reading and table: every cell beside the paper's figure."""
+    found, order, summaries = v.found, v.order, v.summaries
+    md: list[str] = []
     for r in order:
         md.append(f"### Reading {r}: {READINGS[r].title}\n")
         for t in TABLE_INITS:
@@ -434,8 +496,13 @@ def readings_section(
             if notes:
                 md.append("\n" + "; ".join(f"\\* {n}" for n in notes))
             md.append("")
+    return md
 
-    # generalization per reading
+
+def generalization_md(v: ReadingsData) -> list[str]:
+    """Generalization of every reading's champions (625 start states)."""
+    runs, found, order, head_key = v.runs, v.found, v.order, v.head_key
+    md: list[str] = []
     md.append("### Generalization per reading (625 start states, 1,000 decisions, on the champion's own task)\n")
     rows = []
     for r in order:
@@ -480,14 +547,19 @@ def readings_section(
                 "median",
                 "headline champions",
                 "headline mean",
-                "paper (28 champions)",
+                f"paper ({PAPER_GENERALIZATION_CHAMPIONS} champions)",
             ],
             rows,
         )
     )
     md.append("")
+    return md
 
-    # random genotypes
+
+def random_genomes_md(v: ReadingsData) -> list[str]:
+    """Random genotypes before any search: the solve rate per reading and of the correct physics."""
+    settings, rnd, big = v.settings, v.rnd, v.big
+    md: list[str] = []
     md.append("### Random genotypes before any search\n")
     md.append(
         f"{rnd['config']['genomes']:,} random {big}x{big} genotypes (one seed, the same genotypes under every "
@@ -518,20 +590,7 @@ def readings_section(
         )
     )
     md.append("")
-
-    fig_files = {}
-    if figures:
-        name = "fig-readings.png"
-        if readings_figure(out / name, order, found):
-            fig_files["readings"] = name
-            md.append(f"![Our cell means against the paper's, per reading]({name})\n")
-    doc = {
-        "summaries": summaries,
-        "random_genomes": rnd,
-        "headline_cell": list(head_key),
-        "paper_size_rule": f"geometric-mean ratio ours/paper within [1/{PAPER_SIZE:g}, {PAPER_SIZE:g}]",
-    }
-    return {"markdown": md, "json": doc, "figures": fig_files}
+    return md
 
 
 def verdict(order: list[str], summaries: dict, found: dict, head_key: tuple, rnd: dict) -> list[str]:
@@ -553,10 +612,10 @@ def verdict(order: list[str], summaries: dict, found: dict, head_key: tuple, rnd
         if not have:
             continue
         geo = ", ".join(
-            f"{r} {_x(summaries[r][t]['geometric_mean_ratio'])}"
+            f"{r} {times(summaries[r][t]['geometric_mean_ratio'])}"
             + (
-                f" (cells {_x(summaries[r][t]['ratio_min'])}-{_x(summaries[r][t]['ratio_max'])}, "
-                f"{_pct(summaries[r][t]['success_rate'])} of runs succeed)"
+                f" (cells {times(summaries[r][t]['ratio_min'])}-{times(summaries[r][t]['ratio_max'])}, "
+                f"{pct(summaries[r][t]['success_rate'])} of runs succeed)"
                 if summaries[r][t]["ratio_min"] is not None
                 else ""
             )
@@ -625,9 +684,7 @@ def verdict(order: list[str], summaries: dict, found: dict, head_key: tuple, rnd
 
 def readings_figure(path: Path, order: list[str], found: dict) -> bool:
     """Our cell means against the paper's, log-log, one marker per reading, one panel per table."""
-    from analysis.report import _plt
-
-    plt = _plt()
+    plt = plt_module()
     tables = [t for t in TABLE_INITS if any(t in found[r] for r in order)]
     if not tables:
         return False

@@ -1,6 +1,6 @@
 """The report's "Table IV on equal terms" section: every method on both tasks, beside the published figures.
 
-For each task (analysis/cells_table4.py) one table: method, runs, success, mean and
+For each task (``table4_cells`` in analysis/cells.py) one table: method, runs, success, mean and
 median evaluations (failures counted at the budget) with the 95% bootstrap CI of the
 mean, the mean over successful runs, the new evaluations (NEAT: without the elites
 it re-counts), the decisions simulated up to success (the currency every method shares,
@@ -16,25 +16,18 @@ from pathlib import Path
 
 import numpy as np
 
-from analysis.report import ci, evaluations_figure, num, runs_txt, table
+from analysis.figures import evaluations_figure
+from analysis.markdown import ci, num, runs_txt, table
+from analysis.paper import LITERATURE_METHODS, LITERATURE_SOURCES, LITERATURE_TABLE_IV
 
 RL_DIR = Path(__file__).resolve().parents[1] / "results" / "table4-rl"  # analysis/rl.py's committed runs
 
-# Published mean evaluations, double pole balancing with velocities (the canonical
-# benchmark), as the CGPANN paper's Table IV prints them (facts.md section 4), with the
-# paper each comes from.
-PUBLISHED = (
-    ("CNE", 22100, None, "conventional neuroevolution; as quoted by Gomez, Schmidhuber & Miikkulainen (JMLR 9, 2008)"),
-    (
-        "SANE",
-        12600,
-        None,
-        "Moriarty & Miikkulainen; as quoted by Stanley & Miikkulainen (Evol. Comput. 10(2), 2002) "
-        "and Gomez et al. (2008)",
-    ),
-    ("ESP", 3800, None, "Gomez & Miikkulainen; as quoted by Stanley & Miikkulainen (2002) and Gomez et al. (2008)"),
-    ("NEAT", 3600, "neat", "Stanley & Miikkulainen (2002), Table 1 (double pole, velocities)"),
-    ("CoSyNE", 954, "cosyne", "Gomez, Schmidhuber & Miikkulainen (2008), double pole with velocities"),
+# Published mean evaluations, double pole balancing with velocities (the canonical benchmark), as the
+# CGPANN paper's Table IV prints them (analysis/paper.py): (name, figure, our method beside it, source).
+PUBLISHED = tuple(
+    (name, v, LITERATURE_METHODS.get(name), LITERATURE_SOURCES[name])
+    for name, v in LITERATURE_TABLE_IV.items()
+    if name in LITERATURE_SOURCES
 )
 TASK_TEXT = {
     "paper": "the paper's task: bang-bang +-10 N, Coulomb cart friction, raw inputs (no bias input); start: the "
@@ -156,79 +149,8 @@ def table4_section(
         md.append("Cells with the configuration of another cell share its runs: " + "; ".join(shared) + ".\n")
     for tname in ("paper", "canonical"):
         cs = [c for c in t4 if c.id.startswith(f"T4-{tname}-")]
-        if not cs:
-            continue
-        md.append(f"### {'Paper' if tname == 'paper' else 'Canonical'} task\n\n{TASK_TEXT[tname]}.\n")
-        rows = []
-        if tname == "canonical":
-            for name, v, method, _ in PUBLISHED:
-                if method is None:
-                    rows.append([f"{name} (published)", "", "", "", "", "", "", "", "", "", "", "", num(v), ""])
-        for c in cs:
-            st = stats[c.id]
-            rate = (
-                "n/a"
-                if st["success_rate"] is None
-                else f"{st['successes']}/{st['runs']} ({100 * st['success_rate']:.0f}%)"
-            )
-            g_all, g_succ = _gen(st)
-            pub = c.paper
-            ratio = (
-                ""
-                if not pub or st.get("mean") is None
-                else (f"{'>= ' if st['successes'] < st['runs'] else ''}{st['mean'] / pub:,.2f}x")
-            )
-            docs = runs.get(c.id, [])
-            rows.append(
-                [
-                    f"{c.config.method}: {c.label}",
-                    runs_txt(st, planned),
-                    rate,
-                    num(st.get("mean")),
-                    ci(st.get("ci95")),
-                    num(st.get("median")),
-                    num(st.get("mean_successful")),
-                    num(st.get("evaluations_performed_mean")),
-                    decisions_txt(docs),
-                    wall_txt(docs),
-                    g_all,
-                    g_succ,
-                    num(pub) if pub else "",
-                    ratio,
-                ]
-            )
-        rl = ppo_row(cs, tname, rl_dir)
-        if rl is not None:
-            rows.append(rl)
-        md.append(
-            table(
-                [
-                    "method",
-                    "runs",
-                    "success",
-                    "mean evals",
-                    "95% CI of mean",
-                    "median",
-                    "mean (successful)",
-                    "new evals (mean)",
-                    "decisions simulated (mean)",
-                    "wall s",
-                    "generalization (all)",
-                    "generalization (successful)",
-                    "published",
-                    "ours/published",
-                ],
-                rows,
-            )
-        )
-        md.append("")
-        if figures and out is not None:
-            name = f"fig-table4-{tname}.png"
-            lines = {n: v for n, v, _, _ in PUBLISHED} if tname == "canonical" else None
-            evaluations_figure(out / name, f"Table IV on equal terms: {tname} task", cs, runs, budget, lines=lines)
-            if fig_files is not None:
-                fig_files[f"T4-{tname}"] = name
-            md.append(f"![Table IV, {tname} task]({name})\n")
+        if cs:
+            md += task_table(tname, cs, stats, runs, planned, budget, out, figures, fig_files, rl_dir)
     md.append(
         "Published figures (mean evaluations, double pole with velocities), shown only on the canonical task "
         "where they were measured:\n"
@@ -241,4 +163,90 @@ def table4_section(
         "network shape could not be retrieved either, so CMA-ES runs on our 6-5-1 tanh network (7-5-1 with the "
         "canonical task's bias input).\n"
     )
+    return md
+
+
+def task_table(
+    tname: str,
+    cs: list,
+    stats: dict,
+    runs: dict,
+    planned: int,
+    budget: int,
+    out=None,
+    figures: bool = False,
+    fig_files: dict | None = None,
+    rl_dir: Path | None = RL_DIR,
+) -> list[str]:
+    """One task's table of the section: the published figures (canonical task), every cell, PPO, the figure."""
+    md: list[str] = []
+    md.append(f"### {'Paper' if tname == 'paper' else 'Canonical'} task\n\n{TASK_TEXT[tname]}.\n")
+    rows = []
+    if tname == "canonical":
+        for name, v, method, _ in PUBLISHED:
+            if method is None:
+                rows.append([f"{name} (published)", "", "", "", "", "", "", "", "", "", "", "", num(v), ""])
+    for c in cs:
+        st = stats[c.id]
+        rate = (
+            "n/a" if st["success_rate"] is None else f"{st['successes']}/{st['runs']} ({100 * st['success_rate']:.0f}%)"
+        )
+        g_all, g_succ = _gen(st)
+        pub = c.paper
+        ratio = (
+            ""
+            if not pub or st.get("mean") is None
+            else (f"{'>= ' if st['successes'] < st['runs'] else ''}{st['mean'] / pub:,.2f}x")
+        )
+        docs = runs.get(c.id, [])
+        rows.append(
+            [
+                f"{c.config.method}: {c.label}",
+                runs_txt(st, planned),
+                rate,
+                num(st.get("mean")),
+                ci(st.get("ci95")),
+                num(st.get("median")),
+                num(st.get("mean_successful")),
+                num(st.get("evaluations_performed_mean")),
+                decisions_txt(docs),
+                wall_txt(docs),
+                g_all,
+                g_succ,
+                num(pub) if pub else "",
+                ratio,
+            ]
+        )
+    rl = ppo_row(cs, tname, rl_dir)
+    if rl is not None:
+        rows.append(rl)
+    md.append(
+        table(
+            [
+                "method",
+                "runs",
+                "success",
+                "mean evals",
+                "95% CI of mean",
+                "median",
+                "mean (successful)",
+                "new evals (mean)",
+                "decisions simulated (mean)",
+                "wall s",
+                "generalization (all)",
+                "generalization (successful)",
+                "published",
+                "ours/published",
+            ],
+            rows,
+        )
+    )
+    md.append("")
+    if figures and out is not None:
+        name = f"fig-table4-{tname}.png"
+        lines = {n: v for n, v, _, _ in PUBLISHED} if tname == "canonical" else None
+        evaluations_figure(out / name, f"Table IV on equal terms: {tname} task", cs, runs, budget, lines=lines)
+        if fig_files is not None:
+            fig_files[f"T4-{tname}"] = name
+        md.append(f"![Table IV, {tname} task]({name})\n")
     return md

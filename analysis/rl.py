@@ -47,7 +47,7 @@ BUDGET = 150 * N_STEPS  # 307,200 timesteps
 
 
 def table4_task(name: str, goal: int = 100_000) -> Task:
-    """The Table IV task ``name`` (``paper`` | ``canonical``) from the canonical start, as cells_table4 builds it."""
+    """The Table IV task ``name`` (``paper`` | ``canonical``) from the canonical start, as ``table4_cells`` makes it."""
     if name not in TASKS:
         raise ValueError(f"task must be one of {TASKS}; got {name!r}")
     return make_task(name, init="canonical", goal=goal)

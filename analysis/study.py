@@ -4,8 +4,8 @@
                              [--cells GLOB ...] [--out DIR] [--resume] [--quick]
                              [--executor local|ray [--address auto|HOST:PORT]]
 
-Reading order of this file: the cells (what is run; the paper's figures are in
-analysis/paper.py), the run files (how one finished run is stored and checked), one
+Reading order of this file: the cells (what is run is defined in analysis/cells.py, the
+paper's figures in analysis/paper.py), the run files (how one finished run is stored and checked), one
 task (what a worker does), the executors (local processes or Ray), and the command line.
 
 Every finished run is written atomically to ``DIR/runs/<cell>/seed-<S>.json`` (with
@@ -30,15 +30,8 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from pathlib import Path
 
-from analysis.paper import (
-    LITERATURE_TABLE_IV,
-    OUTPUTS,
-    PAPER_NOTES,
-    PAPER_TABLE_II,
-    PAPER_TABLE_III,
-    RATES,
-    SIZES,
-)
+from analysis.cells import Cell, Settings, check_folder, define_cells
+from analysis.paper import SIZES
 from cgpann.baselines import WeightsESConfig, run_weights_es
 from cgpann.cli import HelpFormatter, OutputError, add_model_option, nonnegative_int, positive_int, prepare_dir
 from cgpann.experiment import RunConfig, backend_for, run_evolution
@@ -46,7 +39,6 @@ from cgpann.jsonio import write_json
 from cgpann.lock import FolderLock, LockHeld, describe_holder
 from cgpann.params import TASK
 from cgpann.provenance import versions
-from cgpann.task import make_task
 from cgpann.workers import pool_worker
 
 RUN_FORMAT = "cgpann-study-run/1"
@@ -54,124 +46,8 @@ ERROR_FORMAT = "cgpann-study-error/1"  # a run that raised: seed-<S>.error.json,
 STUDY_FORMAT = "cgpann-study/1"
 
 # ---------------------------------------------------------------------------------------
-# Cells: one configuration run with seeds first_seed .. first_seed + runs - 1.
+# Cells (defined in analysis/cells.py): chosen by glob, run folders shared by equal configurations.
 # ---------------------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class Cell:
-    """One row of a table: an id, what it compares to, and the run configuration."""
-
-    id: str
-    group: str  # "II", "III", "IV", "backend", "T4"
-    config: RunConfig | WeightsESConfig
-    label: str
-    paper: float | None = None
-    note: str = ""
-
-    @property
-    def method(self) -> str:
-        """The search method of the cell's configuration."""
-        return self.config.method
-
-
-@dataclass(frozen=True)
-class Settings:
-    """Study-wide settings that shape every cell."""
-
-    backend: str = "analytic"
-    sizes: tuple[int, ...] = SIZES
-    max_evals: int = 100_000
-    goal: int = TASK.goal
-    hidden: int = 5  # hidden neurons of the weight-only baseline
-    model: str | None = None  # MJCF file of the MuJoCo cells (None: the packaged model); study.json has its hash
-    readings: bool = False  # the paper's alternative readings instead of its cells (analysis/cells_readings.py)
-
-
-def define_cells(s: Settings) -> list[Cell]:
-    """Every cell of the study, in the order they are run and reported."""
-    if s.readings:  # a study of its own: readings are never mixed with the correct physics' cells
-        from analysis.cells_readings import reading_cells
-
-        return reading_cells(s)
-    common = {"max_evals": s.max_evals, "model": s.model if s.backend == "mujoco" else None}
-    cells: list[Cell] = []
-    for group, init, paper in (("II", "zero", PAPER_TABLE_II), ("III", "random", PAPER_TABLE_III)):
-        for rate in RATES:
-            for size in s.sizes:
-                for outputs in OUTPUTS:
-                    cfg = RunConfig(
-                        task=make_task(init=init, init_draw="run", goal=s.goal),
-                        backend=s.backend,
-                        rows=size,
-                        cols=size,
-                        outputs=outputs,
-                        mutation_rate=rate,
-                        **common,
-                    )
-                    start = "zero start" if init == "zero" else "random start (drawn once per run)"
-                    cells.append(
-                        Cell(
-                            f"{group}-{size}x{size}-r{rate:g}-o{outputs}",
-                            group,
-                            cfg,
-                            f"{size}x{size}, rate {rate:g}, {outputs} output(s), {start}",
-                            paper.get((size, rate, outputs)),
-                            PAPER_NOTES.get((group, size, rate, outputs), ""),
-                        )
-                    )
-    big = max(s.sizes)
-    headline = {"rows": big, "cols": big, "outputs": 4, "mutation_rate": 0.1}
-    start_canonical = make_task(init="canonical", goal=s.goal)
-    canonical = RunConfig(task=start_canonical, backend=s.backend, **headline, **common)
-    cells += [
-        Cell(
-            "IV-cgpann",
-            "IV",
-            canonical,
-            f"CGPANN (1+4)-ES, {big}x{big}, rate 0.1, 4 outputs",
-            LITERATURE_TABLE_IV["CGPANN"] if big == 15 else None,
-            "the paper's 77 is its zero-start 15x15 cell, not the canonical start",
-        ),
-        Cell(
-            "IV-random-search",
-            "IV",
-            RunConfig(task=start_canonical, backend=s.backend, method="random-search", **headline, **common),
-            f"random search over the same {big}x{big} CGPANN genotype",
-        ),
-        Cell(
-            "IV-weights-es",
-            "IV",
-            WeightsESConfig(task=start_canonical, backend=s.backend, hidden=s.hidden, mutation_rate=0.1, **common),
-            f"(1+4)-ES on the weights of a fixed 6-{s.hidden}-1 tanh network, rate 0.1",
-        ),
-    ]
-    for backend, integrator in (("mujoco", "rk4"), ("analytic", "euler"), ("analytic", "rk4")):
-        cfg = RunConfig(
-            task=make_task(init="zero", goal=s.goal),
-            backend=backend,
-            integrator=integrator,
-            **headline,
-            **{**common, "model": s.model if backend == "mujoco" else None},
-        )
-        what = (
-            "explicit Euler, 1 step per decision (the paper's)"
-            if integrator == "euler"
-            else "RK4, 2 steps per decision"
-        )
-        cells.append(
-            Cell(
-                f"backend-{backend}-{integrator}",
-                "backend",
-                cfg,
-                f"{backend} {what}; {big}x{big}, rate 0.1, 4 outputs, zero start",
-                PAPER_TABLE_II.get((big, 0.1, 4)),
-            )
-        )
-    from analysis.cells_table4 import table4_cells
-
-    cells += table4_cells(s, Cell)  # Table IV on equal terms: every method on both tasks
-    return cells
 
 
 def select_cells(cells: list[Cell], patterns: Iterable[str] | None) -> list[Cell]:
@@ -718,7 +594,7 @@ def build_parser() -> argparse.ArgumentParser:
         const=True,
         default=None,
         help="the paper's alternative readings (printed equations, no angle limit; "
-        "analysis/cells_readings.py) instead of its cells; default --out results/study-readings "
+        "analysis/cells.py) instead of its cells; default --out results/study-readings "
         "(a folder keeps the kind it was made with)",
     )
     ap.add_argument("--report-only", action="store_true", help="write the report from the run files; run nothing")
@@ -835,7 +711,7 @@ def model_settings(settings: Settings, saved: dict, mujoco_cells: bool) -> dict:
 def fmt_time(seconds: float) -> str:
     """Seconds as '1h02m03s' text."""
     seconds = int(round(seconds))
-    h, rem = divmod(seconds, 3600)
+    h, rem = divmod(seconds, 60 * 60)
     m, s = divmod(rem, 60)
     return f"{h}h{m:02d}m" if h else (f"{m}m{s:02d}s" if m else f"{s}s")
 
@@ -978,8 +854,6 @@ def main(argv: list[str] | None = None) -> int:
     if args.resume and stored is None:
         ap.error(f"--resume: {out} holds no study (no study.json)")
     try:
-        from analysis.cells_readings import check_folder
-
         check_folder(out, settings.readings)
     except ValueError as err:
         ap.error(str(err))

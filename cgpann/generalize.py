@@ -21,7 +21,6 @@ from cgpann.task import Task, task_of_champion
 
 STEPS = 1000
 PASS_MARK = 200  # the classic pass mark out of 625
-PAPER_MEAN = 532  # paper: average over 28 evolved genotypes
 
 
 def generalization(genome, sim: Backend, steps: int = STEPS) -> dict:
@@ -82,6 +81,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.json:
         print(json.dumps(res, indent=1))
     else:
+        from analysis.paper import PAPER_GENERALIZATION as PAPER_MEAN  # the paper's figure, in one place
+
         p = res["physics"]
         print(
             f"{args.champion}: balanced {res['successes']} of {res['total']} start states for {res['steps']} "

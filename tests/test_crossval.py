@@ -64,5 +64,5 @@ def test_reversed_gravity_section_agrees_to_roundoff_and_has_teeth():
     assert rg["control_correct_vs_mujoco_flipped"]["at_decision"]["1"]["p50"] > 1e-3  # the upright system is far away
     # hanging poles: the pole modes of the linearization at zero are stable oscillations
     assert all(re <= 1e-9 for re, _ in rg["eigenvalues_at_zero"])
-    md = "\n".join(crossval._reversed_gravity_md(rg))
+    md = "\n".join(crossval.reversed_gravity_md(rg))
     assert "## 6." in md and "Verdict: accelerations agree" in md

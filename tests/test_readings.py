@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from analysis import study
-from analysis.cells_readings import READINGS, REFERENCE, check_folder, parse_cell_id, reading_cells
+from analysis.cells import READINGS, REFERENCE, check_folder, parse_cell_id, reading_cells
 from analysis.paper import PAPER_TABLE_II, PAPER_TABLE_III, PAPER_TABLES
 from analysis.report_readings import random_genome_rates, reading_summary, verdict
 from analysis.study import Settings, define_cells, storage_ids

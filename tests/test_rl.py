@@ -101,7 +101,7 @@ def test_ppo_run_is_seeded_recorded_and_resumable(tmp_path, capsys):
     # Table IV's PPO row: read from the run folder only for cells of the same task, goal and backend
     from types import SimpleNamespace
 
-    from analysis.report import num
+    from analysis.markdown import num
     from analysis.report_table4 import decisions_txt, ppo_row
 
     cell = SimpleNamespace(config=RunConfig(task=rl.table4_task("paper", 50)))

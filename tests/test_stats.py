@@ -5,7 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from analysis.report import cell_stats, eval_ratio, generalization_stats, num, ratio
+from analysis.markdown import eval_ratio, num, ratio
+from analysis.report import cell_stats, generalization_stats
 from cgpann.stats import bootstrap_ci, summarize
 
 

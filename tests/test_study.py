@@ -27,7 +27,7 @@ def run_files(out: Path) -> dict[Path, str]:
 def test_cells_of_the_paper():
     cells = define_cells(Settings())
     ids = [c.id for c in cells]
-    assert len(ids) == len(set(ids)) == 24 + 3 + 3 + 12  # Tables II, III, IV, backend, T4 (analysis/cells_table4.py)
+    assert len(ids) == len(set(ids)) == 24 + 3 + 3 + 12  # Tables II, III, IV, backend, T4 (analysis/cells.py)
     by = {c.id: c for c in cells}
     assert by["II-15x15-r0.1-o4"].paper == 77 and by["II-5x5-r0.1-o1"].paper == 205
     assert by["III-5x5-r0.1-o4"].paper is None and "not legible" in by["III-5x5-r0.1-o4"].note
@@ -506,7 +506,7 @@ def test_errors_a_retry_cannot_fix_do_not_say_run_again(tmp_path, monkeypatch, c
 
 
 def test_blank_after_tables_separates_a_table_from_the_text_after_it():
-    from analysis.report import blank_after_tables
+    from analysis.markdown import blank_after_tables
 
     text = "intro\n| a | b |\n| --- | --- |\n| 1 | 2 |\n## next\n\n| c |\n|---|\n| 3 |\n\nend"
     assert blank_after_tables(text) == text.replace("| 2 |\n## next", "| 2 |\n\n## next")  # the one table without

@@ -1,0 +1,351 @@
+"""Every cell of the study: the paper's Tables II-IV and backend effect, Table IV on equal terms, the readings.
+
+A cell is one configuration run with seeds first_seed .. first_seed + runs - 1; the study
+(analysis/study.py) runs them and the report (analysis/report.py and its sections) shows
+them, both reading the cells from here. The paper's figures the cells compare with are in
+analysis/paper.py.
+
+**The paper's cells** (``define_cells``): Tables II (zero start) and III (random start drawn
+once per run), 12 cells each; Table IV from the canonical start (cgpann, random search, the
+weight-only ES); the backend effect (one cell on three physics).
+
+**Table IV on equal terms** (``table4_cells``): cells ``T4-<task>-<method>`` for task ``paper``
+(bang-bang +-10 N, Coulomb cart friction, raw inputs) and ``canonical`` (the NEAT 1.2
+benchmark: continuous force, no cart friction, scaled inputs plus a 0.5 bias input), each
+method of cgpann/methods. Both tasks start from the canonical state (long pole at 0.07 rad),
+where the published figures were measured, so the two tables differ only in the task. Every
+cell has the study's goal and budget and the same seeds. On the paper task the cgpann,
+random-search and weights-es cells have the configuration of the IV-* cells, so a study
+folder holding both shares their runs.
+
+**The paper's alternative readings** (``reading_cells``; ``python -m analysis.study --readings``):
+what a simulator would have had to do for the paper's figures. Two places in the paper's
+text allow a very different, easy problem (facts.md section 7; issue 9). Each reading below
+is a task (cgpann/task.py) plus an integrator; its cells are the paper's Table II (zero
+start) and Table III (random start drawn once per run), all 12 cells each, on the analytic
+backend:
+
+- ``printed-euler``: equations (2) and (4) as printed (``+ g sin(theta)``) with g = +9.8,
+  i.e. a reversed gravity: the poles hang below the hinge; the paper's explicit Euler;
+- ``printed2-euler``: only (2) as printed; explicit Euler;
+- ``noangle-euler``: the correct equations but no angle failure (Section V's 36 compared
+  with radians, or never tested): only the track ends an evaluation; explicit Euler;
+- ``printed-noangle-euler``: both of the above; explicit Euler;
+- ``printed-rk4``: the printed equations integrated with RK4 (2 x 0.01 s per decision).
+
+The correct physics stays the default everywhere: these cells exist only in a study run
+with ``--readings`` (default folder ``results/study-readings``), never beside the paper's
+cells. Cell ids are ``<reading>-<table>-<size>x<size>-r<rate>-o<outputs>``; Table II
+cells of every reading come first, so a study cut short has the headline question answered.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from analysis.paper import (
+    LITERATURE_TABLE_IV,
+    OUTPUTS,
+    PAPER_NOTES,
+    PAPER_TABLE_II,
+    PAPER_TABLE_III,
+    PAPER_TABLES,
+    PUBLISHED_BY_METHOD,
+    RATES,
+    SIZES,
+)
+from cgpann.baselines import WeightsESConfig
+from cgpann.experiment import RunConfig
+from cgpann.methods import make_config
+from cgpann.params import TASK
+from cgpann.task import PAPER, Task, make_task
+
+# ---------------------------------------------------------------------------------------
+# The paper's cells
+# ---------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Cell:
+    """One row of a table: an id, what it compares to, and the run configuration."""
+
+    id: str
+    group: str  # "II", "III", "IV", "backend", "T4"
+    config: RunConfig | WeightsESConfig
+    label: str
+    paper: float | None = None
+    note: str = ""
+
+    @property
+    def method(self) -> str:
+        """The search method of the cell's configuration."""
+        return self.config.method
+
+
+@dataclass(frozen=True)
+class Settings:
+    """Study-wide settings that shape every cell."""
+
+    backend: str = "analytic"
+    sizes: tuple[int, ...] = SIZES
+    max_evals: int = 100_000
+    goal: int = TASK.goal
+    hidden: int = 5  # hidden neurons of the weight-only baseline
+    model: str | None = None  # MJCF file of the MuJoCo cells (None: the packaged model); study.json has its hash
+    readings: bool = False  # the paper's alternative readings instead of its cells (reading_cells below)
+
+
+def define_cells(s: Settings) -> list[Cell]:
+    """Every cell of the study, in the order they are run and reported."""
+    if s.readings:  # a study of its own: readings are never mixed with the correct physics' cells
+        return reading_cells(s)
+    common = {"max_evals": s.max_evals, "model": s.model if s.backend == "mujoco" else None}
+    cells: list[Cell] = []
+    for group, init, paper in (("II", "zero", PAPER_TABLE_II), ("III", "random", PAPER_TABLE_III)):
+        for rate in RATES:
+            for size in s.sizes:
+                for outputs in OUTPUTS:
+                    cfg = RunConfig(
+                        task=make_task(init=init, init_draw="run", goal=s.goal),
+                        backend=s.backend,
+                        rows=size,
+                        cols=size,
+                        outputs=outputs,
+                        mutation_rate=rate,
+                        **common,
+                    )
+                    start = "zero start" if init == "zero" else "random start (drawn once per run)"
+                    cells.append(
+                        Cell(
+                            f"{group}-{size}x{size}-r{rate:g}-o{outputs}",
+                            group,
+                            cfg,
+                            f"{size}x{size}, rate {rate:g}, {outputs} output(s), {start}",
+                            paper.get((size, rate, outputs)),
+                            PAPER_NOTES.get((group, size, rate, outputs), ""),
+                        )
+                    )
+    big = max(s.sizes)
+    headline = {"rows": big, "cols": big, "outputs": 4, "mutation_rate": 0.1}
+    start_canonical = make_task(init="canonical", goal=s.goal)
+    canonical = RunConfig(task=start_canonical, backend=s.backend, **headline, **common)
+    cells += [
+        Cell(
+            "IV-cgpann",
+            "IV",
+            canonical,
+            f"CGPANN (1+4)-ES, {big}x{big}, rate 0.1, 4 outputs",
+            LITERATURE_TABLE_IV["CGPANN"] if big == 15 else None,
+            f"the paper's {LITERATURE_TABLE_IV['CGPANN']} is its zero-start 15x15 cell, not the canonical start",
+        ),
+        Cell(
+            "IV-random-search",
+            "IV",
+            RunConfig(task=start_canonical, backend=s.backend, method="random-search", **headline, **common),
+            f"random search over the same {big}x{big} CGPANN genotype",
+        ),
+        Cell(
+            "IV-weights-es",
+            "IV",
+            WeightsESConfig(task=start_canonical, backend=s.backend, hidden=s.hidden, mutation_rate=0.1, **common),
+            f"(1+4)-ES on the weights of a fixed 6-{s.hidden}-1 tanh network, rate 0.1",
+        ),
+    ]
+    for backend, integrator in (("mujoco", "rk4"), ("analytic", "euler"), ("analytic", "rk4")):
+        cfg = RunConfig(
+            task=make_task(init="zero", goal=s.goal),
+            backend=backend,
+            integrator=integrator,
+            **headline,
+            **{**common, "model": s.model if backend == "mujoco" else None},
+        )
+        what = (
+            "explicit Euler, 1 step per decision (the paper's)"
+            if integrator == "euler"
+            else "RK4, 2 steps per decision"
+        )
+        cells.append(
+            Cell(
+                f"backend-{backend}-{integrator}",
+                "backend",
+                cfg,
+                f"{backend} {what}; {big}x{big}, rate 0.1, 4 outputs, zero start",
+                PAPER_TABLE_II.get((big, 0.1, 4)),
+            )
+        )
+    cells += table4_cells(s)  # Table IV on equal terms: every method on both tasks
+    return cells
+
+
+# ---------------------------------------------------------------------------------------
+# Table IV on equal terms: every method on both tasks, the same budget, start and goal for all
+# ---------------------------------------------------------------------------------------
+
+TASKS = ("paper", "canonical")
+METHOD_ORDER = ("cgpann", "random-search", "weights-es", "neat", "cma-es", "cosyne")
+
+
+def table4_cells(s: Settings) -> list[Cell]:
+    """The T4-* cells for study settings ``s``; the published figures (analysis/paper.py) only on the canonical task."""
+    big = max(s.sizes)
+    cells = []
+    for tname in TASKS:
+        task = make_task(tname, init="canonical", goal=s.goal)
+        common = {
+            "task": task,
+            "backend": s.backend,
+            "max_evals": s.max_evals,
+            "model": getattr(s, "model", None) if s.backend == "mujoco" else None,
+        }
+        for m in METHOD_ORDER:
+            if m in ("cgpann", "random-search"):
+                cfg = RunConfig(method=m, rows=big, cols=big, outputs=4, mutation_rate=0.1, **common)
+                label = (
+                    f"CGPANN (1+4)-ES, {big}x{big}, rate 0.1, 4 outputs"
+                    if m == "cgpann"
+                    else f"random search over the {big}x{big} CGPANN genotype"
+                )
+            elif m == "weights-es":
+                cfg = make_config(m, hidden=s.hidden, mutation_rate=0.1, **common)
+                label = f"(1+4)-ES on the weights of a fixed {task.n_inputs}-{s.hidden}-1 tanh network, rate 0.1"
+            elif m == "neat":
+                cfg = make_config(m, **common)
+                label = f"NEAT (neat-python 2.0.0), population {cfg.pop_size}"
+            elif m == "cma-es":
+                cfg = make_config(m, hidden=s.hidden, **common)
+                label = f"CMA-ES (pycma) on a fixed {task.n_inputs}-{s.hidden}-1 tanh network, sigma0 {cfg.sigma0:g}"
+            else:
+                cfg = make_config(m, hidden=s.hidden, **common)
+                label = f"CoSyNE on a fixed {task.n_inputs}-{s.hidden}-1 tanh network, {cfg.pop_size} per subpopulation"
+            paper = PUBLISHED_BY_METHOD.get(m) if tname == "canonical" else None
+            cells.append(Cell(f"T4-{tname}-{m}", "T4", cfg, label, paper))
+    return cells
+
+
+# ---------------------------------------------------------------------------------------
+# The paper's alternative readings
+# ---------------------------------------------------------------------------------------
+
+GROUP = "readings"  # the cells' group: the paper-cell sections of the report skip it
+
+
+@dataclass(frozen=True)
+class Reading:
+    """One reading of the paper: task options over the paper task, and the integrator."""
+
+    name: str
+    title: str
+    options: dict = field(default_factory=dict)
+    integrator: str = "euler"
+
+    def task(self, **start) -> Task:
+        """The paper task with this reading's options (and the given start/goal options)."""
+        return PAPER.replace(**self.options, **start)
+
+
+READINGS: dict[str, Reading] = {
+    r.name: r
+    for r in (
+        Reading(
+            "printed-euler",
+            "(i) (2) and (4) as printed: reversed gravity, hanging poles; explicit Euler",
+            {"equations": "printed"},
+        ),
+        Reading("printed2-euler", "(ii) only (2) as printed; explicit Euler", {"equations": "printed-2"}),
+        Reading(
+            "noangle-euler",
+            "(iii) correct equations, no angle limit (only the track ends a run); explicit Euler",
+            {"angle_limit": None},
+        ),
+        Reading(
+            "printed-noangle-euler",
+            "(iv) (2) and (4) as printed and no angle limit; explicit Euler",
+            {"equations": "printed", "angle_limit": None},
+        ),
+        Reading(
+            "printed-rk4",
+            "(i) on RK4: (2) and (4) as printed, RK4 (2 x 0.01 s per decision)",
+            {"equations": "printed"},
+            "rk4",
+        ),
+    )
+}
+# Reference problems for the random-genome solve rate only (no cells): the correct physics.
+REFERENCE = {
+    "correct-euler": Reading("correct-euler", "correct equations and angle limit (the default); explicit Euler"),
+    "correct-rk4": Reading("correct-rk4", "correct equations and angle limit (the default); RK4", {}, "rk4"),
+}
+TABLE_INITS = {"II": "zero", "III": "random"}
+CELL_ID = re.compile(r"^(?P<reading>.+)-(?P<table>II|III)-(?P<size>\d+)x\d+-r(?P<rate>[0-9.]+)-o(?P<outputs>\d+)$")
+
+
+def cell_id(reading: str, table: str, size: int, rate: float, outputs: int) -> str:
+    """The id of one reading cell."""
+    return f"{reading}-{table}-{size}x{size}-r{rate:g}-o{outputs}"
+
+
+def parse_cell_id(cid: str) -> tuple[str, str, tuple[int, float, int]] | None:
+    """(reading, table, (size, rate, outputs)) of a reading cell id, or None for any other cell."""
+    m = CELL_ID.match(cid)
+    if not m or m["reading"] not in READINGS:
+        return None
+    return m["reading"], m["table"], (int(m["size"]), float(m["rate"]), int(m["outputs"]))
+
+
+def reading_cells(s: Settings) -> list[Cell]:
+    """Every reading cell for the study settings ``s``, Table II first."""
+    if s.backend != "analytic":
+        raise ValueError(
+            "the reading cells run on the analytic backend (the paper's explicit Euler and the "
+            "printed-2 reading exist only there); drop --backend"
+        )
+    cells = []
+    for table, init in TABLE_INITS.items():
+        start = "zero start" if init == "zero" else "random start (drawn once per run)"
+        for r in READINGS.values():
+            for rate in RATES:
+                for size in s.sizes:
+                    for outputs in OUTPUTS:
+                        task = r.task(init=init, init_draw="run", goal=s.goal)
+                        cfg = RunConfig(
+                            task=task,
+                            backend="analytic",
+                            integrator=r.integrator,
+                            rows=size,
+                            cols=size,
+                            outputs=outputs,
+                            mutation_rate=rate,
+                            max_evals=s.max_evals,
+                        )
+                        key = (size, rate, outputs)
+                        cells.append(
+                            Cell(
+                                cell_id(r.name, table, *key),
+                                GROUP,
+                                cfg,
+                                f"{r.name}: {size}x{size}, rate {rate:g}, {outputs} output(s), {start}",
+                                PAPER_TABLES[table].get(key),
+                                PAPER_NOTES.get((table, *key), ""),
+                            )
+                        )
+    return cells
+
+
+def check_folder(out: Path, readings: bool) -> None:
+    """Refuse a study folder that holds the other kind of study (readings vs the paper's cells)."""
+    path = out / "study.json"
+    if not path.exists():
+        return
+    try:
+        held = bool(json.loads(path.read_text()).get("settings", {}).get("readings", False))
+    except (OSError, json.JSONDecodeError, AttributeError):
+        return  # scan() reports unreadable run files; a broken study.json is rewritten
+    if held != readings:
+        kinds = {True: "the paper's alternative readings (--readings)", False: "the paper's cells"}
+        raise ValueError(
+            f"{out} holds a study of {kinds[held]}; a study of {kinds[readings]} goes in another "
+            "--out folder, so readings and the correct physics never share one report"
+        )
