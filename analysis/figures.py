@@ -7,14 +7,15 @@ documents, cells, a champion file); matplotlib is imported only when a figure is
 from __future__ import annotations
 
 from pathlib import Path
+from types import ModuleType
 
 import numpy as np
 
-from cgpann.generalize import PASS_MARK
+from analysis.paper import PASS_MARK
 from cgpann.params import TASK
 
 
-def plt_module():
+def plt_module() -> ModuleType:
     """matplotlib.pyplot on the Agg backend (no display needed)."""
     import matplotlib
 

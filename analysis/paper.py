@@ -61,6 +61,7 @@ LITERATURE_METHODS = {"NEAT": "neat", "CoSyNE": "cosyne"}
 PUBLISHED_BY_METHOD = {m: LITERATURE_TABLE_IV[name] for name, m in LITERATURE_METHODS.items()}
 PAPER_GENERALIZATION = 532  # mean successes out of 625 over 28 champions (Section VIII)
 PAPER_GENERALIZATION_CHAMPIONS = 28
+PASS_MARK = 200  # the classic generalization pass mark out of Gruau's 625 start states (facts.md)
 PAPER_HEADLINE = (15, 0.1, 4)  # Table II's 77: 15x15, rate 0.1, 4 outputs, zero start
 
 SIZES = (5, 10, 15)

@@ -29,10 +29,9 @@ from analysis.figures import (
     trajectory_figure,
 )
 from analysis.markdown import EVAL_HEADER, blank_after_tables, eval_cells, eval_ratio, num, ratio, table
-from analysis.paper import LITERATURE_TABLE_IV, PAPER_GENERALIZATION, PAPER_GENERALIZATION_CHAMPIONS
+from analysis.paper import LITERATURE_TABLE_IV, PAPER_GENERALIZATION, PAPER_GENERALIZATION_CHAMPIONS, PASS_MARK
 from analysis.report_readings import readings_section
 from analysis.report_table4 import table4_section
-from cgpann.generalize import PASS_MARK
 from cgpann.jsonio import update_json, update_text
 from cgpann.params import TASK
 from cgpann.stats import bootstrap_ci, fisher_exact, permutation_test_means, summarize

@@ -20,7 +20,6 @@ from cgpann.starts import gruau_starts
 from cgpann.task import Task, task_of_champion
 
 STEPS = 1000
-PASS_MARK = 200  # the classic pass mark out of 625
 
 
 def generalization(genome, sim: Backend, steps: int = STEPS) -> dict:
@@ -81,7 +80,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.json:
         print(json.dumps(res, indent=1))
     else:
-        from analysis.paper import PAPER_GENERALIZATION as PAPER_MEAN  # the paper's figure, in one place
+        from analysis.paper import PAPER_GENERALIZATION as PAPER_MEAN  # the published figures, in one place
+        from analysis.paper import PASS_MARK
 
         p = res["physics"]
         print(
