@@ -16,12 +16,10 @@ from cgpann.cli import add_model_option, add_task_arguments, positive_int, task_
 from cgpann.genome import GenomeError
 from cgpann.physics import BACKENDS, Backend, PhysicsError, make_backend
 from cgpann.physics.model import ModelError, model_mismatch
-from cgpann.starts import gruau_starts
+from cgpann.starts import PASS_MARK, gruau_starts
 from cgpann.task import Task, task_of_champion
 
 STEPS = 1000
-PASS_MARK = 200  # the classic pass mark out of 625
-PAPER_MEAN = 532  # paper: average over 28 evolved genotypes
 
 
 def generalization(genome, sim: Backend, steps: int = STEPS) -> dict:
@@ -85,7 +83,7 @@ def main(argv: list[str] | None = None) -> int:
         p = res["physics"]
         print(
             f"{args.champion}: balanced {res['successes']} of {res['total']} start states for {res['steps']} "
-            f"decisions on {p['backend']}/{p['integrator']} (pass mark {PASS_MARK}; paper mean {PAPER_MEAN})"
+            f"decisions on {p['backend']}/{p['integrator']} (pass mark {PASS_MARK})"
         )
     return 0
 

@@ -22,6 +22,7 @@ RANDOM_X, RANDOM_THETA = 2.4, 0.6
 # Gruau et al.'s generalization grid (paper Section VIII): 5 levels of each of
 # x, x_dot, theta1, theta1_dot mapped onto these half-ranges; the short pole at rest.
 GRUAU_LEVELS = (0.05, 0.25, 0.5, 0.75, 0.95)
+PASS_MARK = 200  # a controller generalizes when it balances at least this many of the 625 starts (Gruau et al. 1996)
 GRUAU_HALF_RANGES = {"x": 2.16, "x_dot": 1.35, "theta1": 0.06283152, "theta1_dot": 0.15009752}
 
 
