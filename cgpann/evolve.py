@@ -40,7 +40,7 @@ from cgpann.genome import GenomeError
 from cgpann.jsonio import write_json
 from cgpann.lock import FolderLock, LockHeld, describe_holder
 from cgpann.methods import METHODS, make_config, option_defaults
-from cgpann.mutation import MODES
+from cgpann.mutation import MODES, SIGMA_ADAPTATIONS, SIGMA_MAX, SIGMA_MIN
 from cgpann.physics import BACKENDS, PhysicsError
 from cgpann.physics.model import ModelError
 from cgpann.presets import PRESETS, preset_options
@@ -98,8 +98,20 @@ def build_parser() -> argparse.ArgumentParser:
     opt("--mutation-rate", "mutation rate", type=rate)
     opt(
         "--mutation-mode",
-        "count: exactly round(rate x genome length) genes; probability: each gene with p = rate",
+        "count: exactly round(rate x genome length) genes; probability: each gene with p = rate; "
+        "single: genes one at a time until an active one changed (Goldman and Punch 2013; the rate is unused)",
         choices=MODES,
+    )
+    opt(
+        "--weight-sigma",
+        f"a mutated weight becomes clip(w + N(0, S), -1, 1) instead of a fresh uniform draw; S in "
+        f"[{SIGMA_MIN}, {SIGMA_MAX}]",
+        type=positive_float,
+    )
+    opt(
+        "--sigma-adaptation",
+        "lognormal: S self-adapted per genotype, S' = S exp(N(0, 1) / sqrt(n weights)), from --weight-sigma",
+        choices=SIGMA_ADAPTATIONS,
     )
     opt("--no-skip", "simulate offspring whose active network equals the parent's", action="store_const", const=True)
     opt(
@@ -207,6 +219,8 @@ def method_text(config) -> str:
         return (
             f"{d['rows']}x{d['cols']}{lb}, arity {d['arity']}, {d['outputs']} outputs, "
             f"{'+'.join(d['functions'])}, {d['mutation_mode']} rate {d['mutation_rate']}"
+            + (f", weight sigma {d['weight_sigma']}" if "weight_sigma" in d else "")
+            + (f" ({d['sigma_adaptation']})" if "sigma_adaptation" in d else "")
         )
     skip = {"task", "backend", "integrator", "max_evals", "method"}
     return ", ".join(f"{k} {v}" for k, v in d.items() if k not in skip)

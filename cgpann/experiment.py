@@ -65,6 +65,23 @@ class RunConfig:
     # MJCF file of the mujoco backend (None: the packaged model). Not in as_dict(): a path is not
     # portable; the champion's physics block records the model's name and SHA-256 instead.
     model: str | None = None
+    # Mutation operators of issue 26 (cgpann.mutation; mutation_mode "single" is single active mutation).
+    # In as_dict() only when not at their default (today's uniform weight draw), so every earlier file reads the same.
+    weight_sigma: float | None = None  # a mutated weight becomes clip(w + N(0, sigma), -1, 1); None: drawn afresh
+    sigma_adaptation: str = "none"  # "lognormal": sigma self-adapted per genotype, starting at weight_sigma
+    OPERATOR_DEFAULTS = {"weight_sigma": None, "sigma_adaptation": "none"}
+
+    def _check_operators(self) -> None:
+        """The operator options' own errors, naming the option."""
+        if self.weight_sigma is not None and not isinstance(self.weight_sigma, (int, float)):
+            raise ValueError(f"weight_sigma (--weight-sigma) must be a number; got {self.weight_sigma!r}")
+        if self.sigma_adaptation != "none" and self.weight_sigma is None:
+            raise ValueError(
+                f"sigma_adaptation (--sigma-adaptation) {self.sigma_adaptation!r} needs weight_sigma "
+                "(--weight-sigma), its starting value"
+            )
+        if self.mutation_mode == "single" and self.method != "cgpann":
+            raise ValueError("mutation_mode (--mutation-mode) 'single' is for the cgpann method")
 
     def __post_init__(self) -> None:
         if isinstance(self.functions, list):  # as read back from JSON
@@ -78,7 +95,8 @@ class RunConfig:
         if self.model is not None and self.backend != "mujoco":
             raise ValueError(f"a model file (--model) is for the mujoco backend; backend {self.backend!r} takes none")
         self.spec()  # validates sizes
-        self.mutation()  # validates rate and mode
+        self._check_operators()
+        self.mutation()  # validates rate, mode and the weight operator
 
     @property
     def goal(self) -> int:
@@ -109,12 +127,18 @@ class RunConfig:
 
     def mutation(self) -> Mutation:
         """The mutation operator of this run."""
-        return Mutation(self.mutation_rate, self.mutation_mode)
+        return Mutation(self.mutation_rate, self.mutation_mode, self.weight_sigma, self.sigma_adaptation)
 
     def as_dict(self) -> dict:
-        """The configuration as JSON-ready values (the task as a nested object; without the model path)."""
+        """The configuration as JSON-ready values (the task as a nested object; without the model path).
+
+        The issue-26 operator options appear only when not at their default.
+        """
         d = asdict(self)
         d.pop("model")
+        for k, default in self.OPERATOR_DEFAULTS.items():
+            if d[k] == default:
+                d.pop(k)
         return d
 
     @classmethod

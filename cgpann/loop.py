@@ -22,9 +22,13 @@ the chunk sizes, and the plain-Python ES (``experiment.search`` with OnePlusLamb
 
 - a new genotype: one per varying gene, in gene order (``Genome.from_uniforms``); none for the
   genotypes of a given initial population (``run_search(population=...)``);
-- a mutation (``Mutation``): count mode n uniforms choosing n distinct varying genes
-  (Floyd's algorithm), probability mode one per varying gene (chosen if < rate); then
-  one per chosen gene, ascending, for its new value;
+- a mutation (``Mutation``): with a self-adapted weight sigma one for the offspring's sigma;
+  count mode n uniforms choosing n distinct varying genes (Floyd's algorithm), probability
+  mode one per varying gene (chosen if < rate); then one per chosen gene, ascending, for its
+  new value; single mode two per gene tried (the gene, its new value) until an active one
+  changed. A single-mode generation mutates all its offspring before evaluating any (as the
+  ES's ask does); if the buffer runs dry on the way it is left undone, the state untouched
+  (``starved``), and Python refills a larger buffer;
 - a start drawn per evaluation (start stream): x, theta1, theta2, as ``starts.random_start``.
 
 The episode is the backend's compiled closed loop, :func:`cgpann.physics.kernels.closed_loop`,
@@ -50,7 +54,17 @@ import numba
 import numpy as np
 
 from cgpann.genome import Genome, GenomeSpec, decode, draw_genes, gene_table
-from cgpann.mutation import Mutation, change_genes, choose_by_probability, choose_genes, chooser_scratch
+from cgpann.mutation import (
+    Mutation,
+    active_genes,
+    adapt_sigma,
+    change_genes,
+    choose_by_probability,
+    choose_genes,
+    chooser_scratch,
+    sigma_tau,
+    single_mutation,
+)
 from cgpann.network import NetArrays
 from cgpann.physics import kernels
 from cgpann.physics.kernels import closed_loop
@@ -72,6 +86,7 @@ RUN_STATE = np.dtype(
         ("n_history", np.int64),  # history rows written in this chunk
         ("u_pos", np.int64),  # next uniform of the evolution buffer
         ("s_pos", np.int64),  # next uniform of the start buffer
+        ("starved", np.int64),  # 1: a single-mode generation ran the evolution buffer dry (left undone)
     ],
     align=True,
 )
@@ -115,6 +130,10 @@ class MutationParams(NamedTuple):
     by_probability: bool  # probability mode, else count mode
     n_changed: int  # genes chosen in count mode
     rate: float  # per-gene probability in probability mode
+    single: bool  # single active mutation (the mode's two flags above are then unused)
+    sigma: float  # weight perturbation sigma (0: a mutated weight is drawn afresh); a self-adapted one's start
+    adaptive: bool  # sigma self-adapted per genotype (SearchArrays.sigmas)
+    tau: float  # its learning rate
 
 
 class Scratch(NamedTuple):
@@ -122,6 +141,7 @@ class Scratch(NamedTuple):
 
     chosen: np.ndarray  # chooser_scratch bit set
     picked: np.ndarray  # chosen gene indices
+    gene_mask: np.ndarray  # single mode: the parent's active genes (all genes)
     active: np.ndarray  # decoder: active nodes
     where: np.ndarray  # decoder: buffer slot of each input and node
 
@@ -140,6 +160,7 @@ class SearchArrays(NamedTuple):
     function_ids: np.ndarray  # GenomeSpec.function_ids
     mutation: MutationParams
     scratch: Scratch
+    sigmas: np.ndarray  # weight sigma of each slot's genotype (self-adapted; else unused)
 
 
 class ESParams(NamedTuple):
@@ -254,10 +275,35 @@ def new_genome(search, slot, u, pos):
 
 @numba.njit(cache=True)
 def mutate_genome(search, slot, u, pos):
-    """Point-mutate the genome in slot (module docstring); returns the next uniform's index."""
+    """Mutate the genome in slot, a copy of the parent (module docstring); returns the next uniform's index.
+
+    -1: single mode ran out of uniforms (the genome is then half mutated; the generation is left undone).
+    """
     pool, varying, mutation = search.pool, search.varying, search.mutation
     picked = search.scratch.picked
     m = varying.shape[0]
+    sigma = mutation.sigma
+    if mutation.adaptive:
+        if pos >= u.shape[0]:
+            return -1
+        sigma = adapt_sigma(search.sigmas[slot], mutation.tau, u[pos])
+        search.sigmas[slot] = sigma
+        pos += 1
+    if mutation.single:
+        return single_mutation(
+            pool.connections[slot],
+            pool.weights[slot],
+            pool.switches[slot],
+            pool.functions[slot],
+            pool.outputs[slot],
+            search.table,
+            varying,
+            search.scratch.gene_mask,
+            u,
+            pos,
+            search.n_inputs,
+            sigma,
+        )
     if mutation.by_probability:
         k = choose_by_probability(mutation.rate, u[pos : pos + m], picked)
         pos += m
@@ -277,6 +323,7 @@ def mutate_genome(search, slot, u, pos):
         k,
         u[pos : pos + k],
         search.n_inputs,
+        sigma,
     )
     return pos + k
 
@@ -352,6 +399,27 @@ def generation(phys, ctrl, search, es, run, u, su, start):
     k = es.initial if first else es.offspring
     given = search.given.connections.shape[0] > 0
     batch_fitness, batch_index = -1, -1
+    premutated = search.mutation.single and not first and not es.fresh
+    if premutated:  # all offspring first, as the ES asks them; undone if the buffer runs dry
+        parent = order[PARENT_SLOT]
+        active_genes(
+            search.pool.connections[parent],
+            search.pool.switches[parent],
+            search.pool.outputs[parent],
+            search.table,
+            search.n_inputs,
+            search.scratch.active,
+            search.scratch.gene_mask,
+        )
+        pos = st.u_pos
+        for i in range(k):
+            copy_genome(search.pool, parent, order[2 + i])
+            search.sigmas[order[2 + i]] = search.sigmas[parent]
+            pos = mutate_genome(search, order[2 + i], u, pos)
+            if pos < 0:
+                st.starved = 1
+                return
+        st.u_pos = pos
     for i in range(k):
         child = order[2 + i]
         if first and given:  # a given initial population
@@ -366,10 +434,13 @@ def generation(phys, ctrl, search, es, run, u, su, start):
                     search.given.outputs[i],
                 ),
             )
+            search.sigmas[child] = search.mutation.sigma
         elif first or es.fresh:
             st.u_pos = new_genome(search, child, u, st.u_pos)
-        else:
+            search.sigmas[child] = search.mutation.sigma
+        elif not premutated:  # (premutated: mutated above)
             copy_genome(search.pool, order[PARENT_SLOT], child)
+            search.sigmas[child] = search.sigmas[order[PARENT_SLOT]]
             st.u_pos = mutate_genome(search, child, u, st.u_pos)
         decode_slot(search, child)
         if es.skip and not first and same_network(search.nets, child, order[PARENT_SLOT]):
@@ -409,6 +480,9 @@ def _run_chunk(phys, ctrl, search, es, run, u, su, start, stop_counted, stop_dec
     st = run.state[0]
     new_uniforms = search.varying.shape[0]
     mutation_uniforms = 2 * search.varying.shape[0] if search.mutation.by_probability else 2 * search.mutation.n_changed
+    if search.mutation.single:  # unbounded: a generation that runs dry is left undone (starved)
+        mutation_uniforms = 4
+    mutation_uniforms += search.mutation.adaptive
     while st.counted < es.max_evals and st.best < es.goal:
         if st.counted >= stop_counted or st.decisions >= stop_decisions:
             break
@@ -420,6 +494,8 @@ def _run_chunk(phys, ctrl, search, es, run, u, su, start, stop_counted, stop_dec
         if st.n_history >= run.history.shape[0]:
             break
         generation(phys, ctrl, search, es, run, u, su, start)
+        if st.starved:
+            break
 
 
 run_chunk = numba.njit(cache=True)(_run_chunk)
@@ -553,12 +629,20 @@ def run_search(
             t.functions.astype(np.int64),
             t.outputs.astype(np.int64),
         )
+    mut = genotypes.mutation
     mutation = MutationParams(
-        genotypes.mutation.mode == "probability", genotypes.n_changed(), float(genotypes.mutation.rate)
+        mut.mode == "probability",
+        genotypes.n_changed(),
+        float(mut.rate),
+        mut.mode == "single",
+        mut.sigma,
+        mut.adaptive,
+        sigma_tau(spec),
     )
     scratch = Scratch(
         chooser_scratch(len(varying)),
         np.zeros(len(varying) + 1, np.int64),
+        np.zeros(spec.length, np.bool_),
         np.zeros(n, np.bool_),
         np.zeros(spec.n_inputs + n, np.int64),
     )
@@ -575,6 +659,7 @@ def run_search(
         spec.function_ids,
         mutation,
         scratch,
+        np.full(slots, mut.sigma),
     )
     es = ESParams(int(offspring), int(initial), bool(random_search), skip, per_eval, int(goal), int(max_evals))
     state = np.zeros(1, RUN_STATE).view(np.recarray)  # a record array: fields by name in Python as in numba
@@ -584,7 +669,7 @@ def run_search(
     history_rows: list[list[int]] = []
     s0 = np.zeros(6) if per_eval else np.array(start, dtype=np.float64)
 
-    per_genotype = 2 * len(varying)
+    per_genotype = 2 * len(varying) + mut.adaptive
     need = max(initial, offspring) * per_genotype
     uniforms = _Uniforms(rng, 4 * need)  # grows to BUFFER: a short run draws few uniforms ahead
     starts = _Uniforms(start_rng, 12 * max(initial, offspring) if per_eval else 0)
@@ -613,7 +698,10 @@ def run_search(
             scale = CHUNK_SECONDS / dt
             chunk_evals = int(min(max((int(st["counted"]) - evals0) * scale, 16), 1_000_000))
             chunk_decisions = int(min(max((int(st["decisions"]) - decisions0) * scale, 1000), 10**9))
-        if uniforms.u.shape[0] - st["u_pos"] < need:
+        if st["starved"]:  # a single-mode generation needs more than the buffer holds
+            uniforms.refill(int(st["u_pos"]), max(need, uniforms.u.shape[0]))
+            st["u_pos"] = st["starved"] = 0
+        elif uniforms.u.shape[0] - st["u_pos"] < need:
             uniforms.refill(int(st["u_pos"]), need)
             st["u_pos"] = 0
         if per_eval and starts.u.shape[0] - st["s_pos"] < 3 * max(initial, offspring):

@@ -13,14 +13,35 @@ probability R. A chosen gene always changes value:
 - function: resampled among the other functions;
 - output: resampled uniformly among the other nodes and program inputs.
 
-Random numbers: count mode takes n uniforms to choose the genes (Floyd's algorithm),
-probability mode one per gene (chosen if < R); then one uniform per chosen gene,
-ascending, picks its new value. The compiled search loop (:mod:`cgpann.loop`) takes the
-same uniforms in the same order, through the same functions.
+``mode="single"`` is single active mutation (Goldman and Punch 2013, "Reducing wasted
+evaluations in Cartesian genetic programming", EuroGP; CGP-Library's ``single``): genes
+are chosen one at a time, uniformly (with replacement), and changed as above, until one
+*active* gene of the parent has changed; the rate is not used. Active genes: the
+function and the switches of an active node, the connection and weight of an active
+node's switched-on input, and every output gene. Inactive genes changed on the way are
+kept (neutral drift in the junk). A gene that cannot change (a lone legal value, or a
+perturbed weight clipped back to its value) does not end the search.
+
+Weight perturbation (``weight_sigma`` S): a mutated weight becomes clip(w + S z, -1, 1),
+z standard normal, instead of a fresh uniform draw. With ``sigma_adaptation="lognormal"``
+S is a strategy parameter of each genotype (the first genotypes start at ``weight_sigma``):
+an offspring first draws S' = S exp(tau z0), tau = 1/sqrt(n), n the number of weight genes
+(the single step size of Schwefel's self-adaptation; Beyer and Schwefel 2002, "Evolution
+strategies: a comprehensive introduction", Natural Computing 1, Sec. 4.1), bounded to
+[SIGMA_MIN, SIGMA_MAX], and mutates its weights with S'. The offspring carries S'.
+
+Random numbers: with a self-adapted sigma one uniform first, for z0. Count mode takes
+n uniforms to choose the genes (Floyd's algorithm), probability mode one per gene
+(chosen if < R); then one uniform per chosen gene, ascending, picks its new value (for
+a perturbed weight, z is that uniform's normal quantile, :func:`normal_quantile`).
+Single mode takes two uniforms per gene tried: the gene, then its new value. The
+compiled search loop (:mod:`cgpann.loop`) takes the same uniforms in the same order,
+through the same functions.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numba
@@ -40,23 +61,45 @@ from cgpann.genome import (
     Genome,
     GenomeError,
     gene_table,
+    mark_active,
 )
 
-MODES = ("count", "probability")
+MODES = ("count", "probability", "single")
+SIGMA_ADAPTATIONS = ("none", "lognormal")
+SIGMA_MIN, SIGMA_MAX = 1e-3, 2.0  # bounds of a self-adapted sigma (2: the width of the weight range)
+SIGMA_KEY = "weight_sigma"  # where a genotype carries its self-adapted sigma (Genome.meta) in the reference ES
 
 
 @dataclass(frozen=True)
 class Mutation:
-    """A mutation operator: rate R in (0, 1] and mode ``count`` or ``probability``."""
+    """A mutation operator: rate R in (0, 1], mode, and how a mutated weight changes (module docstring)."""
 
     rate: float = 0.1
     mode: str = "count"
+    weight_sigma: float | None = None  # None: a mutated weight is drawn afresh, uniform in [-1, 1)
+    sigma_adaptation: str = "none"  # or "lognormal": sigma self-adapted per genotype
 
     def __post_init__(self) -> None:
         if not (0.0 < float(self.rate) <= 1.0):
             raise GenomeError(f"mutation rate must be in (0, 1]; got {self.rate!r}")
         if self.mode not in MODES:
             raise GenomeError(f"mutation mode must be one of {MODES}; got {self.mode!r}")
+        if self.weight_sigma is not None and not (SIGMA_MIN <= float(self.weight_sigma) <= SIGMA_MAX):
+            raise GenomeError(f"weight sigma (--weight-sigma) must be in [{SIGMA_MIN}, {SIGMA_MAX}]; got {self.weight_sigma!r}")
+        if self.sigma_adaptation not in SIGMA_ADAPTATIONS:
+            raise GenomeError(f"sigma adaptation (--sigma-adaptation) must be one of {SIGMA_ADAPTATIONS}; got {self.sigma_adaptation!r}")
+        if self.sigma_adaptation != "none" and self.weight_sigma is None:
+            raise GenomeError("sigma adaptation needs a weight sigma (its starting value)")
+
+    @property
+    def sigma(self) -> float:
+        """The perturbation's starting sigma; 0 means a mutated weight is drawn afresh."""
+        return 0.0 if self.weight_sigma is None else float(self.weight_sigma)
+
+    @property
+    def adaptive(self) -> bool:
+        """True when sigma is self-adapted per genotype."""
+        return self.sigma_adaptation == "lognormal"
 
     def n_genes(self, length: int) -> int:
         """Genes changed per offspring in count mode."""
@@ -73,12 +116,24 @@ class Mutation:
         """A mutated copy of parent (the parent is left unchanged)."""
         child = parent.copy()
         child.meta = {}
-        mutate_genes(child, self.choose(parent.spec.length, rng), rng)
+        sigma = self.sigma
+        if self.adaptive:
+            sigma = adapt_sigma(float(parent.meta.get(SIGMA_KEY, sigma)), sigma_tau(parent.spec), rng.random())
+            child.meta = {SIGMA_KEY: sigma}
+        if self.mode == "single":
+            mutate_single(child, rng, sigma)
+        else:
+            mutate_genes(child, self.choose(parent.spec.length, rng), rng, sigma)
         return child
 
 
-def mutate_genes(genome: Genome, genes: np.ndarray, rng: np.random.Generator) -> None:
-    """Change the given gene indices of genome in place (see the module docstring)."""
+def sigma_tau(spec) -> float:
+    """The learning rate of a self-adapted sigma: 1/sqrt(number of weight genes)."""
+    return 1.0 / math.sqrt(spec.n_nodes * spec.arity)
+
+
+def mutate_genes(genome: Genome, genes: np.ndarray, rng: np.random.Generator, sigma: float = 0.0) -> None:
+    """Change the given gene indices of genome in place (see the module docstring; sigma 0: weights drawn afresh)."""
     s = genome.spec
     genes = np.asarray(genes, dtype=np.int64)
     change_genes(
@@ -92,7 +147,36 @@ def mutate_genes(genome: Genome, genes: np.ndarray, rng: np.random.Generator) ->
         len(genes),
         rng.random(len(genes)),
         s.n_inputs,
+        sigma,
     )
+
+
+def mutate_single(genome: Genome, rng: np.random.Generator, sigma: float = 0.0) -> int:
+    """Single active mutation of genome in place, drawing from rng one uniform at a time; returns the genes tried."""
+    s = genome.spec
+    table = gene_table(s)
+    mask = np.zeros(s.length, dtype=np.bool_)
+    active_genes(
+        genome.connections, genome.switches, genome.outputs, table, s.n_inputs, np.zeros(s.n_nodes, np.bool_), mask
+    )
+    tried = 0
+    while True:
+        g = int(rng.random() * s.length)
+        changed = change_gene(
+            genome.connections,
+            genome.weights,
+            genome.switches,
+            genome.functions,
+            genome.outputs,
+            table,
+            g,
+            rng.random(),
+            s.n_inputs,
+            sigma,
+        )
+        tried += 1
+        if changed and mask[g]:
+            return tried
 
 
 def _de_bruijn_table() -> np.ndarray:
@@ -163,8 +247,10 @@ def _floyd_sample(length, u):
 
 
 @numba.njit(cache=True)
-def change_genes(conn, weights, switches, functions, outputs, table, genes, count, u, n_in):
+def change_genes(conn, weights, switches, functions, outputs, table, genes, count, u, n_in, sigma):
     """Give genes[i] (i < count) another legal value, picked by u[i] in [0, 1) (module docstring; table: gene_table).
+
+    ``sigma`` > 0: a weight is perturbed (:func:`perturb_weight`), else drawn afresh in [-1, 1).
 
     One call for all the genes of a mutation. The genes are sorted by kind first, then each
     kind is changed in its own loop: the kind of the next chosen gene is unpredictable, and
@@ -194,7 +280,8 @@ def change_genes(conn, weights, switches, functions, outputs, table, genes, coun
     for q in range(n_kind[WEIGHT]):
         i = by_kind[WEIGHT, q]
         g = genes[i]
-        weights_flat[table[g, GENE_NODE] * a + table[g, GENE_INPUT]] = 2.0 * u[i] - 1.0
+        at = table[g, GENE_NODE] * a + table[g, GENE_INPUT]
+        weights_flat[at] = perturb_weight(weights_flat[at], sigma, u[i]) if sigma > 0.0 else 2.0 * u[i] - 1.0
     for q in range(n_kind[SWITCH]):
         g = genes[by_kind[SWITCH, q]]
         at = table[g, GENE_NODE] * a + table[g, GENE_INPUT]
@@ -212,3 +299,197 @@ def change_genes(conn, weights, switches, functions, outputs, table, genes, coun
         k = table[g, GENE_NODE]
         pick = int(u[i] * (table[g, GENE_CHOICES] - 1))
         outputs[k] = pick + 1 if pick >= outputs[k] else pick
+
+
+@numba.njit(cache=True)
+def normal_quantile(p):
+    """The standard normal quantile of p in [0, 1) (Wichura's AS241, as Python's statistics; p = 0 read as 2**-54)."""
+    if p <= 0.0:
+        p = 2.0**-54
+    q = p - 0.5
+    if abs(q) <= 0.425:
+        r = 0.180625 - q * q
+        num = (
+            (
+                (
+                    (
+                        (
+                            ((2.5090809287301226727e3 * r + 3.3430575583588128105e4) * r + 6.7265770927008700853e4) * r
+                            + 4.5921953931549871457e4
+                        )
+                        * r
+                        + 1.3731693765509461125e4
+                    )
+                    * r
+                    + 1.9715909503065514427e3
+                )
+                * r
+                + 1.3314166789178437745e2
+            )
+            * r
+            + 3.3871328727963666080e0
+        ) * q
+        den = (
+            (
+                (
+                    (
+                        ((5.2264952788528545610e3 * r + 2.8729085735721942674e4) * r + 3.9307895800092710610e4) * r
+                        + 2.1213794301586595867e4
+                    )
+                    * r
+                    + 5.3941960214247511077e3
+                )
+                * r
+                + 6.8718700749205790830e2
+            )
+            * r
+            + 4.2313330701600911252e1
+        ) * r + 1.0
+        return num / den
+    r = p if q <= 0.0 else 1.0 - p
+    r = math.sqrt(-math.log(r))
+    if r <= 5.0:
+        r = r - 1.6
+        num = (
+            (
+                (
+                    (
+                        ((7.7454501427834140764e-4 * r + 2.2723844989269184583e-2) * r + 2.4178072517745061177e-1) * r
+                        + 1.2704582524523683826e0
+                    )
+                    * r
+                    + 3.6478483247632046050e0
+                )
+                * r
+                + 5.7694972214606914055e0
+            )
+            * r
+            + 4.6303378461565452959e0
+        ) * r + 1.4234371107496835773e0
+        den = (
+            (
+                (
+                    (
+                        ((1.0507500716444168432e-9 * r + 5.4759380849953449460e-4) * r + 1.5198666563616457197e-2) * r
+                        + 1.4810397642748007459e-1
+                    )
+                    * r
+                    + 6.8976733498510000455e-1
+                )
+                * r
+                + 1.6763848301838038494e0
+            )
+            * r
+            + 2.0531916266377588219e0
+        ) * r + 1.0
+    else:
+        r = r - 5.0
+        num = (
+            (
+                (
+                    (
+                        ((2.0103343992922881327e-7 * r + 2.7115555687434875782e-5) * r + 1.2426609473880784386e-3) * r
+                        + 2.6532189526576123093e-2
+                    )
+                    * r
+                    + 2.9656057182850489123e-1
+                )
+                * r
+                + 1.7848265399172913358e0
+            )
+            * r
+            + 5.4637849111641143699e0
+        ) * r + 6.6579046435011037772e0
+        den = (
+            (
+                (
+                    (
+                        ((2.0442631033899397856e-15 * r + 1.4215117583164458887e-7) * r + 1.8463183175100546818e-5) * r
+                        + 7.8686913114561329059e-4
+                    )
+                    * r
+                    + 1.4875361290850614852e-2
+                )
+                * r
+                + 1.3692988092273580531e-1
+            )
+            * r
+            + 5.9983220655588793769e-1
+        ) * r + 1.0
+    x = num / den
+    return -x if q < 0.0 else x
+
+
+@numba.njit(cache=True)
+def perturb_weight(w, sigma, u):
+    """w + sigma * z clipped to [-1, 1], z the standard normal quantile of u."""
+    return min(1.0, max(-1.0, w + sigma * normal_quantile(u)))
+
+
+@numba.njit(cache=True)
+def adapt_sigma(sigma, tau, u):
+    """sigma * exp(tau * z) bounded to [SIGMA_MIN, SIGMA_MAX], z the standard normal quantile of u."""
+    return min(SIGMA_MAX, max(SIGMA_MIN, sigma * math.exp(tau * normal_quantile(u))))
+
+
+@numba.njit(cache=True)
+def change_gene(conn, weights, switches, functions, outputs, table, g, u, n_in, sigma):
+    """Give gene g another legal value picked by u, as change_genes does; True if its value changed."""
+    kind, k, c = table[g, GENE_KIND], table[g, GENE_NODE], table[g, GENE_INPUT]
+    if kind == CONNECTION:
+        n_src = table[g, GENE_CHOICES]
+        if n_src <= 1:
+            return False
+        first = table[g, GENE_FIRST]
+        cur = conn[k, c]
+        cur_idx = cur if cur < n_in else cur - first
+        pick = int(u * (n_src - 1))
+        pick += pick >= cur_idx
+        conn[k, c] = pick if pick < n_in else first + pick
+        return True
+    if kind == WEIGHT:
+        old = weights[k, c]
+        weights[k, c] = perturb_weight(old, sigma, u) if sigma > 0.0 else 2.0 * u - 1.0
+        return weights[k, c] != old
+    if kind == SWITCH:
+        switches[k, c] = not switches[k, c]
+        return True
+    if kind == FUNCTION:
+        if table[g, GENE_CHOICES] <= 1:
+            return False
+        pick = int(u * (table[g, GENE_CHOICES] - 1))
+        functions[k] = pick + 1 if pick >= functions[k] else pick
+        return True
+    pick = int(u * (table[g, GENE_CHOICES] - 1))
+    outputs[k] = pick + 1 if pick >= outputs[k] else pick
+    return True
+
+
+@numba.njit(cache=True)
+def active_genes(conn, switches, outputs, table, n_in, active, mask):
+    """Set mask[g] for the active genes (module docstring); ``active`` (n_nodes) is scratch."""
+    mark_active(conn, switches, outputs, n_in, active)
+    for g in range(table.shape[0]):
+        kind, k, c = table[g, GENE_KIND], table[g, GENE_NODE], table[g, GENE_INPUT]
+        if kind == OUTPUT:
+            mask[g] = True
+        elif kind == SWITCH or kind == FUNCTION:
+            mask[g] = active[k]
+        else:
+            mask[g] = active[k] and switches[k, c]
+
+
+@numba.njit(cache=True)
+def single_mutation(conn, weights, switches, functions, outputs, table, varying, mask, u, pos, n_in, sigma):
+    """Single active mutation over the varying genes with uniforms from u[pos]; the next uniform's index, -1 if u ran out.
+
+    mask: active_genes of the genome before mutation. Two uniforms per gene tried.
+    """
+    m = varying.shape[0]
+    while pos + 2 <= u.shape[0]:
+        g = varying[int(u[pos] * m)]
+        changed = change_gene(conn, weights, switches, functions, outputs, table, g, u[pos + 1], n_in, sigma)
+        pos += 2
+        if changed and mask[g]:
+            return pos
+    return -1

@@ -49,6 +49,7 @@ class Method:
 
 
 CGP_OPTIONS = ("rows", "cols", "arity", "outputs", "levels_back", "functions")
+OPERATOR_OPTIONS = ("weight_sigma", "sigma_adaptation")  # issue 26's mutation operators (cgpann.mutation)
 METHODS: dict[str, Method] = {
     m.name: m
     for m in (
@@ -57,7 +58,7 @@ METHODS: dict[str, Method] = {
             "cgpann.experiment:RunConfig",
             "cgpann.experiment:run_evolution",
             "cgpann-genome/1",
-            (*CGP_OPTIONS, "mutation_rate", "mutation_mode", "no_skip"),
+            (*CGP_OPTIONS, "mutation_rate", "mutation_mode", "no_skip", *OPERATOR_OPTIONS),
             "the paper's (1+4)-ES over CGPANN genotypes",
         ),
         Method(
