@@ -9,7 +9,10 @@ paper: 5); later asks return ``offspring`` mutated copies of the parent (the pap
 4). ``tell`` selects: the best of the initial population becomes the parent;
 afterwards the best offspring replaces the parent if its fitness is at least the
 parent's (neutral drift: ties go to the offspring). Among equally fit candidates the
-last one asked wins, so the newest genotype is always preferred on ties.
+last one asked wins, so the newest genotype is always preferred on ties. With
+``rate_window`` > 0 the mutation (a :class:`cgpann.mutation.Mutation`) adapts its rate by
+the 1/5 success rule every ``rate_window`` generations (:mod:`cgpann.mutation`);
+``rate_history`` lists [evaluations, new rate] at each change.
 
 :class:`RandomSearch`: every ``ask`` returns one fresh random genotype; its "parent"
 is the best genotype so far (ties: the newest), so progress reads the same way.
@@ -21,10 +24,13 @@ call per genotype.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
+
+from cgpann.mutation import one_fifth_rule
 
 RandomFn = Callable[[np.random.Generator], Any]
 MutateFn = Callable[[Any, np.random.Generator], Any]
@@ -40,6 +46,8 @@ class OnePlusLambda:
         rng: np.random.Generator,
         offspring: int = 4,
         initial: int = 5,
+        rate_window: int = 0,
+        rate_min: float = 0.0,
     ) -> None:
         if offspring < 1 or initial < 1:
             raise ValueError(f"offspring and initial must be >= 1; got {offspring}, {initial}")
@@ -49,6 +57,9 @@ class OnePlusLambda:
         self.parent_fitness = -np.inf
         self.generation = 0
         self._pending: list = []
+        self.rate_window, self.rate_min = rate_window, rate_min
+        self.evaluations = self._successes = self._window = 0
+        self.rate_history: list[list] = []
 
     def ask(self) -> list:
         """The next genotypes to evaluate."""
@@ -64,13 +75,27 @@ class OnePlusLambda:
             raise ValueError(f"tell needs 1..{len(self._pending)} fitnesses; got {len(fitnesses)}")
         f = np.asarray(fitnesses, dtype=np.float64)
         best = int(len(f) - 1 - np.argmax(f[::-1]))  # last index of the maximum
-        changed = False
+        changed, first, before = False, self.parent is None, self.parent_fitness
         if self.parent is None or f[best] >= self.parent_fitness:
             self.parent, self.parent_fitness = self._pending[best], float(f[best])
             changed = True
         self._pending = []
         self.generation += 1
+        self.evaluations += len(f)
+        if self.rate_window and not first:
+            self._adapt_rate(bool(f[best] > before))
         return changed
+
+    def _adapt_rate(self, success: bool) -> None:
+        """Count a generation for the 1/5 success rule; at a window's end, change the mutation's rate."""
+        self._successes += success
+        self._window += 1
+        if self._window == self.rate_window:
+            rate = float(one_fifth_rule(self.mutate.rate, self._successes, self._window, self.rate_min))
+            self._successes = self._window = 0
+            if rate != self.mutate.rate:
+                self.mutate = dataclasses.replace(self.mutate, rate=rate)
+                self.rate_history.append([self.evaluations, rate])
 
 
 class RandomSearch(OnePlusLambda):

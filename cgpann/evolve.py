@@ -40,7 +40,7 @@ from cgpann.genome import GenomeError
 from cgpann.jsonio import write_json
 from cgpann.lock import FolderLock, LockHeld, describe_holder
 from cgpann.methods import METHODS, make_config, option_defaults
-from cgpann.mutation import MODES, SIGMA_ADAPTATIONS, SIGMA_MAX, SIGMA_MIN
+from cgpann.mutation import MODES, RATE_ADAPTATIONS, SIGMA_ADAPTATIONS, SIGMA_MAX, SIGMA_MIN
 from cgpann.physics import BACKENDS, PhysicsError
 from cgpann.physics.model import ModelError
 from cgpann.presets import PRESETS, preset_options
@@ -113,6 +113,13 @@ def build_parser() -> argparse.ArgumentParser:
         "lognormal: S self-adapted per genotype, S' = S exp(N(0, 1) / sqrt(n weights)), from --weight-sigma",
         choices=SIGMA_ADAPTATIONS,
     )
+    opt(
+        "--rate-adaptation",
+        "one-fifth: the mutation rate adapted by Rechenberg's 1/5 success rule (x or / 0.817 every "
+        "--rate-window generations, bounded to [1/genes, 1]); its changes are in each run's rate_history",
+        choices=RATE_ADAPTATIONS,
+    )
+    opt("--rate-window", "generations per 1/5-rule step", type=positive_int)
     opt("--no-skip", "simulate offspring whose active network equals the parent's", action="store_const", const=True)
     opt(
         "--hidden",
@@ -221,6 +228,7 @@ def method_text(config) -> str:
             f"{'+'.join(d['functions'])}, {d['mutation_mode']} rate {d['mutation_rate']}"
             + (f", weight sigma {d['weight_sigma']}" if "weight_sigma" in d else "")
             + (f" ({d['sigma_adaptation']})" if "sigma_adaptation" in d else "")
+            + (f", rate {d['rate_adaptation']}" if "rate_adaptation" in d else "")
         )
     skip = {"task", "backend", "integrator", "max_evals", "method"}
     return ", ".join(f"{k} {v}" for k, v in d.items() if k not in skip)

@@ -32,7 +32,7 @@ from cgpann.es import OnePlusLambda, RandomSearch
 from cgpann.functions import FUNCTION_NAMES
 from cgpann.genome import Genome, GenomeSpec
 from cgpann.loop import Genotypes, run_search
-from cgpann.mutation import Mutation
+from cgpann.mutation import Mutation, rate_floor
 from cgpann.physics import Backend, make_backend
 from cgpann.provenance import versions
 from cgpann.starts import fixed_start, random_start
@@ -69,7 +69,9 @@ class RunConfig:
     # In as_dict() only when not at their default (today's uniform weight draw), so every earlier file reads the same.
     weight_sigma: float | None = None  # a mutated weight becomes clip(w + N(0, sigma), -1, 1); None: drawn afresh
     sigma_adaptation: str = "none"  # "lognormal": sigma self-adapted per genotype, starting at weight_sigma
-    OPERATOR_DEFAULTS = {"weight_sigma": None, "sigma_adaptation": "none"}
+    rate_adaptation: str = "none"  # "one-fifth": the mutation rate adapted by the 1/5 success rule
+    rate_window: int = 10  # generations per 1/5-rule step
+    OPERATOR_DEFAULTS = {"weight_sigma": None, "sigma_adaptation": "none", "rate_adaptation": "none", "rate_window": 10}
 
     def _check_operators(self) -> None:
         """The operator options' own errors, naming the option."""
@@ -82,6 +84,12 @@ class RunConfig:
             )
         if self.mutation_mode == "single" and self.method != "cgpann":
             raise ValueError("mutation_mode (--mutation-mode) 'single' is for the cgpann method")
+        if self.rate_window != 10 and self.rate_adaptation == "none":
+            raise ValueError(
+                "rate_window (--rate-window) is for an adapted rate: give rate_adaptation (--rate-adaptation)"
+            )
+        if self.rate_adaptation != "none" and self.method != "cgpann":
+            raise ValueError("rate_adaptation (--rate-adaptation) is for the cgpann method")
 
     def __post_init__(self) -> None:
         if isinstance(self.functions, list):  # as read back from JSON
@@ -127,7 +135,14 @@ class RunConfig:
 
     def mutation(self) -> Mutation:
         """The mutation operator of this run."""
-        return Mutation(self.mutation_rate, self.mutation_mode, self.weight_sigma, self.sigma_adaptation)
+        return Mutation(
+            self.mutation_rate,
+            self.mutation_mode,
+            self.weight_sigma,
+            self.sigma_adaptation,
+            self.rate_adaptation,
+            self.rate_window,
+        )
 
     def as_dict(self) -> dict:
         """The configuration as JSON-ready values (the task as a nested object; without the model path).
@@ -179,11 +194,14 @@ class RunResult:
     wall_time: float = 0.0
     champion: Genome | None = None
     decisions: int | None = None  # decisions simulated, the failing one included (None: not counted, older runs)
+    rate_history: list[list] | None = None  # [evaluations, new rate] at each change of an adapted rate (else None)
 
     def as_dict(self) -> dict:
-        """The result without the champion genome, as JSON-ready values."""
+        """The result without the champion genome, as JSON-ready values (rate_history only when the rate adapts)."""
         d = asdict(self)
         d.pop("champion")
+        if d["rate_history"] is None:
+            d.pop("rate_history")
         return d
 
 
@@ -369,6 +387,7 @@ def run_evolution(
         out.history,
         t0,
         out.decisions,
+        rate_history=out.rate_history,
     )
 
 
@@ -393,7 +412,16 @@ def run_evolution_reference(config: RunConfig, seed: int, draw: str = "compiled"
     if config.method == "random-search":
         optimizer = RandomSearch(random_genome, rng)
     else:
-        optimizer = OnePlusLambda(random_genome, config.mutation(), rng, config.offspring, config.initial)
+        mutation = config.mutation()
+        optimizer = OnePlusLambda(
+            random_genome,
+            mutation,
+            rng,
+            config.offspring,
+            config.initial,
+            rate_window=mutation.window,
+            rate_min=rate_floor(spec.length),
+        )
     skip = config.skip_identical and not per_eval and config.method == "cgpann"
     counting = CountingBackend(sim)
     counted, performed, best, best_genome, history = search(
@@ -412,6 +440,7 @@ def run_evolution_reference(config: RunConfig, seed: int, draw: str = "compiled"
         history,
         t0,
         counting.decisions,
+        rate_history=optimizer.rate_history if config.mutation().window else None,
     )
 
 
@@ -429,6 +458,7 @@ def finish_run(
     t0: float,
     decisions: int | None = None,
     meta: dict | None = None,
+    rate_history: list[list] | None = None,
 ) -> RunResult:
     """The RunResult of a finished run of any method; the champion's meta becomes ``meta`` plus champion_meta."""
     champion.meta = {**(meta or {}), **champion_meta(sim, config, start, seed, best, counted, performed)}
@@ -444,6 +474,7 @@ def finish_run(
         wall_time=time.perf_counter() - t0,
         champion=champion,
         decisions=None if decisions is None else int(decisions),
+        rate_history=rate_history,
     )
 
 

@@ -62,6 +62,8 @@ from cgpann.mutation import (
     choose_by_probability,
     choose_genes,
     chooser_scratch,
+    one_fifth_rule,
+    rate_floor,
     sigma_tau,
     single_mutation,
 )
@@ -87,6 +89,11 @@ RUN_STATE = np.dtype(
         ("u_pos", np.int64),  # next uniform of the evolution buffer
         ("s_pos", np.int64),  # next uniform of the start buffer
         ("starved", np.int64),  # 1: a single-mode generation ran the evolution buffer dry (left undone)
+        ("rate", np.float64),  # the mutation rate now (adapted by the 1/5 rule, else the given one)
+        ("n_changed", np.int64),  # genes chosen in count mode at that rate
+        ("successes", np.int64),  # 1/5 rule: generations of the current window whose parent improved
+        ("window", np.int64),  # 1/5 rule: generations counted in the current window
+        ("n_rates", np.int64),  # rate-history rows written in this chunk
     ],
     align=True,
 )
@@ -134,6 +141,9 @@ class MutationParams(NamedTuple):
     sigma: float  # weight perturbation sigma (0: a mutated weight is drawn afresh); a self-adapted one's start
     adaptive: bool  # sigma self-adapted per genotype (SearchArrays.sigmas)
     tau: float  # its learning rate
+    rate_window: int  # 1/5 success rule every rate_window generations (0: the rate is fixed)
+    rate_min: float  # its lower bound
+    n_varying: int  # genes that vary (count mode: n_changed = max(1, round(rate * n_varying)), at most all)
 
 
 class Scratch(NamedTuple):
@@ -181,6 +191,7 @@ class RunArrays(NamedTuple):
     state: np.ndarray
     order: np.ndarray
     history: np.ndarray  # (rows, 2) int64: [evaluations, parent fitness]
+    rates: np.ndarray  # (rows, 2) float64: [evaluations, new mutation rate] at each change of an adapted rate
 
 
 @dataclass(frozen=True)
@@ -215,6 +226,7 @@ class SearchOutcome:
     history: list[list[int]]
     generations: int
     decisions: int  # decisions simulated, the failing one included
+    rate_history: list[list] | None = None  # [evaluations, new rate] at each change (an adapted rate only)
 
 
 # ---------------------------------------------------------------------------------------
@@ -274,7 +286,7 @@ def new_genome(search, slot, u, pos):
 
 
 @numba.njit(cache=True)
-def mutate_genome(search, slot, u, pos):
+def mutate_genome(search, slot, u, pos, n_changed, rate):
     """Mutate the genome in slot, a copy of the parent (module docstring); returns the next uniform's index.
 
     -1: single mode ran out of uniforms (the genome is then half mutated; the generation is left undone).
@@ -305,11 +317,11 @@ def mutate_genome(search, slot, u, pos):
             sigma,
         )
     if mutation.by_probability:
-        k = choose_by_probability(mutation.rate, u[pos : pos + m], picked)
+        k = choose_by_probability(rate, u[pos : pos + m], picked)
         pos += m
     else:
-        k = choose_genes(m, u[pos : pos + mutation.n_changed], search.scratch.chosen, picked)
-        pos += mutation.n_changed
+        k = choose_genes(m, u[pos : pos + n_changed], search.scratch.chosen, picked)
+        pos += n_changed
     for i in range(k):
         picked[i] = varying[picked[i]]
     change_genes(
@@ -415,7 +427,7 @@ def generation(phys, ctrl, search, es, run, u, su, start):
         for i in range(k):
             copy_genome(search.pool, parent, order[2 + i])
             search.sigmas[order[2 + i]] = search.sigmas[parent]
-            pos = mutate_genome(search, order[2 + i], u, pos)
+            pos = mutate_genome(search, order[2 + i], u, pos, st.n_changed, st.rate)
             if pos < 0:
                 st.starved = 1
                 return
@@ -441,7 +453,7 @@ def generation(phys, ctrl, search, es, run, u, su, start):
         elif not premutated:  # (premutated: mutated above)
             copy_genome(search.pool, order[PARENT_SLOT], child)
             search.sigmas[child] = search.sigmas[order[PARENT_SLOT]]
-            st.u_pos = mutate_genome(search, child, u, st.u_pos)
+            st.u_pos = mutate_genome(search, child, u, st.u_pos, st.n_changed, st.rate)
         decode_slot(search, child)
         if es.skip and not first and same_network(search.nets, child, order[PARENT_SLOT]):
             fit = st.parent_fitness
@@ -464,6 +476,7 @@ def generation(phys, ctrl, search, es, run, u, su, start):
         if fit >= es.goal or st.counted >= es.max_evals:
             break
     st.generations += 1
+    success = not first and batch_fitness > st.parent_fitness
     if batch_fitness >= st.parent_fitness:  # ties go to the offspring
         if batch_fitness != st.parent_fitness:
             history[st.n_history, 0] = st.counted
@@ -473,13 +486,27 @@ def generation(phys, ctrl, search, es, run, u, su, start):
         order[2 + batch_index] = order[PARENT_SLOT]
         order[PARENT_SLOT] = winner
         st.parent_fitness = batch_fitness
+    mutation = search.mutation
+    if mutation.rate_window > 0 and not first:  # the 1/5 success rule (cgpann.mutation)
+        st.successes += success
+        st.window += 1
+        if st.window == mutation.rate_window:
+            rate = one_fifth_rule(st.rate, st.successes, st.window, mutation.rate_min)
+            st.successes = 0
+            st.window = 0
+            if rate != st.rate:
+                st.rate = rate
+                st.n_changed = min(max(1, int(round(rate * mutation.n_varying))), mutation.n_varying)
+                run.rates[st.n_rates, 0] = st.counted
+                run.rates[st.n_rates, 1] = rate
+                st.n_rates += 1
 
 
 def _run_chunk(phys, ctrl, search, es, run, u, su, start, stop_counted, stop_decisions):
     """Generations until the run ends, a stop count is reached, or a buffer could run dry in the next one."""
     st = run.state[0]
     new_uniforms = search.varying.shape[0]
-    mutation_uniforms = 2 * search.varying.shape[0] if search.mutation.by_probability else 2 * search.mutation.n_changed
+    mutation_uniforms = 2 * search.varying.shape[0] if search.mutation.by_probability else 2 * st.n_changed
     if search.mutation.single:  # unbounded: a generation that runs dry is left undone (starved)
         mutation_uniforms = 4
     mutation_uniforms += search.mutation.adaptive
@@ -491,7 +518,7 @@ def _run_chunk(phys, ctrl, search, es, run, u, su, start, stop_counted, stop_dec
         need = k * (new_uniforms if first or es.fresh else mutation_uniforms)
         if st.u_pos + need > u.shape[0] or (es.per_eval and st.s_pos + 3 * k > su.shape[0]):
             break
-        if st.n_history >= run.history.shape[0]:
+        if st.n_history >= run.history.shape[0] or st.n_rates >= run.rates.shape[0]:
             break
         generation(phys, ctrl, search, es, run, u, su, start)
         if st.starved:
@@ -638,6 +665,9 @@ def run_search(
         mut.sigma,
         mut.adaptive,
         sigma_tau(spec),
+        int(mut.window),
+        rate_floor(len(varying)),
+        len(varying),
     )
     scratch = Scratch(
         chooser_scratch(len(varying)),
@@ -665,6 +695,8 @@ def run_search(
     state = np.zeros(1, RUN_STATE).view(np.recarray)  # a record array: fields by name in Python as in numba
     st = state[0]
     st["best"] = st["parent_fitness"] = -1
+    st["rate"], st["n_changed"] = float(mut.rate), genotypes.n_changed()
+    rate_rows: list[list] = []
     order = np.arange(slots, dtype=np.int64)
     history_rows: list[list[int]] = []
     s0 = np.zeros(6) if per_eval else np.array(start, dtype=np.float64)
@@ -677,7 +709,8 @@ def run_search(
     ctrl = sim.task.control()
     while st["counted"] < max_evals and st["best"] < goal:
         history = np.zeros((chunk_evals + 1, 2), np.int64)
-        st["n_history"] = 0
+        rates = np.zeros((chunk_evals + 1, 2))
+        st["n_history"] = st["n_rates"] = 0
         phys = sim.physics()  # again before each chunk (the MuJoCo backend re-checks its callback)
         t0, evals0, decisions0 = time.perf_counter(), int(st["counted"]), int(st["decisions"])
         (run_chunk if kernels.cached(phys) else run_chunk_uncached)(
@@ -685,7 +718,7 @@ def run_search(
             ctrl,
             search,
             es,
-            RunArrays(state, order, history),
+            RunArrays(state, order, history, rates),
             uniforms.u,
             starts.u,
             s0,
@@ -694,6 +727,7 @@ def run_search(
         )
         dt = time.perf_counter() - t0
         history_rows += [[int(c), int(f)] for c, f in history[: st["n_history"]]]
+        rate_rows += [[int(c), float(r)] for c, r in rates[: st["n_rates"]]]
         if dt > 0:  # aim the next chunk at CHUNK_SECONDS of work
             scale = CHUNK_SECONDS / dt
             chunk_evals = int(min(max((int(st["counted"]) - evals0) * scale, 16), 1_000_000))
@@ -722,4 +756,5 @@ def run_search(
         history_rows,
         int(st["generations"]),
         int(st["decisions"]),
+        rate_rows if mut.window else None,
     )

@@ -30,6 +30,14 @@ an offspring first draws S' = S exp(tau z0), tau = 1/sqrt(n), n the number of we
 strategies: a comprehensive introduction", Natural Computing 1, Sec. 4.1), bounded to
 [SIGMA_MIN, SIGMA_MAX], and mutates its weights with S'. The offspring carries S'.
 
+Adaptive mutation rate (``rate_adaptation="one-fifth"``, the paper's future work): Rechenberg's
+1/5 success rule (Rechenberg 1973; the constant 0.817 and the rule as in Beyer and Schwefel
+2002, Sec. 4.1) on the (1+4)-ES. A generation is a success when its best offspring is strictly
+fitter than the parent. After every ``window`` generations (the first, initial one not
+counted) the rate is divided by 0.817 if more than 1/5 of them succeeded, multiplied by 0.817
+if fewer, kept at exactly 1/5, and bounded to [1/length, 1]; the ES applies it
+(:class:`cgpann.es.OnePlusLambda` ``rate_window``, and the compiled loop). It takes no uniforms.
+
 Random numbers: with a self-adapted sigma one uniform first, for z0. Count mode takes
 n uniforms to choose the genes (Floyd's algorithm), probability mode one per gene
 (chosen if < R); then one uniform per chosen gene, ascending, picks its new value (for
@@ -66,6 +74,8 @@ from cgpann.genome import (
 
 MODES = ("count", "probability", "single")
 SIGMA_ADAPTATIONS = ("none", "lognormal")
+RATE_ADAPTATIONS = ("none", "one-fifth")
+ONE_FIFTH_FACTOR = 0.817  # Schwefel's constant for the 1/5 success rule (Beyer and Schwefel 2002, Sec. 4.1)
 SIGMA_MIN, SIGMA_MAX = 1e-3, 2.0  # bounds of a self-adapted sigma (2: the width of the weight range)
 SIGMA_KEY = "weight_sigma"  # where a genotype carries its self-adapted sigma (Genome.meta) in the reference ES
 
@@ -78,6 +88,8 @@ class Mutation:
     mode: str = "count"
     weight_sigma: float | None = None  # None: a mutated weight is drawn afresh, uniform in [-1, 1)
     sigma_adaptation: str = "none"  # or "lognormal": sigma self-adapted per genotype
+    rate_adaptation: str = "none"  # or "one-fifth": the rate adapted by the 1/5 success rule
+    rate_window: int = 10  # generations per 1/5-rule step
 
     def __post_init__(self) -> None:
         if not (0.0 < float(self.rate) <= 1.0):
@@ -85,11 +97,30 @@ class Mutation:
         if self.mode not in MODES:
             raise GenomeError(f"mutation mode must be one of {MODES}; got {self.mode!r}")
         if self.weight_sigma is not None and not (SIGMA_MIN <= float(self.weight_sigma) <= SIGMA_MAX):
-            raise GenomeError(f"weight sigma (--weight-sigma) must be in [{SIGMA_MIN}, {SIGMA_MAX}]; got {self.weight_sigma!r}")
+            raise GenomeError(
+                f"weight sigma (--weight-sigma) must be in [{SIGMA_MIN}, {SIGMA_MAX}]; got {self.weight_sigma!r}"
+            )
         if self.sigma_adaptation not in SIGMA_ADAPTATIONS:
-            raise GenomeError(f"sigma adaptation (--sigma-adaptation) must be one of {SIGMA_ADAPTATIONS}; got {self.sigma_adaptation!r}")
+            raise GenomeError(
+                f"sigma adaptation (--sigma-adaptation) must be one of {SIGMA_ADAPTATIONS}; got {self.sigma_adaptation!r}"
+            )
         if self.sigma_adaptation != "none" and self.weight_sigma is None:
             raise GenomeError("sigma adaptation needs a weight sigma (its starting value)")
+        if self.rate_adaptation not in RATE_ADAPTATIONS:
+            raise GenomeError(
+                f"rate adaptation (--rate-adaptation) must be one of {RATE_ADAPTATIONS}; got {self.rate_adaptation!r}"
+            )
+        if isinstance(self.rate_window, bool) or not isinstance(self.rate_window, int) or self.rate_window < 1:
+            raise GenomeError(f"rate window (--rate-window) must be an integer >= 1; got {self.rate_window!r}")
+        if self.rate_adaptation != "none" and self.mode == "single":
+            raise GenomeError(
+                "rate adaptation (--rate-adaptation) needs count or probability mode: single mode has no rate"
+            )
+
+    @property
+    def window(self) -> int:
+        """Generations per 1/5-rule step; 0 when the rate is fixed."""
+        return self.rate_window if self.rate_adaptation == "one-fifth" else 0
 
     @property
     def sigma(self) -> float:
@@ -493,3 +524,22 @@ def single_mutation(conn, weights, switches, functions, outputs, table, varying,
         if changed and mask[g]:
             return pos
     return -1
+
+
+@numba.njit(cache=True)
+def one_fifth_rule(rate, successes, window, rate_min):
+    """Rechenberg's 1/5 success rule on the mutation rate: the rate after a window of generations.
+
+    Success share above 1/5: rate / ONE_FIFTH_FACTOR; below: rate * ONE_FIFTH_FACTOR; exactly 1/5:
+    unchanged; bounded to [rate_min, 1].
+    """
+    if 5 * successes > window:
+        rate = rate / ONE_FIFTH_FACTOR
+    elif 5 * successes < window:
+        rate = rate * ONE_FIFTH_FACTOR
+    return min(1.0, max(rate_min, rate))
+
+
+def rate_floor(length: int) -> float:
+    """The lowest adapted mutation rate: one gene of the genome's length."""
+    return 1.0 / length

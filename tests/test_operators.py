@@ -1,4 +1,4 @@
-"""Issue 26's mutation operators: single active mutation and weight perturbation (fixed and self-adapted sigma).
+"""Issue 26's mutation operators: single active mutation, weight perturbation (fixed and self-adapted sigma), 1/5 rule.
 
 Each operator against a hand-worked genotype, the compiled loop equal to the reference ES for
 each option, and bad values rejected with a message naming the option.
@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from cgpann import loop
+from cgpann.es import OnePlusLambda
 from cgpann.experiment import RunConfig, run_evolution, run_evolution_reference
 from cgpann.genome import Genome, GenomeError, GenomeSpec, gene_table
 from cgpann.methods import MethodOptionError, make_config
@@ -23,7 +24,9 @@ from cgpann.mutation import (
     adapt_sigma,
     mutate_genes,
     normal_quantile,
+    one_fifth_rule,
     perturb_weight,
+    rate_floor,
     sigma_tau,
     single_mutation,
 )
@@ -208,6 +211,10 @@ CONFIGS = {
         weight_sigma=0.5,
         sigma_adaptation="lognormal",
     ),
+    "1/5 rule, count": RunConfig(**SMALL, rate_adaptation="one-fifth"),
+    "1/5 rule, probability, window 3, sigma 0.3": RunConfig(
+        **SMALL, rate_adaptation="one-fifth", rate_window=3, mutation_mode="probability", weight_sigma=0.3
+    ),
     "single, random start per evaluation": RunConfig(
         **{**SMALL, "task": make_task(goal=200, init="random", init_draw="evaluation")}, mutation_mode="single"
     ),
@@ -273,7 +280,7 @@ def test_the_skip_fires_with_perturbed_weights():
 
 def test_chunking_and_a_dry_buffer_do_not_change_the_run(monkeypatch):
     """Tiny buffers: single-mode generations run the buffer dry, are left undone and redone after a refill."""
-    cfgs = CONFIGS["single"], CONFIGS["self-adapted sigma"]
+    cfgs = CONFIGS["single"], CONFIGS["self-adapted sigma"], CONFIGS["1/5 rule, probability, window 3, sigma 0.3"]
     whole = [run_evolution(c, 4) for c in cfgs]
     monkeypatch.setattr(loop, "BUFFER", 1)
     monkeypatch.setattr(loop, "CHUNK_SECONDS", 1e-6)
@@ -300,6 +307,14 @@ def test_default_options_are_todays_and_not_written():
         ({"sigma_adaptation": "lognormal"}, r"--sigma-adaptation.*needs weight_sigma \(--weight-sigma\)"),
         ({"mutation_mode": "singel"}, r"mutation mode must be one of \('count', 'probability', 'single'\)"),
         ({"mutation_mode": "single", "method": "random-search"}, r"--mutation-mode\) 'single' is for the cgpann"),
+        ({"rate_adaptation": "1/5"}, r"rate adaptation \(--rate-adaptation\) must be one of \('none', 'one-fifth'\)"),
+        ({"rate_adaptation": "one-fifth", "rate_window": 0}, r"rate window \(--rate-window\) must be an integer >= 1"),
+        ({"rate_window": 5}, r"rate_window \(--rate-window\) is for an adapted rate"),
+        (
+            {"rate_adaptation": "one-fifth", "mutation_mode": "single"},
+            r"--rate-adaptation\) needs count or probability",
+        ),
+        ({"rate_adaptation": "one-fifth", "method": "random-search"}, r"--rate-adaptation\) is for the cgpann method"),
     ],
 )
 def test_bad_values_are_named(kw, message):
@@ -312,3 +327,37 @@ def test_the_options_are_the_cgpann_methods():
     assert cfg.mutation() == Mutation(0.1, "count", 0.2, "lognormal")
     with pytest.raises(MethodOptionError, match="--weight-sigma does not apply to --method cma-es"):
         make_config("cma-es", task=make_task(), weight_sigma=0.2)
+
+
+def test_one_fifth_rule_by_hand():
+    c = 0.817
+    assert one_fifth_rule(0.1, 3, 10, 0.01) == pytest.approx(0.1 / c)  # 3/10 > 1/5: larger
+    assert one_fifth_rule(0.1, 1, 10, 0.01) == pytest.approx(0.1 * c)  # 1/10 < 1/5: smaller
+    assert one_fifth_rule(0.1, 2, 10, 0.01) == 0.1  # exactly 1/5: kept
+    assert one_fifth_rule(0.9, 10, 10, 0.01) == 1.0 and one_fifth_rule(0.011, 0, 10, 0.01) == 0.01  # bounded
+    assert rate_floor(476) == 1 / 476
+
+
+def test_the_es_adapts_its_rate_by_hand():
+    """Window 2: the initial generation is not counted; (improved, tie) -> 1/2 > 1/5; (worse, tie) -> 0 < 1/5."""
+    spec = GenomeSpec(rows=1, cols=2, arity=2, outputs=1)
+    es = OnePlusLambda(
+        lambda r: Genome.random(spec, r), Mutation(0.1), np.random.default_rng(0), rate_window=2, rate_min=0.01
+    )
+    fits = [[1, 3, 2, 0, 0], [5, 0, 0, 0], [5, 5, 1, 0], [4, 0, 0, 0], [5, 0, 0, 0]]
+    for f in fits:
+        es.ask()
+        es.tell(f)
+    assert es.rate_history == [[13, pytest.approx(0.1 / 0.817)], [21, pytest.approx(0.1)]]
+    assert es.mutate.rate == pytest.approx(0.1) and es.parent_fitness == 5
+    es.ask()
+    es.tell([6, 0, 0, 0])  # one generation of the next window: no change yet
+    assert len(es.rate_history) == 2
+
+
+def test_rate_history_is_written_only_when_the_rate_adapts():
+    a = run_evolution(CONFIGS["1/5 rule, count"], 0)
+    assert a.rate_history and "rate_history" in a.as_dict()
+    assert all(0 < r <= 1 for _, r in a.rate_history)
+    assert [e for e, _ in a.rate_history] == sorted(e for e, _ in a.rate_history)
+    assert "rate_history" not in run_evolution(RunConfig(**SMALL), 0).as_dict()

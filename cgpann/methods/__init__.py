@@ -49,7 +49,12 @@ class Method:
 
 
 CGP_OPTIONS = ("rows", "cols", "arity", "outputs", "levels_back", "functions")
-OPERATOR_OPTIONS = ("weight_sigma", "sigma_adaptation")  # issue 26's mutation operators (cgpann.mutation)
+OPERATOR_OPTIONS = (
+    "weight_sigma",
+    "sigma_adaptation",
+    "rate_adaptation",
+    "rate_window",
+)  # issue 26's mutation operators (cgpann.mutation)
 METHODS: dict[str, Method] = {
     m.name: m
     for m in (
