@@ -12,7 +12,9 @@ parent's (neutral drift: ties go to the offspring). Among equally fit candidates
 last one asked wins, so the newest genotype is always preferred on ties. With
 ``rate_window`` > 0 the mutation (a :class:`cgpann.mutation.Mutation`) adapts its rate by
 the 1/5 success rule every ``rate_window`` generations (:mod:`cgpann.mutation`);
-``rate_history`` lists [evaluations, new rate] at each change.
+``rate_history`` lists [evaluations, new rate] at each change. With ``grow_after`` > 0 the
+mutation's ``cols_used`` grows by one after that many generations without improvement, up to
+``cols_max`` (adaptive network size); ``cols_history`` lists [evaluations, columns] at each growth.
 
 :class:`RandomSearch`: every ``ask`` returns one fresh random genotype; its "parent"
 is the best genotype so far (ties: the newest), so progress reads the same way.
@@ -48,6 +50,8 @@ class OnePlusLambda:
         initial: int = 5,
         rate_window: int = 0,
         rate_min: float = 0.0,
+        grow_after: int = 0,
+        cols_max: int = 0,
     ) -> None:
         if offspring < 1 or initial < 1:
             raise ValueError(f"offspring and initial must be >= 1; got {offspring}, {initial}")
@@ -60,6 +64,8 @@ class OnePlusLambda:
         self.rate_window, self.rate_min = rate_window, rate_min
         self.evaluations = self._successes = self._window = 0
         self.rate_history: list[list] = []
+        self.grow_after, self.cols_max, self._stall = grow_after, cols_max, 0
+        self.cols_history: list[list] = []
 
     def ask(self) -> list:
         """The next genotypes to evaluate."""
@@ -84,7 +90,18 @@ class OnePlusLambda:
         self.evaluations += len(f)
         if self.rate_window and not first:
             self._adapt_rate(bool(f[best] > before))
+        if self.grow_after and not first:
+            self._grow(bool(f[best] > before))
         return changed
+
+    def _grow(self, success: bool) -> None:
+        """Adaptive network size: after grow_after generations without improvement, one more column."""
+        self._stall = 0 if success else self._stall + 1
+        if self._stall == self.grow_after:
+            self._stall = 0
+            if self.mutate.cols_used < self.cols_max:
+                self.mutate = dataclasses.replace(self.mutate, cols_used=self.mutate.cols_used + 1)
+                self.cols_history.append([self.evaluations, self.mutate.cols_used])
 
     def _adapt_rate(self, success: bool) -> None:
         """Count a generation for the 1/5 success rule; at a window's end, change the mutation's rate."""

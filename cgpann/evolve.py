@@ -120,6 +120,13 @@ def build_parser() -> argparse.ArgumentParser:
         choices=RATE_ADAPTATIONS,
     )
     opt("--rate-window", "generations per 1/5-rule step", type=positive_int)
+    opt(
+        "--cols-start",
+        "adaptive network size: outputs point only into the first C columns at first, one more column after "
+        "--grow-after generations without improvement (our rule); its growth is in each run's cols_history",
+        type=positive_int,
+    )
+    opt("--grow-after", "generations without improvement before the network may use one more column", type=positive_int)
     opt("--no-skip", "simulate offspring whose active network equals the parent's", action="store_const", const=True)
     opt(
         "--hidden",
@@ -229,6 +236,7 @@ def method_text(config) -> str:
             + (f", weight sigma {d['weight_sigma']}" if "weight_sigma" in d else "")
             + (f" ({d['sigma_adaptation']})" if "sigma_adaptation" in d else "")
             + (f", rate {d['rate_adaptation']}" if "rate_adaptation" in d else "")
+            + (f", columns from {d['cols_start']}" if "cols_start" in d else "")
         )
     skip = {"task", "backend", "integrator", "max_evals", "method"}
     return ", ".join(f"{k} {v}" for k, v in d.items() if k not in skip)

@@ -32,7 +32,7 @@ from cgpann.es import OnePlusLambda, RandomSearch
 from cgpann.functions import FUNCTION_NAMES
 from cgpann.genome import Genome, GenomeSpec
 from cgpann.loop import Genotypes, run_search
-from cgpann.mutation import Mutation, rate_floor
+from cgpann.mutation import Mutation, random_limited, rate_floor
 from cgpann.physics import Backend, make_backend
 from cgpann.provenance import versions
 from cgpann.starts import fixed_start, random_start
@@ -71,7 +71,16 @@ class RunConfig:
     sigma_adaptation: str = "none"  # "lognormal": sigma self-adapted per genotype, starting at weight_sigma
     rate_adaptation: str = "none"  # "one-fifth": the mutation rate adapted by the 1/5 success rule
     rate_window: int = 10  # generations per 1/5-rule step
-    OPERATOR_DEFAULTS = {"weight_sigma": None, "sigma_adaptation": "none", "rate_adaptation": "none", "rate_window": 10}
+    cols_start: int | None = None  # adaptive network size: output genes point into the first cols_start columns
+    grow_after: int = 100  # ... and one more column after this many generations without improvement
+    OPERATOR_DEFAULTS = {
+        "weight_sigma": None,
+        "sigma_adaptation": "none",
+        "rate_adaptation": "none",
+        "rate_window": 10,
+        "cols_start": None,
+        "grow_after": 100,
+    }
 
     def _check_operators(self) -> None:
         """The operator options' own errors, naming the option."""
@@ -88,6 +97,22 @@ class RunConfig:
             raise ValueError(
                 "rate_window (--rate-window) is for an adapted rate: give rate_adaptation (--rate-adaptation)"
             )
+        if self.cols_start is not None and (
+            isinstance(self.cols_start, bool)
+            or not isinstance(self.cols_start, int)
+            or not 1 <= self.cols_start <= self.cols
+        ):
+            raise ValueError(
+                f"cols_start (--cols-start) must be an integer in [1, cols={self.cols}]; got {self.cols_start!r}"
+            )
+        if isinstance(self.grow_after, bool) or not isinstance(self.grow_after, int) or self.grow_after < 1:
+            raise ValueError(f"grow_after (--grow-after) must be an integer >= 1; got {self.grow_after!r}")
+        if self.grow_after != 100 and self.cols_start is None:
+            raise ValueError(
+                "grow_after (--grow-after) is for an adaptive network size: give cols_start (--cols-start)"
+            )
+        if self.cols_start is not None and self.method != "cgpann":
+            raise ValueError("cols_start (--cols-start) is for the cgpann method")
         if self.rate_adaptation != "none" and self.method != "cgpann":
             raise ValueError("rate_adaptation (--rate-adaptation) is for the cgpann method")
 
@@ -142,6 +167,7 @@ class RunConfig:
             self.sigma_adaptation,
             self.rate_adaptation,
             self.rate_window,
+            self.cols_start,
         )
 
     def as_dict(self) -> dict:
@@ -195,13 +221,15 @@ class RunResult:
     champion: Genome | None = None
     decisions: int | None = None  # decisions simulated, the failing one included (None: not counted, older runs)
     rate_history: list[list] | None = None  # [evaluations, new rate] at each change of an adapted rate (else None)
+    cols_history: list[list] | None = None  # [evaluations, columns] at each growth of an adaptive size (else None)
 
     def as_dict(self) -> dict:
         """The result without the champion genome, as JSON-ready values (rate_history only when the rate adapts)."""
         d = asdict(self)
         d.pop("champion")
-        if d["rate_history"] is None:
-            d.pop("rate_history")
+        for k in ("rate_history", "cols_history"):
+            if d[k] is None:
+                d.pop(k)
         return d
 
 
@@ -356,6 +384,8 @@ def run_evolution(
     if random_search and draw != "compiled":
         raise ValueError("random search draws every genotype afresh: only draw='compiled' runs in the compiled loop")
     population = None
+    if draw == "python-loop" and config.cols_start is not None:
+        raise ValueError("an adaptive network size (cols_start) draws its genotypes itself: only draw='compiled'")
     if draw == "python-loop":  # drawn first, as OnePlusLambda's first ask draws them
         population = [Genome.random_python_loop(config.spec(), rng) for _ in range(config.initial)]
     out = run_search(
@@ -373,6 +403,7 @@ def run_evolution(
         seed=seed,
         progress=progress,
         population=population,
+        grow_after=config.grow_after if config.cols_start is not None else 0,
     )
     return finish_run(
         config,
@@ -388,6 +419,7 @@ def run_evolution(
         t0,
         out.decisions,
         rate_history=out.rate_history,
+        cols_history=out.cols_history,
     )
 
 
@@ -407,7 +439,12 @@ def run_evolution_reference(config: RunConfig, seed: int, draw: str = "compiled"
     draw_genome = Genome.random if draw == "compiled" else Genome.random_python_loop
 
     def random_genome(r: np.random.Generator) -> Genome:
+        if config.cols_start is not None:
+            return random_limited(spec, r, config.cols_start)
         return draw_genome(spec, r)
+
+    if config.cols_start is not None and draw != "compiled":
+        raise ValueError("an adaptive network size (cols_start) draws its genotypes itself: only draw='compiled'")
 
     if config.method == "random-search":
         optimizer = RandomSearch(random_genome, rng)
@@ -421,6 +458,8 @@ def run_evolution_reference(config: RunConfig, seed: int, draw: str = "compiled"
             config.initial,
             rate_window=mutation.window,
             rate_min=rate_floor(spec.length),
+            grow_after=config.grow_after if config.cols_start is not None else 0,
+            cols_max=config.cols,
         )
     skip = config.skip_identical and not per_eval and config.method == "cgpann"
     counting = CountingBackend(sim)
@@ -441,6 +480,7 @@ def run_evolution_reference(config: RunConfig, seed: int, draw: str = "compiled"
         t0,
         counting.decisions,
         rate_history=optimizer.rate_history if config.mutation().window else None,
+        cols_history=optimizer.cols_history if config.cols_start is not None else None,
     )
 
 
@@ -459,6 +499,7 @@ def finish_run(
     decisions: int | None = None,
     meta: dict | None = None,
     rate_history: list[list] | None = None,
+    cols_history: list[list] | None = None,
 ) -> RunResult:
     """The RunResult of a finished run of any method; the champion's meta becomes ``meta`` plus champion_meta."""
     champion.meta = {**(meta or {}), **champion_meta(sim, config, start, seed, best, counted, performed)}
@@ -475,6 +516,7 @@ def finish_run(
         champion=champion,
         decisions=None if decisions is None else int(decisions),
         rate_history=rate_history,
+        cols_history=cols_history,
     )
 
 

@@ -53,7 +53,7 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
-from cgpann.genome import Genome, GenomeSpec, decode, draw_genes, gene_table
+from cgpann.genome import GENE_CHOICES, Genome, GenomeSpec, decode, draw_genes, gene_table
 from cgpann.mutation import (
     Mutation,
     active_genes,
@@ -62,6 +62,7 @@ from cgpann.mutation import (
     choose_by_probability,
     choose_genes,
     chooser_scratch,
+    limited_table,
     one_fifth_rule,
     rate_floor,
     sigma_tau,
@@ -94,6 +95,9 @@ RUN_STATE = np.dtype(
         ("successes", np.int64),  # 1/5 rule: generations of the current window whose parent improved
         ("window", np.int64),  # 1/5 rule: generations counted in the current window
         ("n_rates", np.int64),  # rate-history rows written in this chunk
+        ("cols_used", np.int64),  # adaptive network size: columns the output genes may point into
+        ("stall", np.int64),  # generations since the parent last improved (strictly)
+        ("n_sizes", np.int64),  # column-growth rows written in this chunk
     ],
     align=True,
 )
@@ -144,6 +148,10 @@ class MutationParams(NamedTuple):
     rate_window: int  # 1/5 success rule every rate_window generations (0: the rate is fixed)
     rate_min: float  # its lower bound
     n_varying: int  # genes that vary (count mode: n_changed = max(1, round(rate * n_varying)), at most all)
+    grow_after: int  # adaptive network size: one more column after this many generations without improvement (0: off)
+    cols_max: int  # the grid's columns
+    rows: int  # the grid's rows
+    out_first: int  # the first output gene
 
 
 class Scratch(NamedTuple):
@@ -192,6 +200,7 @@ class RunArrays(NamedTuple):
     order: np.ndarray
     history: np.ndarray  # (rows, 2) int64: [evaluations, parent fitness]
     rates: np.ndarray  # (rows, 2) float64: [evaluations, new mutation rate] at each change of an adapted rate
+    sizes: np.ndarray  # (rows, 2) int64: [evaluations, columns] at each growth of the network size
 
 
 @dataclass(frozen=True)
@@ -227,6 +236,7 @@ class SearchOutcome:
     generations: int
     decisions: int  # decisions simulated, the failing one included
     rate_history: list[list] | None = None  # [evaluations, new rate] at each change (an adapted rate only)
+    cols_history: list[list] | None = None  # [evaluations, columns] at each growth (adaptive size only)
 
 
 # ---------------------------------------------------------------------------------------
@@ -500,6 +510,18 @@ def generation(phys, ctrl, search, es, run, u, su, start):
                 run.rates[st.n_rates, 0] = st.counted
                 run.rates[st.n_rates, 1] = rate
                 st.n_rates += 1
+    if mutation.grow_after > 0 and not first:  # adaptive network size (cgpann.mutation)
+        st.stall = 0 if success else st.stall + 1
+        if st.stall == mutation.grow_after:
+            st.stall = 0
+            if st.cols_used < mutation.cols_max:
+                st.cols_used += 1
+                choices = search.n_inputs + mutation.rows * st.cols_used
+                for g in range(mutation.out_first, search.table.shape[0]):
+                    search.table[g, GENE_CHOICES] = choices
+                run.sizes[st.n_sizes, 0] = st.counted
+                run.sizes[st.n_sizes, 1] = st.cols_used
+                st.n_sizes += 1
 
 
 def _run_chunk(phys, ctrl, search, es, run, u, su, start, stop_counted, stop_decisions):
@@ -518,7 +540,7 @@ def _run_chunk(phys, ctrl, search, es, run, u, su, start, stop_counted, stop_dec
         need = k * (new_uniforms if first or es.fresh else mutation_uniforms)
         if st.u_pos + need > u.shape[0] or (es.per_eval and st.s_pos + 3 * k > su.shape[0]):
             break
-        if st.n_history >= run.history.shape[0] or st.n_rates >= run.rates.shape[0]:
+        if st.n_history >= run.history.shape[0] or st.n_rates >= run.rates.shape[0] or st.n_sizes >= run.sizes.shape[0]:
             break
         generation(phys, ctrl, search, es, run, u, su, start)
         if st.starved:
@@ -606,6 +628,7 @@ def run_search(
     seed: int = 0,
     progress: ProgressFn | None = None,
     population: Sequence[Genome] | None = None,
+    grow_after: int = 0,
 ) -> SearchOutcome:
     """One whole run in compiled code: (1 + offspring)-ES, or random search; module docstring for the rules.
 
@@ -613,8 +636,11 @@ def run_search(
     evaluation draws its own start from ``start_rng``. ``skip_identical`` is honoured only
     with a fixed start and the ES. ``population``: the first generation's genotypes
     (``initial`` of them; 1 for random search), e.g. drawn by ``Genome.random_python_loop``,
-    instead of drawn from ``rng``; later draws come from rng.
+    instead of drawn from ``rng``; later draws come from rng. ``grow_after`` > 0 (with the mutation's
+    ``cols_used``): adaptive network size (:mod:`cgpann.mutation`).
     """
+    if grow_after and genotypes.mutation.cols_used is None:
+        raise ValueError("an adaptive network size (grow_after) needs the mutation's cols_used (its start)")
     spec = genotypes.spec
     if random_search:
         offspring = initial = 1
@@ -668,6 +694,10 @@ def run_search(
         int(mut.window),
         rate_floor(len(varying)),
         len(varying),
+        int(grow_after),
+        spec.cols,
+        spec.rows,
+        spec.n_nodes * spec.genes_per_node,
     )
     scratch = Scratch(
         chooser_scratch(len(varying)),
@@ -684,7 +714,7 @@ def run_search(
         template,
         given,
         varying,
-        gene_table(spec),
+        gene_table(spec).copy() if mut.cols_used is None else limited_table(spec, mut.cols_used),  # written as it grows
         spec.n_inputs,
         spec.function_ids,
         mutation,
@@ -696,7 +726,9 @@ def run_search(
     st = state[0]
     st["best"] = st["parent_fitness"] = -1
     st["rate"], st["n_changed"] = float(mut.rate), genotypes.n_changed()
+    st["cols_used"] = spec.cols if mut.cols_used is None else mut.cols_used
     rate_rows: list[list] = []
+    size_rows: list[list] = []
     order = np.arange(slots, dtype=np.int64)
     history_rows: list[list[int]] = []
     s0 = np.zeros(6) if per_eval else np.array(start, dtype=np.float64)
@@ -710,7 +742,8 @@ def run_search(
     while st["counted"] < max_evals and st["best"] < goal:
         history = np.zeros((chunk_evals + 1, 2), np.int64)
         rates = np.zeros((chunk_evals + 1, 2))
-        st["n_history"] = st["n_rates"] = 0
+        sizes = np.zeros((chunk_evals + 1, 2), np.int64)
+        st["n_history"] = st["n_rates"] = st["n_sizes"] = 0
         phys = sim.physics()  # again before each chunk (the MuJoCo backend re-checks its callback)
         t0, evals0, decisions0 = time.perf_counter(), int(st["counted"]), int(st["decisions"])
         (run_chunk if kernels.cached(phys) else run_chunk_uncached)(
@@ -718,7 +751,7 @@ def run_search(
             ctrl,
             search,
             es,
-            RunArrays(state, order, history, rates),
+            RunArrays(state, order, history, rates, sizes),
             uniforms.u,
             starts.u,
             s0,
@@ -728,6 +761,7 @@ def run_search(
         dt = time.perf_counter() - t0
         history_rows += [[int(c), int(f)] for c, f in history[: st["n_history"]]]
         rate_rows += [[int(c), float(r)] for c, r in rates[: st["n_rates"]]]
+        size_rows += [[int(c), int(n)] for c, n in sizes[: st["n_sizes"]]]
         if dt > 0:  # aim the next chunk at CHUNK_SECONDS of work
             scale = CHUNK_SECONDS / dt
             chunk_evals = int(min(max((int(st["counted"]) - evals0) * scale, 16), 1_000_000))
@@ -757,4 +791,5 @@ def run_search(
         int(st["generations"]),
         int(st["decisions"]),
         rate_rows if mut.window else None,
+        size_rows if grow_after else None,
     )

@@ -38,6 +38,15 @@ counted) the rate is divided by 0.817 if more than 1/5 of them succeeded, multip
 if fewer, kept at exactly 1/5, and bounded to [1/length, 1]; the ES applies it
 (:class:`cgpann.es.OnePlusLambda` ``rate_window``, and the compiled loop). It takes no uniforms.
 
+Adaptive network size (``cols_start`` C, ``grow_after`` K; the paper's future work): the
+genotype keeps its full grid, but output genes may point only at program inputs and nodes of
+the first C columns, so the network lies in those columns (levels-back applies as before);
+after K generations without a strict improvement of the parent, C grows by one column, up to
+the grid's, and the count starts again. The rule is ours: it follows NEAT's start-small-and-grow
+(complexification; Stanley and Miikkulainen 2002) with a stagnation trigger as in restart rules;
+we found no published rule for CGP column growth. ``cols_used`` is the limit an ES passes to
+its mutation (:func:`limited_table`).
+
 Random numbers: with a self-adapted sigma one uniform first, for z0. Count mode takes
 n uniforms to choose the genes (Floyd's algorithm), probability mode one per gene
 (chosen if < R); then one uniform per chosen gene, ascending, picks its new value (for
@@ -90,6 +99,7 @@ class Mutation:
     sigma_adaptation: str = "none"  # or "lognormal": sigma self-adapted per genotype
     rate_adaptation: str = "none"  # or "one-fifth": the rate adapted by the 1/5 success rule
     rate_window: int = 10  # generations per 1/5-rule step
+    cols_used: int | None = None  # output genes point only into the first cols_used columns (None: all)
 
     def __post_init__(self) -> None:
         if not (0.0 < float(self.rate) <= 1.0):
@@ -147,14 +157,15 @@ class Mutation:
         """A mutated copy of parent (the parent is left unchanged)."""
         child = parent.copy()
         child.meta = {}
+        table = gene_table(parent.spec) if self.cols_used is None else limited_table(parent.spec, self.cols_used)
         sigma = self.sigma
         if self.adaptive:
             sigma = adapt_sigma(float(parent.meta.get(SIGMA_KEY, sigma)), sigma_tau(parent.spec), rng.random())
             child.meta = {SIGMA_KEY: sigma}
         if self.mode == "single":
-            mutate_single(child, rng, sigma)
+            mutate_single(child, rng, sigma, table)
         else:
-            mutate_genes(child, self.choose(parent.spec.length, rng), rng, sigma)
+            mutate_genes(child, self.choose(parent.spec.length, rng), rng, sigma, table)
         return child
 
 
@@ -163,7 +174,26 @@ def sigma_tau(spec) -> float:
     return 1.0 / math.sqrt(spec.n_nodes * spec.arity)
 
 
-def mutate_genes(genome: Genome, genes: np.ndarray, rng: np.random.Generator, sigma: float = 0.0) -> None:
+def limited_table(spec, cols_used: int) -> np.ndarray:
+    """gene_table(spec) with the output genes' legal values cut to the inputs and the first cols_used columns."""
+    t = gene_table(spec).copy()
+    t[spec.n_nodes * spec.genes_per_node :, GENE_CHOICES] = spec.n_inputs + spec.rows * cols_used
+    return t
+
+
+def random_limited(spec, rng: np.random.Generator, cols_used: int) -> Genome:
+    """Genome.random with the output genes drawn among the inputs and the first cols_used columns' nodes."""
+    u = rng.random(spec.length)
+    g = Genome.from_uniforms(spec, u)
+    g.outputs = np.floor(u[spec.n_nodes * spec.genes_per_node :] * (spec.n_inputs + spec.rows * cols_used)).astype(
+        np.int64
+    )
+    return g
+
+
+def mutate_genes(
+    genome: Genome, genes: np.ndarray, rng: np.random.Generator, sigma: float = 0.0, table: np.ndarray | None = None
+) -> None:
     """Change the given gene indices of genome in place (see the module docstring; sigma 0: weights drawn afresh)."""
     s = genome.spec
     genes = np.asarray(genes, dtype=np.int64)
@@ -173,7 +203,7 @@ def mutate_genes(genome: Genome, genes: np.ndarray, rng: np.random.Generator, si
         genome.switches,
         genome.functions,
         genome.outputs,
-        gene_table(s),
+        gene_table(s) if table is None else table,
         genes,
         len(genes),
         rng.random(len(genes)),
@@ -182,10 +212,10 @@ def mutate_genes(genome: Genome, genes: np.ndarray, rng: np.random.Generator, si
     )
 
 
-def mutate_single(genome: Genome, rng: np.random.Generator, sigma: float = 0.0) -> int:
+def mutate_single(genome: Genome, rng: np.random.Generator, sigma: float = 0.0, table: np.ndarray | None = None) -> int:
     """Single active mutation of genome in place, drawing from rng one uniform at a time; returns the genes tried."""
     s = genome.spec
-    table = gene_table(s)
+    table = gene_table(s) if table is None else table
     mask = np.zeros(s.length, dtype=np.bool_)
     active_genes(
         genome.connections, genome.switches, genome.outputs, table, s.n_inputs, np.zeros(s.n_nodes, np.bool_), mask

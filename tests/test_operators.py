@@ -1,4 +1,4 @@
-"""Issue 26's mutation operators: single active mutation, weight perturbation (fixed and self-adapted sigma), 1/5 rule.
+"""Issue 26's operators: single active mutation, weight perturbation (fixed, self-adapted), 1/5 rule, growing size.
 
 Each operator against a hand-worked genotype, the compiled loop equal to the reference ES for
 each option, and bad values rejected with a message naming the option.
@@ -22,10 +22,12 @@ from cgpann.mutation import (
     Mutation,
     active_genes,
     adapt_sigma,
+    limited_table,
     mutate_genes,
     normal_quantile,
     one_fifth_rule,
     perturb_weight,
+    random_limited,
     rate_floor,
     sigma_tau,
     single_mutation,
@@ -215,6 +217,14 @@ CONFIGS = {
     "1/5 rule, probability, window 3, sigma 0.3": RunConfig(
         **SMALL, rate_adaptation="one-fifth", rate_window=3, mutation_mode="probability", weight_sigma=0.3
     ),
+    "growing size from 1 column": RunConfig(**SMALL, cols_start=1, grow_after=5),
+    "growing size, single, 4 outputs, levels-back 2": RunConfig(
+        **{**SMALL, "outputs": 4, "rows": 4, "cols": 6},
+        levels_back=2,
+        cols_start=2,
+        grow_after=3,
+        mutation_mode="single",
+    ),
     "single, random start per evaluation": RunConfig(
         **{**SMALL, "task": make_task(goal=200, init="random", init_draw="evaluation")}, mutation_mode="single"
     ),
@@ -315,6 +325,11 @@ def test_default_options_are_todays_and_not_written():
             r"--rate-adaptation\) needs count or probability",
         ),
         ({"rate_adaptation": "one-fifth", "method": "random-search"}, r"--rate-adaptation\) is for the cgpann method"),
+        ({"cols_start": 0}, r"cols_start \(--cols-start\) must be an integer in \[1, cols=15\]; got 0"),
+        ({"cols_start": 16}, r"cols_start \(--cols-start\) must be an integer in \[1, cols=15\]; got 16"),
+        ({"cols_start": 2, "grow_after": 0}, r"grow_after \(--grow-after\) must be an integer >= 1"),
+        ({"grow_after": 50}, r"grow_after \(--grow-after\) is for an adaptive network size"),
+        ({"cols_start": 2, "method": "random-search"}, r"cols_start \(--cols-start\) is for the cgpann method"),
     ],
 )
 def test_bad_values_are_named(kw, message):
@@ -361,3 +376,56 @@ def test_rate_history_is_written_only_when_the_rate_adapts():
     assert all(0 < r <= 1 for _, r in a.rate_history)
     assert [e for e, _ in a.rate_history] == sorted(e for e, _ in a.rate_history)
     assert "rate_history" not in run_evolution(RunConfig(**SMALL), 0).as_dict()
+
+
+def test_a_column_limit_cuts_the_output_genes_by_hand():
+    """1 row, limit 1 column: an output may point at the 6 inputs and node 0 (7 values), not node 1."""
+    g = tiny()
+    t = limited_table(g.spec, 1)
+    assert t[14, 4] == 7 and gene_table(g.spec)[14, 4] == 8 and (t[:14] == gene_table(g.spec)[:14]).all()
+    # output gene 14 at 6 (node 0), u = 0.99: among the 6 others, int(0.99 * 6) = 5 -> input 5;
+    # without the limit int(0.99 * 7) = 6 -> 7 (node 1)
+    mutate_genes(g, np.array([14]), Uniforms([0.99]), 0.0, t)
+    assert g.outputs.tolist() == [5]
+    g = tiny()
+    mutate_genes(g, np.array([14]), Uniforms([0.99]))
+    assert g.outputs.tolist() == [7]
+    spec = GenomeSpec(rows=3, cols=5, outputs=4)
+    for seed in range(20):
+        a = random_limited(spec, np.random.default_rng(seed), 2)
+        b = Genome.random(spec, np.random.default_rng(seed))
+        assert (a.outputs < spec.n_inputs + 3 * 2).all()
+        assert a.connections.tolist() == b.connections.tolist() and a.weights.tolist() == b.weights.tolist()
+        assert (a.active_nodes() < 3 * 2).all()  # nodes of the first 2 columns only
+
+
+def test_the_es_grows_its_network_by_hand():
+    """grow_after 2: two generations without strict improvement add a column; an improvement restarts the count."""
+    spec = GenomeSpec(rows=1, cols=3, arity=2, outputs=1)
+    es = OnePlusLambda(
+        lambda r: random_limited(spec, r, 1),
+        Mutation(0.1, cols_used=1),
+        np.random.default_rng(0),
+        grow_after=2,
+        cols_max=3,
+    )
+    fits = [[1, 3, 2, 0, 0], [3, 0, 0, 0], [4, 0, 0, 0], [4, 0, 0, 0], [1, 0, 0, 0], [0] * 4, [0] * 4, [0] * 4, [0] * 4]
+    for f in fits:
+        es.ask()
+        es.tell(f)
+    # evaluations after each generation: 5, 9, 13, 17, 21, 25, 29, 33, 37; stalls: 1, 0, 1, 2 -> grow at 21;
+    # then 1, 2 -> grow at 29 (3 columns, the grid's); then 1, 2 -> no more columns
+    assert es.cols_history == [[21, 2], [29, 3]] and es.mutate.cols_used == 3
+
+
+def test_a_growing_network_stays_in_its_columns():
+    cfg = CONFIGS["growing size from 1 column"]
+    for seed in (0, 3):
+        a = run_evolution(cfg, seed)
+        assert a.cols_history and "cols_history" in a.as_dict()
+        cols = [c for _, c in a.cols_history]
+        assert cols == list(range(2, 2 + len(cols))) and cols[-1] <= cfg.cols
+        assert (a.champion.active_nodes() < cfg.rows * cols[-1]).all()
+    assert "cols_history" not in run_evolution(RunConfig(**SMALL), 0).as_dict()
+    with pytest.raises(ValueError, match="only draw='compiled'"):
+        run_evolution(cfg, 0, draw="python-loop")

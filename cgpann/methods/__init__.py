@@ -54,6 +54,8 @@ OPERATOR_OPTIONS = (
     "sigma_adaptation",
     "rate_adaptation",
     "rate_window",
+    "cols_start",
+    "grow_after",
 )  # issue 26's mutation operators (cgpann.mutation)
 METHODS: dict[str, Method] = {
     m.name: m
