@@ -40,7 +40,7 @@ from cgpann.functions import FUNCTION_NAMES
 from cgpann.genome import GenomeError
 from cgpann.lock import FolderLock, LockHeld, describe_holder
 from cgpann.methods import METHODS, make_config, option_defaults
-from cgpann.mutation import MODES
+from cgpann.mutation import MODES, RATE_ADAPTATIONS, SIGMA_ADAPTATIONS, SIGMA_MAX, SIGMA_MIN
 from cgpann.physics import BACKENDS, PhysicsError, backend_for
 from cgpann.physics.model import ModelError
 from cgpann.presets import PRESETS, preset_options
@@ -107,9 +107,35 @@ def build_parser() -> argparse.ArgumentParser:
     opt("--mutation-rate", "mutation rate", type=rate)
     opt(
         "--mutation-mode",
-        "count: exactly round(rate x genome length) genes; probability: each gene with p = rate",
+        "count: exactly round(rate x genome length) genes; probability: each gene with p = rate; "
+        "single: genes one at a time until an active one changed (Goldman and Punch 2013; the rate is unused)",
         choices=MODES,
     )
+    opt(
+        "--weight-sigma",
+        f"a mutated weight becomes clip(w + N(0, S), -1, 1) instead of a fresh uniform draw; S in "
+        f"[{SIGMA_MIN}, {SIGMA_MAX}]",
+        type=positive_float,
+    )
+    opt(
+        "--sigma-adaptation",
+        "lognormal: S self-adapted per genotype, S' = S exp(N(0, 1) / sqrt(n weights)), from --weight-sigma",
+        choices=SIGMA_ADAPTATIONS,
+    )
+    opt(
+        "--rate-adaptation",
+        "one-fifth: the mutation rate adapted by Rechenberg's 1/5 success rule (x or / 0.817 every "
+        "--rate-window generations, bounded to [1/genes, 1]); its changes are in each run's rate_history",
+        choices=RATE_ADAPTATIONS,
+    )
+    opt("--rate-window", "generations per 1/5-rule step", type=positive_int)
+    opt(
+        "--cols-start",
+        "adaptive network size: outputs point only into the first C columns at first, one more column after "
+        "--grow-after generations without improvement (our rule); its growth is in each run's cols_history",
+        type=positive_int,
+    )
+    opt("--grow-after", "generations without improvement before the network may use one more column", type=positive_int)
     opt("--no-skip", "simulate offspring whose active network equals the parent's", action="store_const", const=True)
     opt(
         "--hidden",
@@ -189,6 +215,10 @@ def method_text(config) -> str:
         return (
             f"{d['rows']}x{d['cols']}{lb}, arity {d['arity']}, {d['outputs']} outputs, "
             f"{'+'.join(d['functions'])}, {d['mutation_mode']} rate {d['mutation_rate']}"
+            + (f", weight sigma {d['weight_sigma']}" if "weight_sigma" in d else "")
+            + (f" ({d['sigma_adaptation']})" if "sigma_adaptation" in d else "")
+            + (f", rate {d['rate_adaptation']}" if "rate_adaptation" in d else "")
+            + (f", columns from {d['cols_start']}" if "cols_start" in d else "")
         )
     skip = {"task", "backend", "integrator", "max_evals", "method"}
     return ", ".join(f"{k} {v}" for k, v in d.items() if k not in skip)

@@ -22,9 +22,13 @@ the chunk sizes, and the plain-Python ES (``methods.base.search`` with OnePlusLa
 
 - a new genotype: one per varying gene, in gene order (``Genome.from_uniforms``); none for the
   genotypes of a given initial population (``run_search(population=...)``);
-- a mutation (``Mutation``): count mode n uniforms choosing n distinct varying genes
-  (Floyd's algorithm), probability mode one per varying gene (chosen if < rate); then
-  one per chosen gene, ascending, for its new value;
+- a mutation (``Mutation``): with a self-adapted weight sigma one for the offspring's sigma;
+  count mode n uniforms choosing n distinct varying genes (Floyd's algorithm), probability
+  mode one per varying gene (chosen if < rate); then one per chosen gene, ascending, for its
+  new value; single mode two per gene tried (the gene, its new value) until an active one
+  changed. A single-mode generation mutates all its offspring before evaluating any (as the
+  ES's ask does); if the buffer runs dry on the way it is left undone, the state untouched
+  (``starved``), and Python refills a larger buffer;
 - a start drawn per evaluation (start stream): x, theta1, theta2, as ``starts.random_start``.
 
 The episode is the backend's compiled closed loop, :func:`cgpann.physics.kernels.closed_loop`,
@@ -49,8 +53,21 @@ from typing import TYPE_CHECKING, NamedTuple
 import numba
 import numpy as np
 
-from cgpann.genome import Genome, GenomeSpec, decode, draw_genes, gene_table
-from cgpann.mutation import Mutation, change_genes, choose_by_probability, choose_genes, chooser_scratch
+from cgpann.genome import GENE_CHOICES, Genome, GenomeSpec, decode, draw_genes, gene_table
+from cgpann.mutation import (
+    Mutation,
+    active_genes,
+    adapt_sigma,
+    change_genes,
+    choose_by_probability,
+    choose_genes,
+    chooser_scratch,
+    limited_table,
+    one_fifth_rule,
+    rate_floor,
+    sigma_tau,
+    single_mutation,
+)
 from cgpann.network import NetArrays
 from cgpann.physics import kernels
 from cgpann.physics.kernels import closed_loop
@@ -75,6 +92,15 @@ RUN_STATE = np.dtype(
         ("n_history", np.int64),  # history rows written in this chunk
         ("u_pos", np.int64),  # next uniform of the evolution buffer
         ("s_pos", np.int64),  # next uniform of the start buffer
+        ("starved", np.int64),  # 1: a single-mode generation ran the evolution buffer dry (left undone)
+        ("rate", np.float64),  # the mutation rate now (adapted by the 1/5 rule, else the given one)
+        ("n_changed", np.int64),  # genes chosen in count mode at that rate
+        ("successes", np.int64),  # 1/5 rule: generations of the current window whose parent improved
+        ("window", np.int64),  # 1/5 rule: generations counted in the current window
+        ("n_rates", np.int64),  # rate-history rows written in this chunk
+        ("cols_used", np.int64),  # adaptive network size: columns the output genes may point into
+        ("stall", np.int64),  # generations since the parent last improved (strictly)
+        ("n_sizes", np.int64),  # column-growth rows written in this chunk
     ],
     align=True,
 )
@@ -118,6 +144,17 @@ class MutationParams(NamedTuple):
     by_probability: bool  # probability mode, else count mode
     n_changed: int  # genes chosen in count mode
     rate: float  # per-gene probability in probability mode
+    single: bool  # single active mutation (the mode's two flags above are then unused)
+    sigma: float  # weight perturbation sigma (0: a mutated weight is drawn afresh); a self-adapted one's start
+    adaptive: bool  # sigma self-adapted per genotype (SearchArrays.sigmas)
+    tau: float  # its learning rate
+    rate_window: int  # 1/5 success rule every rate_window generations (0: the rate is fixed)
+    rate_min: float  # its lower bound
+    n_varying: int  # genes that vary (count mode: n_changed = max(1, round(rate * n_varying)), at most all)
+    grow_after: int  # adaptive network size: one more column after this many generations without improvement (0: off)
+    cols_max: int  # the grid's columns
+    rows: int  # the grid's rows
+    out_first: int  # the first output gene
 
 
 class Scratch(NamedTuple):
@@ -125,6 +162,7 @@ class Scratch(NamedTuple):
 
     chosen: np.ndarray  # chooser_scratch bit set
     picked: np.ndarray  # chosen gene indices
+    gene_mask: np.ndarray  # single mode: the parent's active genes (all genes)
     active: np.ndarray  # decoder: active nodes
     where: np.ndarray  # decoder: buffer slot of each input and node
 
@@ -143,6 +181,7 @@ class SearchArrays(NamedTuple):
     function_ids: np.ndarray  # GenomeSpec.function_ids
     mutation: MutationParams
     scratch: Scratch
+    sigmas: np.ndarray  # weight sigma of each slot's genotype (self-adapted; else unused)
 
 
 class ESParams(NamedTuple):
@@ -163,6 +202,8 @@ class RunArrays(NamedTuple):
     state: np.ndarray
     order: np.ndarray
     history: np.ndarray  # (rows, 2) int64: [evaluations, parent fitness]
+    rates: np.ndarray  # (rows, 2) float64: [evaluations, new mutation rate] at each change of an adapted rate
+    sizes: np.ndarray  # (rows, 2) int64: [evaluations, columns] at each growth of the network size
 
 
 @dataclass(frozen=True)
@@ -197,6 +238,8 @@ class SearchOutcome:
     history: list[list[int]]
     generations: int
     decisions: int  # decisions simulated, the failing one included
+    rate_history: list[list] | None = None  # [evaluations, new rate] at each change (an adapted rate only)
+    cols_history: list[list] | None = None  # [evaluations, columns] at each growth (adaptive size only)
 
 
 # ---------------------------------------------------------------------------------------
@@ -256,17 +299,42 @@ def new_genome(search, slot, u, pos):
 
 
 @numba.njit(cache=True)
-def mutate_genome(search, slot, u, pos):
-    """Point-mutate the genome in slot (module docstring); returns the next uniform's index."""
+def mutate_genome(search, slot, u, pos, n_changed, rate):
+    """Mutate the genome in slot, a copy of the parent (module docstring); returns the next uniform's index.
+
+    -1: single mode ran out of uniforms (the genome is then half mutated; the generation is left undone).
+    """
     pool, varying, mutation = search.pool, search.varying, search.mutation
     picked = search.scratch.picked
     m = varying.shape[0]
+    sigma = mutation.sigma
+    if mutation.adaptive:
+        if pos >= u.shape[0]:
+            return -1
+        sigma = adapt_sigma(search.sigmas[slot], mutation.tau, u[pos])
+        search.sigmas[slot] = sigma
+        pos += 1
+    if mutation.single:
+        return single_mutation(
+            pool.connections[slot],
+            pool.weights[slot],
+            pool.switches[slot],
+            pool.functions[slot],
+            pool.outputs[slot],
+            search.table,
+            varying,
+            search.scratch.gene_mask,
+            u,
+            pos,
+            search.n_inputs,
+            sigma,
+        )
     if mutation.by_probability:
-        k = choose_by_probability(mutation.rate, u[pos : pos + m], picked)
+        k = choose_by_probability(rate, u[pos : pos + m], picked)
         pos += m
     else:
-        k = choose_genes(m, u[pos : pos + mutation.n_changed], search.scratch.chosen, picked)
-        pos += mutation.n_changed
+        k = choose_genes(m, u[pos : pos + n_changed], search.scratch.chosen, picked)
+        pos += n_changed
     for i in range(k):
         picked[i] = varying[picked[i]]
     change_genes(
@@ -280,6 +348,7 @@ def mutate_genome(search, slot, u, pos):
         k,
         u[pos : pos + k],
         search.n_inputs,
+        sigma,
     )
     return pos + k
 
@@ -355,6 +424,27 @@ def generation(phys, ctrl, search, es, run, u, su, start):
     k = es.initial if first else es.offspring
     given = search.given.connections.shape[0] > 0
     batch_fitness, batch_index = -1, -1
+    premutated = search.mutation.single and not first and not es.fresh
+    if premutated:  # all offspring first, as the ES asks them; undone if the buffer runs dry
+        parent = order[PARENT_SLOT]
+        active_genes(
+            search.pool.connections[parent],
+            search.pool.switches[parent],
+            search.pool.outputs[parent],
+            search.table,
+            search.n_inputs,
+            search.scratch.active,
+            search.scratch.gene_mask,
+        )
+        pos = st.u_pos
+        for i in range(k):
+            copy_genome(search.pool, parent, order[2 + i])
+            search.sigmas[order[2 + i]] = search.sigmas[parent]
+            pos = mutate_genome(search, order[2 + i], u, pos, st.n_changed, st.rate)
+            if pos < 0:
+                st.starved = 1
+                return
+        st.u_pos = pos
     for i in range(k):
         child = order[2 + i]
         if first and given:  # a given initial population
@@ -369,11 +459,14 @@ def generation(phys, ctrl, search, es, run, u, su, start):
                     search.given.outputs[i],
                 ),
             )
+            search.sigmas[child] = search.mutation.sigma
         elif first or es.fresh:
             st.u_pos = new_genome(search, child, u, st.u_pos)
-        else:
+            search.sigmas[child] = search.mutation.sigma
+        elif not premutated:  # (premutated: mutated above)
             copy_genome(search.pool, order[PARENT_SLOT], child)
-            st.u_pos = mutate_genome(search, child, u, st.u_pos)
+            search.sigmas[child] = search.sigmas[order[PARENT_SLOT]]
+            st.u_pos = mutate_genome(search, child, u, st.u_pos, st.n_changed, st.rate)
         decode_slot(search, child)
         if es.skip and not first and same_network(search.nets, child, order[PARENT_SLOT]):
             fit = st.parent_fitness
@@ -396,6 +489,7 @@ def generation(phys, ctrl, search, es, run, u, su, start):
         if fit >= es.goal or st.counted >= es.max_evals:
             break
     st.generations += 1
+    success = not first and batch_fitness > st.parent_fitness
     if batch_fitness >= st.parent_fitness:  # ties go to the offspring
         if batch_fitness != st.parent_fitness:
             history[st.n_history, 0] = st.counted
@@ -405,13 +499,42 @@ def generation(phys, ctrl, search, es, run, u, su, start):
         order[2 + batch_index] = order[PARENT_SLOT]
         order[PARENT_SLOT] = winner
         st.parent_fitness = batch_fitness
+    mutation = search.mutation
+    if mutation.rate_window > 0 and not first:  # the 1/5 success rule (cgpann.mutation)
+        st.successes += success
+        st.window += 1
+        if st.window == mutation.rate_window:
+            rate = one_fifth_rule(st.rate, st.successes, st.window, mutation.rate_min)
+            st.successes = 0
+            st.window = 0
+            if rate != st.rate:
+                st.rate = rate
+                st.n_changed = min(max(1, int(round(rate * mutation.n_varying))), mutation.n_varying)
+                run.rates[st.n_rates, 0] = st.counted
+                run.rates[st.n_rates, 1] = rate
+                st.n_rates += 1
+    if mutation.grow_after > 0 and not first:  # adaptive network size (cgpann.mutation)
+        st.stall = 0 if success else st.stall + 1
+        if st.stall == mutation.grow_after:
+            st.stall = 0
+            if st.cols_used < mutation.cols_max:
+                st.cols_used += 1
+                choices = search.n_inputs + mutation.rows * st.cols_used
+                for g in range(mutation.out_first, search.table.shape[0]):
+                    search.table[g, GENE_CHOICES] = choices
+                run.sizes[st.n_sizes, 0] = st.counted
+                run.sizes[st.n_sizes, 1] = st.cols_used
+                st.n_sizes += 1
 
 
 def _run_chunk(phys, ctrl, search, es, run, u, su, start, stop_counted, stop_decisions):
     """Generations until the run ends, a stop count is reached, or a buffer could run dry in the next one."""
     st = run.state[0]
     new_uniforms = search.varying.shape[0]
-    mutation_uniforms = 2 * search.varying.shape[0] if search.mutation.by_probability else 2 * search.mutation.n_changed
+    mutation_uniforms = 2 * search.varying.shape[0] if search.mutation.by_probability else 2 * st.n_changed
+    if search.mutation.single:  # unbounded: a generation that runs dry is left undone (starved)
+        mutation_uniforms = 4
+    mutation_uniforms += search.mutation.adaptive
     while st.counted < es.max_evals and st.best < es.goal:
         if st.counted >= stop_counted or st.decisions >= stop_decisions:
             break
@@ -420,9 +543,11 @@ def _run_chunk(phys, ctrl, search, es, run, u, su, start, stop_counted, stop_dec
         need = k * (new_uniforms if first or es.fresh else mutation_uniforms)
         if st.u_pos + need > u.shape[0] or (es.per_eval and st.s_pos + 3 * k > su.shape[0]):
             break
-        if st.n_history >= run.history.shape[0]:
+        if st.n_history >= run.history.shape[0] or st.n_rates >= run.rates.shape[0] or st.n_sizes >= run.sizes.shape[0]:
             break
         generation(phys, ctrl, search, es, run, u, su, start)
+        if st.starved:
+            break
 
 
 run_chunk = numba.njit(cache=True)(_run_chunk)
@@ -504,6 +629,7 @@ def run_search(
     seed: int = 0,
     progress: ProgressFn | None = None,
     population: Sequence[Genome] | None = None,
+    grow_after: int = 0,
 ) -> SearchOutcome:
     """One whole run in compiled code: (1 + offspring)-ES, or random search; module docstring for the rules.
 
@@ -511,8 +637,11 @@ def run_search(
     evaluation draws its own start from ``start_rng``. ``skip_identical`` is honoured only
     with a fixed start and the ES. ``population``: the first generation's genotypes
     (``initial`` of them; 1 for random search), e.g. drawn by ``compat.python_loop_genome``,
-    instead of drawn from ``rng``; later draws come from rng.
+    instead of drawn from ``rng``; later draws come from rng. ``grow_after`` > 0 (with the mutation's
+    ``cols_used``): adaptive network size (:mod:`cgpann.mutation`).
     """
+    if grow_after and genotypes.mutation.cols_used is None:
+        raise ValueError("an adaptive network size (grow_after) needs the mutation's cols_used (its start)")
     spec = genotypes.spec
     if random_search:
         offspring = initial = 1
@@ -554,12 +683,27 @@ def run_search(
             t.functions.astype(np.int64),
             t.outputs.astype(np.int64),
         )
+    mut = genotypes.mutation
     mutation = MutationParams(
-        genotypes.mutation.mode == "probability", genotypes.n_changed(), float(genotypes.mutation.rate)
+        mut.mode == "probability",
+        genotypes.n_changed(),
+        float(mut.rate),
+        mut.mode == "single",
+        mut.sigma,
+        mut.adaptive,
+        sigma_tau(spec),
+        int(mut.window),
+        rate_floor(len(varying)),
+        len(varying),
+        int(grow_after),
+        spec.cols,
+        spec.rows,
+        spec.n_nodes * spec.genes_per_node,
     )
     scratch = Scratch(
         chooser_scratch(len(varying)),
         np.zeros(len(varying) + 1, np.int64),
+        np.zeros(spec.length, np.bool_),
         np.zeros(n, np.bool_),
         np.zeros(spec.n_inputs + n, np.int64),
     )
@@ -571,21 +715,26 @@ def run_search(
         template,
         given,
         varying,
-        gene_table(spec),
+        gene_table(spec).copy() if mut.cols_used is None else limited_table(spec, mut.cols_used),  # written as it grows
         spec.n_inputs,
         spec.function_ids,
         mutation,
         scratch,
+        np.full(slots, mut.sigma),
     )
     es = ESParams(int(offspring), int(initial), bool(random_search), skip, per_eval, int(goal), int(max_evals))
     state = np.zeros(1, RUN_STATE).view(np.recarray)  # a record array: fields by name in Python as in numba
     st = state[0]
     st["best"] = st["parent_fitness"] = -1
+    st["rate"], st["n_changed"] = float(mut.rate), genotypes.n_changed()
+    st["cols_used"] = spec.cols if mut.cols_used is None else mut.cols_used
+    rate_rows: list[list] = []
+    size_rows: list[list] = []
     order = np.arange(slots, dtype=np.int64)
     history_rows: list[list[int]] = []
     s0 = np.zeros(6) if per_eval else np.array(start, dtype=np.float64)
 
-    per_genotype = 2 * len(varying)
+    per_genotype = 2 * len(varying) + mut.adaptive
     need = max(initial, offspring) * per_genotype
     uniforms = _Uniforms(rng, 4 * need)  # grows to BUFFER: a short run draws few uniforms ahead
     starts = _Uniforms(start_rng, 12 * max(initial, offspring) if per_eval else 0)
@@ -593,7 +742,9 @@ def run_search(
     ctrl = sim.task.control()
     while st["counted"] < max_evals and st["best"] < goal:
         history = np.zeros((chunk_evals + 1, 2), np.int64)
-        st["n_history"] = 0
+        rates = np.zeros((chunk_evals + 1, 2))
+        sizes = np.zeros((chunk_evals + 1, 2), np.int64)
+        st["n_history"] = st["n_rates"] = st["n_sizes"] = 0
         phys = sim.physics()  # again before each chunk (the MuJoCo backend re-checks its callback)
         t0, evals0, decisions0 = time.perf_counter(), int(st["counted"]), int(st["decisions"])
         (run_chunk if kernels.cached(phys) else run_chunk_uncached)(
@@ -601,7 +752,7 @@ def run_search(
             ctrl,
             search,
             es,
-            RunArrays(state, order, history),
+            RunArrays(state, order, history, rates, sizes),
             uniforms.u,
             starts.u,
             s0,
@@ -610,11 +761,16 @@ def run_search(
         )
         dt = time.perf_counter() - t0
         history_rows += [[int(c), int(f)] for c, f in history[: st["n_history"]]]
+        rate_rows += [[int(c), float(r)] for c, r in rates[: st["n_rates"]]]
+        size_rows += [[int(c), int(n)] for c, n in sizes[: st["n_sizes"]]]
         if dt > 0:  # aim the next chunk at CHUNK_SECONDS of work
             scale = CHUNK_SECONDS / dt
             chunk_evals = int(min(max((int(st["counted"]) - evals0) * scale, 16), 1_000_000))
             chunk_decisions = int(min(max((int(st["decisions"]) - decisions0) * scale, 1000), 10**9))
-        if uniforms.u.shape[0] - st["u_pos"] < need:
+        if st["starved"]:  # a single-mode generation needs more than the buffer holds
+            uniforms.refill(int(st["u_pos"]), max(need, uniforms.u.shape[0]))
+            st["u_pos"] = st["starved"] = 0
+        elif uniforms.u.shape[0] - st["u_pos"] < need:
             uniforms.refill(int(st["u_pos"]), need)
             st["u_pos"] = 0
         if per_eval and starts.u.shape[0] - st["s_pos"] < 3 * max(initial, offspring):
@@ -635,4 +791,6 @@ def run_search(
         history_rows,
         int(st["generations"]),
         int(st["decisions"]),
+        rate_rows if mut.window else None,
+        size_rows if grow_after else None,
     )

@@ -65,11 +65,16 @@ class RunResult:
     wall_time: float = 0.0
     champion: Any = None
     decisions: int | None = None  # decisions simulated, the failing one included (None: not counted, older runs)
+    rate_history: list[list] | None = None  # [evaluations, new rate] at each change of an adapted rate (else None)
+    cols_history: list[list] | None = None  # [evaluations, columns] at each growth of an adaptive size (else None)
 
     def as_dict(self) -> dict:
-        """The result without the champion, as JSON-ready values."""
+        """The result without the champion, as JSON-ready values (the histories only when the run adapted)."""
         d = asdict(self)
         d.pop("champion")
+        for k in ("rate_history", "cols_history"):
+            if d[k] is None:
+                d.pop(k)
         return d
 
 
@@ -133,6 +138,10 @@ class MethodConfig:
     def champion(self, candidate, optimizer) -> Any:
         """The run's champion (with ``meta``, ``save``, ``to_json``) from its best candidate."""
         raise NotImplementedError(f"{type(self).__name__} makes no champion")
+
+    def run_extras(self, source) -> dict:
+        """Extra RunResult fields a run of this method records (from its optimizer or the compiled loop's outcome)."""
+        return {}
 
     def skip_rule(self) -> str:
         """Which candidates the Python loop does not simulate (one of SKIPS)."""
@@ -293,7 +302,9 @@ def run_python(
     champion = config.champion(cand, optimizer)
     info = getattr(optimizer, "run_info", dict)()
     counts = (counted, performed, best, optimizer.generation, history, counting.decisions)
-    return finish_run(config, sim, seed, start, champion, *counts, t0, champion.meta, info)
+    return finish_run(
+        config, sim, seed, start, champion, *counts, t0, champion.meta, info, config.run_extras(optimizer)
+    )
 
 
 def run_compiled(
@@ -308,6 +319,7 @@ def run_compiled(
     random_search: bool = False,
     first: Callable[[np.random.Generator], Sequence] | None = None,
     champion: Callable = lambda genome: genome,
+    grow_after: int = 0,
 ) -> RunResult:
     """One run of ``genotypes`` (a cgpann.loop.Genotypes) in the compiled loop from a seed (rules: cgpann.loop).
 
@@ -335,9 +347,11 @@ def run_compiled(
         seed=seed,
         progress=progress,
         population=population,
+        grow_after=grow_after,
     )
     counts = (out.evaluations, out.performed, out.best_fitness, out.generations, out.history, out.decisions)
-    return finish_run(config, sim, seed, start, champion(out.best.copy()), *counts, t0)
+    extras = config.run_extras(out)
+    return finish_run(config, sim, seed, start, champion(out.best.copy()), *counts, t0, extras=extras)
 
 
 def champion_meta(
@@ -376,6 +390,7 @@ def finish_run(
     t0: float,
     meta: dict | None = None,
     info: dict | None = None,
+    extras: dict | None = None,
 ) -> RunResult:
     """The RunResult of a finished run of any method; the champion's meta is ``meta``, champion_meta, then ``info``."""
     champion.meta = {
@@ -395,4 +410,5 @@ def finish_run(
         wall_time=time.perf_counter() - t0,
         champion=champion,
         decisions=None if decisions is None else int(decisions),
+        **(extras or {}),
     )

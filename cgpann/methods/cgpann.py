@@ -32,9 +32,17 @@ from cgpann.es import OnePlusLambda, RandomSearch
 from cgpann.functions import FUNCTION_NAMES
 from cgpann.genome import Genome, GenomeSpec
 from cgpann.methods.base import MethodConfig, ProgressFn, RunResult, run_compiled, run_python
-from cgpann.mutation import Mutation
+from cgpann.mutation import Mutation, random_limited, rate_floor
 
 CGP_OPTIONS = ("rows", "cols", "arity", "outputs", "levels_back", "functions")
+OPERATOR_OPTIONS = (
+    "weight_sigma",
+    "sigma_adaptation",
+    "rate_adaptation",
+    "rate_window",
+    "cols_start",
+    "grow_after",
+)  # issue 26's mutation operators (cgpann.mutation)
 
 
 @dataclass(frozen=True)
@@ -53,9 +61,17 @@ class CGPANNConfig(MethodConfig):
     initial: int = 5
     skip_identical: bool = True
     method: str = "cgpann"  # or "random-search": fresh random genotypes until one succeeds
+    # Mutation operators of issue 26 (cgpann.mutation; mutation_mode "single" is single active mutation).
+    # In as_dict() only when not at their default (today's uniform weight draw), so every earlier file reads the same.
+    weight_sigma: float | None = None  # a mutated weight becomes clip(w + N(0, sigma), -1, 1); None: drawn afresh
+    sigma_adaptation: str = "none"  # "lognormal": sigma self-adapted per genotype, starting at weight_sigma
+    rate_adaptation: str = "none"  # "one-fifth": the mutation rate adapted by the 1/5 success rule
+    rate_window: int = 10  # generations per 1/5-rule step
+    cols_start: int | None = None  # adaptive network size: output genes point into the first cols_start columns
+    grow_after: int = 100  # ... and one more column after this many generations without improvement
 
     OPTIONS: ClassVar[dict[str, tuple[str, ...]]] = {
-        "cgpann": (*CGP_OPTIONS, "mutation_rate", "mutation_mode", "no_skip"),
+        "cgpann": (*CGP_OPTIONS, "mutation_rate", "mutation_mode", "no_skip", *OPERATOR_OPTIONS),
         "random-search": CGP_OPTIONS,
     }
     SUMMARY: ClassVar[dict[str, str]] = {
@@ -64,6 +80,14 @@ class CGPANNConfig(MethodConfig):
     }
     CHAMPION_FORMAT: ClassVar[str] = "cgpann-genome/1"
     HISTORY: ClassVar[str] = "parent"
+    OPERATOR_DEFAULTS: ClassVar[dict[str, object]] = {
+        "weight_sigma": None,
+        "sigma_adaptation": "none",
+        "rate_adaptation": "none",
+        "rate_window": 10,
+        "cols_start": None,
+        "grow_after": 100,
+    }
 
     def __post_init__(self) -> None:
         if isinstance(self.functions, list):  # as read back from JSON
@@ -73,7 +97,42 @@ class CGPANNConfig(MethodConfig):
     def check(self) -> None:
         """The genotype shape and the mutation operator are valid (ValueError naming the problem)."""
         self.spec()
-        self.mutation()
+        self._check_operators()
+        self.mutation()  # validates rate, mode and the weight operator
+
+    def _check_operators(self) -> None:
+        """The operator options' own errors, naming the option."""
+        if self.weight_sigma is not None and not isinstance(self.weight_sigma, (int, float)):
+            raise ValueError(f"weight_sigma (--weight-sigma) must be a number; got {self.weight_sigma!r}")
+        if self.sigma_adaptation != "none" and self.weight_sigma is None:
+            raise ValueError(
+                f"sigma_adaptation (--sigma-adaptation) {self.sigma_adaptation!r} needs weight_sigma "
+                "(--weight-sigma), its starting value"
+            )
+        if self.mutation_mode == "single" and self.method != "cgpann":
+            raise ValueError("mutation_mode (--mutation-mode) 'single' is for the cgpann method")
+        if self.rate_window != 10 and self.rate_adaptation == "none":
+            raise ValueError(
+                "rate_window (--rate-window) is for an adapted rate: give rate_adaptation (--rate-adaptation)"
+            )
+        if self.cols_start is not None and (
+            isinstance(self.cols_start, bool)
+            or not isinstance(self.cols_start, int)
+            or not 1 <= self.cols_start <= self.cols
+        ):
+            raise ValueError(
+                f"cols_start (--cols-start) must be an integer in [1, cols={self.cols}]; got {self.cols_start!r}"
+            )
+        if isinstance(self.grow_after, bool) or not isinstance(self.grow_after, int) or self.grow_after < 1:
+            raise ValueError(f"grow_after (--grow-after) must be an integer >= 1; got {self.grow_after!r}")
+        if self.grow_after != 100 and self.cols_start is None:
+            raise ValueError(
+                "grow_after (--grow-after) is for an adaptive network size: give cols_start (--cols-start)"
+            )
+        if self.cols_start is not None and self.method != "cgpann":
+            raise ValueError("cols_start (--cols-start) is for the cgpann method")
+        if self.rate_adaptation != "none" and self.method != "cgpann":
+            raise ValueError("rate_adaptation (--rate-adaptation) is for the cgpann method")
 
     @classmethod
     def option_fields(cls, options: dict) -> dict:
@@ -97,11 +156,25 @@ class CGPANNConfig(MethodConfig):
 
     def mutation(self) -> Mutation:
         """The mutation operator of this run."""
-        return Mutation(self.mutation_rate, self.mutation_mode)
+        return Mutation(
+            self.mutation_rate,
+            self.mutation_mode,
+            self.weight_sigma,
+            self.sigma_adaptation,
+            self.rate_adaptation,
+            self.rate_window,
+            self.cols_start,
+        )
 
     def as_dict(self) -> dict:
-        """The configuration as JSON-ready values, keys in the order files have recorded them (cgpann.compat)."""
+        """The configuration as JSON-ready values, keys in the order files have recorded them (cgpann.compat).
+
+        The issue-26 operator options appear only when not at their default.
+        """
         d = super().as_dict()
+        for k, default in self.OPERATOR_DEFAULTS.items():
+            if d[k] == default:
+                d.pop(k)
         return {**{k: d.pop(k) for k in CGPANN_CONFIG_KEYS if k in d}, **d}
 
     def genotypes(self):
@@ -115,16 +188,39 @@ class CGPANNConfig(MethodConfig):
         spec = self.spec()
         draw_genome = Genome.random if draw == "compiled" else python_loop_genome
 
+        if self.cols_start is not None and draw != "compiled":
+            raise ValueError("an adaptive network size (cols_start) draws its genotypes itself: only draw='compiled'")
+
         def random_genome(r: np.random.Generator) -> Genome:
+            if self.cols_start is not None:
+                return random_limited(spec, r, self.cols_start)
             return draw_genome(spec, r)
 
         if self.method == "random-search":
             return RandomSearch(random_genome, rng)
-        return OnePlusLambda(random_genome, self.mutation(), rng, self.offspring, self.initial)
+        mutation = self.mutation()
+        return OnePlusLambda(
+            random_genome,
+            mutation,
+            rng,
+            self.offspring,
+            self.initial,
+            rate_window=mutation.window,
+            rate_min=rate_floor(spec.length),
+            grow_after=self.grow_after if self.cols_start is not None else 0,
+            cols_max=self.cols,
+        )
 
     def champion(self, candidate: Genome, optimizer) -> Genome:
         """A copy of the best genome."""
         return candidate.copy()
+
+    def run_extras(self, source) -> dict:
+        """The run's rate and column histories (from the optimizer or the compiled loop's outcome), when adapted."""
+        return {
+            "rate_history": source.rate_history if self.rate_adaptation != "none" else None,
+            "cols_history": source.cols_history if self.cols_start is not None else None,
+        }
 
     def skip_rule(self) -> str:
         """The ES skips an offspring whose network equals its parent's (unless skip_identical is off)."""
@@ -153,6 +249,8 @@ def run_cgpann(
     random_search = config.method == "random-search"
     if random_search and draw != "compiled":
         raise ValueError("random search draws every genotype afresh: only draw='compiled' runs in the compiled loop")
+    if draw == "python-loop" and config.cols_start is not None:
+        raise ValueError("an adaptive network size (cols_start) draws its genotypes itself: only draw='compiled'")
     spec = config.spec()
 
     def python_loop_population(rng: np.random.Generator) -> list[Genome]:  # drawn as OnePlusLambda's first ask
@@ -168,6 +266,7 @@ def run_cgpann(
         initial=config.initial,
         random_search=random_search,
         first=python_loop_population if draw == "python-loop" else None,
+        grow_after=config.grow_after if config.cols_start is not None else 0,
     )
 
 
