@@ -32,7 +32,7 @@ from cgpann.es import OnePlusLambda, RandomSearch
 from cgpann.functions import FUNCTION_NAMES
 from cgpann.genome import Genome, GenomeSpec
 from cgpann.methods.base import MethodConfig, ProgressFn, RunResult, run_compiled, run_python
-from cgpann.mutation import Mutation, random_limited, rate_floor
+from cgpann.mutation import SIGMA_KEY, Mutation, random_limited, rate_floor
 
 CGP_OPTIONS = ("rows", "cols", "arity", "outputs", "levels_back", "functions")
 OPERATOR_OPTIONS = (
@@ -212,8 +212,10 @@ class CGPANNConfig(MethodConfig):
         )
 
     def champion(self, candidate: Genome, optimizer) -> Genome:
-        """A copy of the best genome."""
-        return candidate.copy()
+        """A copy of the best genome, without the reference ES's search state (its self-adapted sigma), as compiled."""
+        champion = candidate.copy()
+        champion.meta.pop(SIGMA_KEY, None)
+        return champion
 
     def run_extras(self, source) -> dict:
         """The run's rate and column histories (from the optimizer or the compiled loop's outcome), when adapted."""
