@@ -42,7 +42,7 @@ from cgpann.methods.base import MethodConfig
 from cgpann.mutation import Mutation, _floyd_sample
 from cgpann.network import Network
 from cgpann.params import NETWORK_INPUT_NAMES
-from cgpann.task import task_of_champion
+from cgpann.task import input_names_of, task_of_champion
 
 FORMAT = "cgpann-fixed-network/1"
 N_INPUTS = len(NETWORK_INPUT_NAMES)
@@ -182,7 +182,7 @@ class FixedNetwork:
         """The network as a ``cgpann-fixed-network/1`` document (``meta`` merged in)."""
         doc = {
             "format": FORMAT,
-            "input_names": list(INPUT_NAMES[: self.n_inputs]),
+            "input_names": input_names_of(self.meta, self.n_inputs),
             "hidden": self.hidden,
             "function": "tanh",
             "decision": f"u = output; {task_of_champion(self.meta).decision_rule()}",

@@ -45,7 +45,7 @@ from cgpann.genome import Genome, GenomeError
 from cgpann.jsonio import write_json
 from cgpann.network import Network
 from cgpann.params import NETWORK_INPUT_NAMES
-from cgpann.task import task_of_champion
+from cgpann.task import input_names_of, task_of_champion
 
 FORMAT = "cgpann-network/1"
 INPUT_NAMES = (*NETWORK_INPUT_NAMES, "bias")
@@ -91,7 +91,7 @@ class NetworkChampion:
             "format": FORMAT,
             "method": self.method,
             "n_inputs": int(n.n_inputs),
-            "input_names": list(INPUT_NAMES[: n.n_inputs]),
+            "input_names": input_names_of(self.meta, n.n_inputs),
             "nodes": nodes,
             "outputs": [int(v) for v in n.outputs],
             "output_map": [float(v) for v in n.output_map],

@@ -91,7 +91,7 @@ def add_task_arguments(ap: argparse.ArgumentParser, with_start: bool = True, pre
     (a champion file), which :func:`task_from_args` then takes as its base.
     """
     from cgpann.starts import DRAWS, INITS
-    from cgpann.task import CART_FRICTIONS, EQUATIONS, FORCES, INPUTS, TASKS
+    from cgpann.task import CART_FRICTIONS, EQUATIONS, FITNESSES, FORCES, INPUTS, OBSERVES, TASKS
 
     g = ap.add_argument_group("task (what is simulated and what counts; see cgpann/task.py)")
     g.add_argument(
@@ -99,8 +99,9 @@ def add_task_arguments(ap: argparse.ArgumentParser, with_start: bool = True, pre
         choices=tuple(TASKS),
         default=preset,
         help="paper: bang-bang, Coulomb friction, raw inputs, zero start; canonical: the NEAT 1.2 "
-        "benchmark (continuous force, no cart friction, scaled inputs + 0.5 bias, 0.07 rad start)"
-        + ("" if preset else "; default: the champion's recorded task"),
+        "benchmark (continuous force, no cart friction, scaled inputs + 0.5 bias, 0.07 rad start); "
+        "canonical-nv: canonical without velocities (x, theta1, theta2 + bias); gruau: canonical-nv "
+        "with the damping fitness" + ("" if preset else "; default: the champion's recorded task"),
     )
     g.add_argument(
         "--equations",
@@ -131,6 +132,19 @@ def add_task_arguments(ap: argparse.ArgumentParser, with_start: bool = True, pre
         metavar="RAD|none",
         help="pole angle failure in radians (default 0.628329), or none",
     )
+    g.add_argument(
+        "--observe",
+        choices=OBSERVES,
+        default=None,
+        help="full: the six state values; positions: only x, theta1, theta2 (the task without velocities)",
+    )
+    g.add_argument(
+        "--fitness",
+        choices=FITNESSES,
+        default=None,
+        help="steps: decisions survived; damping: Gruau et al. 1996 as NEAT 1.2 (1,000-decision episodes, "
+        "0.1 f1 + 0.9 f2; success: the goal from the start and >= 200 of the 625 starts)",
+    )
     if with_start:
         g.add_argument("--init", choices=INITS, default=None, help="start state (paper task: zero)")
         g.add_argument(
@@ -156,6 +170,8 @@ def task_from_args(args: argparse.Namespace, base=None, with_start: bool = True)
         "inputs",
         "bias_input",
         "angle_limit",
+        "observe",
+        "fitness",
         "init",
         "init_draw",
         "goal",

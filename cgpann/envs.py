@@ -7,7 +7,9 @@ Ids (registered by ``import cgpann.envs``; see "Registration" below):
 - ``cgpann/DoublePoleContinuous-v0``: the paper's task with the continuous force,
   ``Box(-1, 1, (1,))``: the force is F * a. Still Coulomb friction and the zero start;
 - ``cgpann/DoublePoleCanonical-v0``: the canonical benchmark (``task="canonical"``: the
-  continuous force, no cart friction, the canonical start with the long pole at 0.07 rad).
+  continuous force, no cart friction, the canonical start with the long pole at 0.07 rad);
+- ``cgpann/DoublePoleCanonicalNV-v0``: the canonical benchmark without velocities
+  (``task="canonical-nv"``): the observation holds only x, theta1 and theta2 (3 values).
 
 Each id fixes its force rule (its action space): ``force=`` contradicting it is an error naming
 the id to use instead. Every id registers ``max_episode_steps`` = 100,000 (the paper's goal);
@@ -34,7 +36,8 @@ is logged to with :mod:`cgpann.recording`, one tab per episode.
   its substeps, exactly as in :meth:`Backend.evaluate <cgpann.physics.base.Backend.evaluate>`.
 - Observation (``observation=``): ``"state"`` (default) the state in the state order
   (x, x_dot, theta1, theta1_dot, theta2, theta2_dot), SI units, unscaled, whatever the task's
-  ``inputs``; ``"scaled"`` the same order divided by (4.8, 2, 0.52, 2, 0.52, 2) (the canonical
+  ``inputs`` (a task with ``observe="positions"``: only x, theta1, theta2, for every kind of
+  observation); ``"scaled"`` the same order divided by (4.8, 2, 0.52, 2, 0.52, 2) (the canonical
   benchmark's scaling); ``"network"`` exactly what a cgpann network gets under the task: the
   network order (x, x_dot, theta1, theta2, theta1_dot, theta2_dot), scaled when the task's
   ``inputs="scaled"``, then the bias input if the task has one (7 values; bounded by +-max(|b|, 1)). ``dtype`` float64
@@ -91,7 +94,7 @@ from cgpann.params import TASK
 from cgpann.physics import PhysicsError, make_backend
 from cgpann.physics.base import check_network
 from cgpann.starts import INITS, RANDOM_THETA, RANDOM_X, fixed_start, random_start
-from cgpann.task import CANONICAL_SCALE, TASKS, Task, TaskError
+from cgpann.task import CANONICAL_SCALE, POSITION_STATE_INDICES, TASKS, Task, TaskError
 
 ENV_IDS = {"bang-bang": "cgpann/DoublePole-v0", "continuous": "cgpann/DoublePoleContinuous-v0"}
 # every registered id: the env keywords it sets, and the options it fixes (its action space)
@@ -100,6 +103,7 @@ IDS = {
     "cgpann/DoublePolePaper-v0": ({}, {"force": "bang-bang"}),
     "cgpann/DoublePoleContinuous-v0": ({}, {"force": "continuous"}),
     "cgpann/DoublePoleCanonical-v0": ({"task": "canonical"}, {"force": "continuous"}),
+    "cgpann/DoublePoleCanonicalNV-v0": ({"task": "canonical-nv"}, {"force": "continuous"}),
 }
 OBSERVATIONS = ("state", "scaled", "network")
 RL_EPISODE_STEPS = 1000  # the documented episode cap for RL training (gym.make(..., max_episode_steps=1000))
@@ -395,16 +399,27 @@ class DoublePoleEnv(gym.Env):
         net = network.arrays()
         unit = self.task.replace(force_magnitude=1.0).control()  # the rule with F = 1: +-1 or clip(u, -1, 1)
         buf = np.empty(self.task.n_inputs + network.n_nodes)
+        if self.task.observe != "full":  # the observation holds only some state values: place them in a state
+            index, state = self._obs_index, np.zeros(6)
+
+            def full(obs) -> np.ndarray:
+                state[index] = np.asarray(obs, dtype=np.float64)
+                return state
+
+            if self._discrete:
+                return lambda obs: 1 if network_force(full(obs), buf, net, unit) > 0.0 else 0
+            return lambda obs: np.array([network_force(full(obs), buf, net, unit)])
         if self._discrete:
             return lambda obs: 1 if network_force(np.asarray(obs, dtype=np.float64), buf, net, unit) > 0.0 else 0
         return lambda obs: np.array([network_force(np.asarray(obs, dtype=np.float64), buf, net, unit)])
 
     def _observation_map(self) -> tuple[np.ndarray, np.ndarray]:
         """(state index or -1 for the bias input, multiplier or the bias value) of each observation."""
+        observed = np.array(POSITION_STATE_INDICES if self.task.observe == "positions" else range(6))
         if self.observation == "state":
-            return np.arange(6), np.ones(6)
+            return observed, np.ones(len(observed))
         if self.observation == "scaled":
-            return np.arange(6), np.array(CANONICAL_SCALE)
+            return observed, np.array(CANONICAL_SCALE)[observed]
         index, scale = self.task.control()[:2]
         return index, scale
 
@@ -426,7 +441,7 @@ class DoublePoleEnv(gym.Env):
 
     def _observe(self, state: np.ndarray) -> np.ndarray:
         """The observation of a state (a new array)."""
-        if self.observation == "state":
+        if self.observation == "state" and self.task.observe == "full":
             return state.astype(self._dtype)  # a copy, also for float64
         i = self._obs_index
         return np.where(i >= 0, state[np.maximum(i, 0)] * self._obs_scale, self._obs_scale).astype(self._dtype)

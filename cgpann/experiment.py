@@ -185,6 +185,9 @@ class CountingBackend:
 
 def backend_for(config) -> Backend:
     """A backend for this config's backend, integrator, task and model, built once per process and reused."""
+    from cgpann.fitness import check_searchable
+
+    check_searchable(config.task)  # a search on a fitness no method optimizes yet: a clear error, before any work
     key = (config.backend, config.integrator, config.task, config.model)
     if key not in _BACKENDS:
         _BACKENDS[key] = make_backend(

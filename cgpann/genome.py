@@ -28,7 +28,7 @@ from cgpann.functions import FUNCTION_NAMES
 from cgpann.jsonio import write_json
 from cgpann.network import Network
 from cgpann.params import NETWORK_INPUT_NAMES
-from cgpann.task import task_of_champion
+from cgpann.task import input_names_of, task_of_champion
 
 FORMAT = "cgpann-genome/1"
 INPUT_NAMES = (*NETWORK_INPUT_NAMES, "bias")  # a task with a bias input gives the constant as input 6
@@ -318,7 +318,7 @@ class Genome:
         doc = {
             "format": FORMAT,
             "n_inputs": s.n_inputs,
-            "input_names": list(INPUT_NAMES[: s.n_inputs]),
+            "input_names": input_names_of(self.meta, s.n_inputs),
             "rows": s.rows,
             "cols": s.cols,
             "arity": s.arity,

@@ -18,13 +18,23 @@ from how it is integrated (backend and integrator are the simulator's choice):
   ``track_limit`` (m);
 - the start: ``init`` (zero, canonical, random) and ``init_draw`` (a random start drawn
   once per run or afresh per evaluation);
-- ``goal``: decisions to balance for success.
+- ``goal``: decisions to balance for success;
+- ``observe``: ``full`` (the six state values) or ``positions`` (only x, theta1, theta2: the
+  task without velocities, where the controller must infer them from memory);
+- ``fitness``: ``steps`` (decisions survived, success at the goal) or ``damping`` (Gruau,
+  Whitley and Pyeatt 1996 as the NEAT 1.2 code computes it: 1,000-decision episodes scored
+  0.1 f1 + 0.9 f2, see :mod:`cgpann.fitness`; success when the controller then balances the
+  goal from the start and at least 200 of the 625 generalization starts for 1,000 decisions).
 
 Network inputs are always in the paper's order (x, x_dot, theta1, theta2, theta1_dot,
-theta2_dot), then the bias input if there is one. Two presets: ``paper`` (the paper's
-task, the default) and ``canonical`` (the double-pole benchmark as the NEAT 1.2 code
-runs it: continuous force, no cart friction, scaled inputs with a 0.5 bias input,
-long pole at 0.07 rad). :func:`make_task` takes a preset and overrides.
+theta2_dot), only the positions x, theta1, theta2 under ``observe="positions"``, then the bias
+input if there is one. Presets: ``paper`` (the paper's task, the default), ``canonical`` (the
+double-pole benchmark as the NEAT 1.2 code runs it: continuous force, no cart friction,
+scaled inputs with a 0.5 bias input, long pole at 0.07 rad), ``canonical-nv`` (the
+canonical task without velocities: x/4.8, theta1/0.52, theta2/0.52 and the 0.5 bias, as
+NEAT 1.2's ``pole2_test(gens, 0)``; steps fitness) and ``gruau`` (``canonical-nv`` with the
+damping fitness, NEAT 1.2's non-Markovian experiment). :func:`make_task` takes a preset
+and overrides.
 """
 
 from __future__ import annotations
@@ -42,6 +52,10 @@ EQUATIONS = ("correct", "printed", "printed-2")
 CART_FRICTIONS = ("coulomb", "off", "frictionloss")
 FORCES = ("bang-bang", "continuous")
 INPUTS = ("raw", "scaled")
+OBSERVES = ("full", "positions")
+FITNESSES = ("steps", "damping")
+# the state indices a task observing only positions reads (x, theta1, theta2)
+POSITION_STATE_INDICES = (0, 2, 4)
 FORCE_MODE_IDS = {"bang-bang": 0, "continuous": 1}
 
 # The canonical code's input scaling, per state variable in the physics order
@@ -79,6 +93,8 @@ class Task:
     init: str = "zero"
     init_draw: str = "run"
     goal: int = TASK.goal
+    observe: str = "full"
+    fitness: str = "steps"
 
     def __post_init__(self) -> None:
         for name, allowed in (
@@ -88,6 +104,8 @@ class Task:
             ("inputs", INPUTS),
             ("init", INITS),
             ("init_draw", DRAWS),
+            ("observe", OBSERVES),
+            ("fitness", FITNESSES),
         ):
             if getattr(self, name) not in allowed:
                 raise TaskError(f"task {name} must be one of {allowed}; got {getattr(self, name)!r}")
@@ -104,25 +122,32 @@ class Task:
         if isinstance(self.goal, bool) or not isinstance(self.goal, int | np.integer) or self.goal < 1:
             raise TaskError(f"task goal must be a positive integer; got {self.goal!r}")
 
+    def state_inputs(self) -> tuple[int, ...]:
+        """The state index of each state input, in network input order (without the bias input)."""
+        if self.observe == "positions":
+            return tuple(i for i in NETWORK_INPUT_ORDER if i in POSITION_STATE_INDICES)
+        return NETWORK_INPUT_ORDER
+
     @property
     def n_inputs(self) -> int:
-        """Number of network inputs: the 6 state values, plus the bias input if any."""
-        return 6 if self.bias_input is None else 7
+        """Number of network inputs: the observed state values (6, or 3 positions), plus the bias input if any."""
+        return len(self.state_inputs()) + (0 if self.bias_input is None else 1)
 
     @property
     def input_names(self) -> tuple[str, ...]:
         """Names of the network inputs in order."""
-        return NETWORK_INPUT_NAMES + (() if self.bias_input is None else ("bias",))
+        names = tuple(NETWORK_INPUT_NAMES[NETWORK_INPUT_ORDER.index(i)] for i in self.state_inputs())
+        return names + (() if self.bias_input is None else ("bias",))
 
     def input_scales(self) -> np.ndarray:
         """Multiplier of each state input (network input order)."""
         if self.inputs == "raw":
-            return np.ones(6)
-        return np.array([CANONICAL_SCALE[i] for i in NETWORK_INPUT_ORDER])
+            return np.ones(len(self.state_inputs()))
+        return np.array([CANONICAL_SCALE[i] for i in self.state_inputs()])
 
     def control(self) -> Control:
         """What the compiled closed loops read: inputs, force rule and limits (:class:`Control`)."""
-        index = list(NETWORK_INPUT_ORDER)
+        index = list(self.state_inputs())
         scale = list(self.input_scales())
         if self.bias_input is not None:
             index.append(-1)
@@ -174,11 +199,13 @@ class Task:
 
 PAPER = Task()
 CANONICAL = Task(cart_friction="off", force="continuous", inputs="scaled", bias_input=0.5, init="canonical")
-TASKS = {"paper": PAPER, "canonical": CANONICAL}
+CANONICAL_NV = CANONICAL.replace(observe="positions")
+GRUAU = CANONICAL_NV.replace(fitness="damping")
+TASKS = {"paper": PAPER, "canonical": CANONICAL, "canonical-nv": CANONICAL_NV, "gruau": GRUAU}
 
 
 def make_task(name: str = "paper", **overrides) -> Task:
-    """A preset task (``paper`` or ``canonical``) with the given options overriding it.
+    """A preset task (``paper``, ``canonical``, ``canonical-nv``, ``gruau``) with the given options overriding it.
 
     Every given option is taken as it is: ``angle_limit=None`` means no angle limit.
     """
@@ -199,3 +226,15 @@ def task_of_champion(meta: dict) -> Task:
         "goal": meta.get("goal"),
     }
     return make_task("paper", **{k: v for k, v in old.items() if v is not None})
+
+
+def input_names_of(meta: dict, n_inputs: int) -> list[str]:
+    """The names of a champion's n_inputs network inputs: its recorded task's, else the full order (older files)."""
+    try:
+        names = task_of_champion(meta).input_names
+    except TaskError:
+        names = ()
+    if len(names) == n_inputs:
+        return list(names)
+    full = (*NETWORK_INPUT_NAMES, "bias")
+    return [full[i] if i < len(full) else f"input {i}" for i in range(n_inputs)]
