@@ -5,11 +5,12 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from cgpann.fitness import jiggle, window_sum
 from cgpann.network import failed, network_force
 from cgpann.params import PHYSICS, CartPoleParams
 from cgpann.physics import equations as eq
 from cgpann.physics.base import Backend, Kernels
-from cgpann.physics.kernels import AnalyticPhys, register_episode
+from cgpann.physics.kernels import AnalyticPhys, register_damping_episode, register_episode
 from cgpann.task import PAPER, Task
 
 CART_FRICTION_MODES = ("coulomb", "off")
@@ -33,6 +34,28 @@ def episode(phys, ctrl, net, start, max_steps):
 
 
 register_episode(AnalyticPhys, episode)
+
+
+@numba.njit(cache=True, nogil=True)
+def damping_episode(phys, ctrl, net, start, max_steps, window):
+    """(decisions balanced, jiggle summed over the last ``window`` of them, oldest first): cgpann.fitness."""
+    buf = np.empty(ctrl.in_index.shape[0] + net.functions.shape[0])
+    ring = np.zeros(window)
+    s = start.copy()
+    t = 0
+    if failed(s, ctrl):
+        return 0, 0.0
+    while t < max_steps:
+        f = network_force(s, buf, net, ctrl)
+        eq.advance(s, f, phys.integrator, phys.substeps, phys.step, phys.params, s)
+        if failed(s, ctrl):
+            break
+        ring[t % window] = jiggle(s)
+        t += 1
+    return t, window_sum(ring, t, window)
+
+
+register_damping_episode(AnalyticPhys, damping_episode)
 
 
 @numba.njit(cache=True, nogil=True)

@@ -213,6 +213,26 @@ class Backend(ABC):
         kernels.evaluate(self.physics(), self._ctrl, net, s, self._steps(max_steps), out)
         return out
 
+    def damping(
+        self, network: Network, starts: np.ndarray, max_steps: int | None = None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Damping episodes (cgpann.fitness) from each start: (decisions balanced, jiggle sums, fitnesses).
+
+        ``max_steps`` None: the rule's 1,000 decisions. Computed by the compiled damping episode.
+        """
+        from cgpann.fitness import DAMPING_DECISIONS, DAMPING_WINDOW
+
+        s = check_states(starts, "starts")
+        net = check_network(network, self.task)
+        phys = self.physics()
+        if type(phys) not in kernels.DAMPING_EPISODES:
+            raise PhysicsError(f"the {self.name} backend has no compiled damping episode")
+        n = len(s)
+        balanced, jiggle, fitness = np.empty(n, dtype=np.int64), np.empty(n), np.empty(n)
+        steps = check_steps(DAMPING_DECISIONS if max_steps is None else max_steps)
+        kernels.evaluate_damping(phys, self._ctrl, net, s, steps, DAMPING_WINDOW, balanced, jiggle, fitness)
+        return balanced, jiggle, fitness
+
     def trajectory(
         self, network: Network, start: np.ndarray, max_steps: int | None = None
     ) -> tuple[np.ndarray, np.ndarray]:

@@ -34,6 +34,8 @@ import numba
 import numpy as np
 from numba.extending import overload
 
+from cgpann.fitness import damping_score
+
 
 class AnalyticPhys(NamedTuple):
     """The analytic backend's physics arguments."""
@@ -155,6 +157,45 @@ def _evaluate_starts(phys, ctrl, net, starts, max_steps, out):
 
 evaluate_starts = numba.njit(cache=True, nogil=True)(_evaluate_starts)
 evaluate_starts_uncached = numba.njit(nogil=True)(_evaluate_starts)  # for episodes from outside the package
+
+
+# --- the damping fitness (cgpann.fitness): a second episode per backend ---------------------------
+# ``damping_episode(phys, ctrl, net, start, max_steps, window) -> (balanced, jiggle sum)``: the
+# decisions balanced and the sum, oldest first, of |x| + |x_dot| + |theta1| + |theta1_dot| after
+# each of the last ``window`` balanced decisions (cgpann.fitness.damping_score makes the fitness).
+
+DAMPING_EPISODES: dict[type, object] = {}
+
+
+def register_damping_episode(phys_class: type, episode) -> None:
+    """Make ``episode`` (a numba function) the damping episode of physics arguments of ``phys_class``."""
+    DAMPING_EPISODES[phys_class] = episode
+
+
+def damping_loop(phys, ctrl, net, start, max_steps, window):
+    """(balanced, jiggle sum) of one damping episode: the damping episode of phys's backend (compiled callers)."""
+    return DAMPING_EPISODES[type(phys)](phys, ctrl, net, start, max_steps, window)
+
+
+@overload(damping_loop)
+def _damping_loop(phys, ctrl, net, start, max_steps, window):
+    episode = DAMPING_EPISODES.get(getattr(phys, "instance_class", None))
+    if episode is None:
+        return None
+
+    def impl(phys, ctrl, net, start, max_steps, window):
+        return episode(phys, ctrl, net, start, max_steps, window)
+
+    return impl
+
+
+@numba.njit(cache=True, nogil=True)
+def evaluate_damping(phys, ctrl, net, starts, max_steps, window, balanced, jiggle, fitness):
+    """balanced[i], jiggle[i] and the damping fitness[i] of the episode from starts[i]."""
+    for i in range(starts.shape[0]):
+        b, j = damping_loop(phys, ctrl, net, starts[i], max_steps, window)
+        balanced[i], jiggle[i] = b, j
+        fitness[i] = damping_score(b, j)
 
 
 def evaluate(phys, ctrl, net, starts, max_steps, out) -> None:

@@ -20,10 +20,11 @@ from llvmlite import ir
 from numba import types
 from numba.extending import intrinsic
 
+from cgpann.fitness import jiggle, window_sum
 from cgpann.network import failed, network_force
 from cgpann.params import PHYSICS, CartPoleParams
 from cgpann.physics.base import Backend, Kernels, PhysicsError
-from cgpann.physics.kernels import MujocoLib, MujocoPhys, register_episode
+from cgpann.physics.kernels import MujocoLib, MujocoPhys, register_damping_episode, register_episode
 from cgpann.physics.model import load_model, model_identity, packaged_model_path
 from cgpann.task import PAPER, Task
 
@@ -313,6 +314,34 @@ def episode(phys, ctrl, net, start, max_steps):
 
 
 register_episode(MujocoPhys, episode)
+
+
+@numba.njit(cache=True, nogil=True)
+def damping_episode(phys, ctrl, net, start, max_steps, window):
+    """(decisions balanced, jiggle summed over the last ``window`` of them, oldest first): cgpann.fitness.
+
+    A decision on which MuJoCo warns fails, as in episode.
+    """
+    buf = np.empty(ctrl.in_index.shape[0] + net.functions.shape[0])
+    ring = np.zeros(window)
+    s = start.copy()
+    _set_state(phys, s)
+    if failed(s, ctrl):
+        return 0, 0.0
+    t = 0
+    while t < max_steps:
+        f = network_force(s, buf, net, ctrl)
+        if _hold(phys, f):
+            break
+        _get_state(phys, s)
+        if failed(s, ctrl):
+            break
+        ring[t % window] = jiggle(s)
+        t += 1
+    return t, window_sum(ring, t, window)
+
+
+register_damping_episode(MujocoPhys, damping_episode)
 
 
 @numba.njit(cache=True, nogil=True)
