@@ -396,6 +396,10 @@ class DoublePoleEnv(gym.Env):
                 f"policy() reads the state; this env observes {self.observation!r}: build it with observation='state'"
             )
         check_network(network, self.task)
+        if network.recurrent:
+            raise ValueError(
+                "policy() drives feedforward networks; a recurrent one keeps a state the env does not reset"
+            )
         net = network.arrays()
         unit = self.task.replace(force_magnitude=1.0).control()  # the rule with F = 1: +-1 or clip(u, -1, 1)
         buf = np.empty(self.task.n_inputs + network.n_nodes)

@@ -75,21 +75,21 @@ def damping_score(balanced, jiggle_sum):
 def damping_reference(sim, network, start: np.ndarray, max_steps: int = DAMPING_DECISIONS) -> tuple[int, float, float]:
     """(balanced, jiggle sum, fitness) of one damping episode, in plain Python decision by decision.
 
-    The force comes from the compiled network evaluation and the physics from
-    ``sim.decision`` (the per-decision path the Gymnasium env uses); the bookkeeping of
-    the rule (what is balanced, which jiggles are summed, the score) is this function's own.
+    The network runs in plain Python (:class:`cgpann.network.ReferenceController`, feedforward
+    or recurrent, state cleared at the start) and the physics by ``sim.decision`` (the
+    per-decision path the Gymnasium env uses); the bookkeeping of the rule (what is balanced,
+    which jiggles are summed, the score) is this function's own.
     """
-    from cgpann.network import failed, network_force
+    from cgpann.network import ReferenceController, failed
 
     ctrl = sim.task.control()
-    net = network.arrays()
-    buf = np.empty(ctrl.in_index.shape[0] + network.n_nodes)
+    controller = ReferenceController(network, sim.task)
     state = np.array(start, dtype=np.float64)
     if failed(state, ctrl):
         return 0, 0.0, 0.0
     jiggles: list[float] = []
     for t in range(max_steps):
-        force = network_force(state, buf, net, ctrl)
+        force = controller.force(state)
         if sim.decision(state, force, state, t == 0):
             break
         jiggles.append(abs(state[0]) + abs(state[1]) + abs(state[2]) + abs(state[3]))

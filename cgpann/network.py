@@ -1,9 +1,14 @@
-"""A feedforward neural network in evaluation order: the one controller form the simulators run.
+"""A neural network in evaluation order, feedforward or recurrent: the one controller form the simulators run.
 
 A CGPANN genome decodes to a :class:`Network` (only its active nodes, in order);
 the fixed-topology baselines and the other methods' genomes build one directly. The
 value buffer a network reads is ``[inputs..., node 0, node 1, ...]``: node j writes
-slot ``n_inputs + j`` and may read any earlier slot. A node's value is
+slot ``n_inputs + j`` and may read any earlier slot. A recurrent network's buffer goes
+on with ``[node 0, node 1, ...]`` at the previous decision: slot ``n_inputs + K + m`` (K
+nodes) holds node m's value one decision earlier, and any node may read it (itself
+included). Those previous values are 0 at an episode's first decision: the state is
+cleared at every episode start (every start of a generalization test included). A
+network without such a source is feedforward and runs exactly as before. A node's value is
 ``f(bias + response * sum(weight * value))`` (CGPANN nodes: bias 0, response 1). The
 controller's output is ``u = output_map[0] * mean(output slots) + output_map[1]``, and
 the task turns it into a force (:mod:`cgpann.task`): bang-bang ``+F`` if ``u >= 0``
@@ -50,9 +55,13 @@ class Network:
     output_map: tuple[float, float] = (1.0, 0.0)  # u = scale * mean(outputs) + offset
     check: InitVar[bool] = True  # False only for arrays our own decoder built
     _omap: np.ndarray = field(init=False, repr=False)
+    recurrent: bool = field(init=False, default=False)  # some node reads a previous-decision value
 
     def __post_init__(self, check: bool) -> None:
         k = len(self.functions)
+        cols = np.arange(self.sources.shape[1])[None, :]
+        used = cols < np.asarray(self.fan_in)[:, None]
+        object.__setattr__(self, "recurrent", bool(k and np.any(used & (self.sources >= self.n_inputs + k))))
         if self.biases is None:
             object.__setattr__(self, "biases", np.zeros(k))
         if self.responses is None:
@@ -68,12 +77,14 @@ class Network:
             raise ValueError("a network needs at least one output")
         if k and (self.functions.min() < 0 or self.functions.max() >= len(ALL_FUNCTION_NAMES)):
             raise ValueError(f"network node function ids must be in 0..{len(ALL_FUNCTION_NAMES) - 1}")
-        cols = np.arange(self.sources.shape[1])[None, :]
-        used = cols < self.fan_in[:, None]
         limit = self.n_inputs + np.arange(k)[:, None]
-        bad = used & ((self.sources < 0) | (self.sources >= limit))
+        previous = (self.sources >= self.n_inputs + k) & (self.sources < self.n_inputs + 2 * k)
+        bad = used & ((self.sources < 0) | ((self.sources >= limit) & ~previous))
         if bad.any():
-            raise ValueError(f"node {int(np.argwhere(bad)[0][0])} reads a slot that is not computed before it")
+            raise ValueError(
+                f"node {int(np.argwhere(bad)[0][0])} reads a slot that is neither computed before it nor a node's "
+                f"previous value (slots {self.n_inputs + k}..{self.n_inputs + 2 * k - 1})"
+            )
         if np.any(self.outputs < 0) or np.any(self.outputs >= self.n_inputs + k):
             raise ValueError("an output points outside the network")
 
@@ -111,8 +122,17 @@ class Network:
             self._omap,
         )
 
+    @property
+    def buffer_size(self) -> int:
+        """Slots of the value buffer: inputs and nodes, and the nodes' previous values if recurrent."""
+        return self.n_inputs + (2 if self.recurrent else 1) * self.n_nodes
+
     def output(self, state: np.ndarray, task: Task = PAPER) -> float:
-        """The controller output u for one physics state (plain numpy reference path)."""
+        """The controller output u for one physics state (plain numpy reference path; feedforward networks)."""
+        if self.recurrent:
+            raise ValueError(
+                "a recurrent network's output depends on its state: use cgpann.network.ReferenceController"
+            )
         index, scale = task.control()[:2]
         if len(index) != self.n_inputs:
             raise ValueError(f"the network has {self.n_inputs} inputs but the task gives {len(index)}")
@@ -136,15 +156,92 @@ class Network:
         return f * min(1.0, max(-1.0, u))
 
 
+class ReferenceController:
+    """A network run decision by decision in plain Python (floats, sums in source order): the recurrence reference.
+
+    ``reset()`` clears the state (the previous node values) as an episode start does.
+    """
+
+    def __init__(self, network: Network, task: Task) -> None:
+        index, scale = task.control()[:2]
+        if len(index) != network.n_inputs:
+            raise ValueError(f"the network has {network.n_inputs} inputs but the task gives {len(index)}")
+        self.network, self.task = network, task
+        self.index, self.scale = [int(i) for i in index], [float(c) for c in scale]
+        self.reset()
+
+    def reset(self) -> None:
+        """Clear the previous node values (0 at an episode's first decision)."""
+        self.previous = [0.0] * self.network.n_nodes
+
+    def force(self, state: np.ndarray) -> float:
+        """The force for one state; the node values are kept for the next decision."""
+        from cgpann.functions import apply_function
+
+        n = self.network
+        fn = getattr(apply_function, "py_func", apply_function)
+        n_in, k = n.n_inputs, n.n_nodes
+        values = [
+            self.scale[i] if self.index[i] < 0 else float(state[self.index[i]]) * self.scale[i] for i in range(n_in)
+        ]
+        values += [0.0] * k
+        for j in range(k):
+            z = 0.0
+            for c in range(int(n.fan_in[j])):
+                s = int(n.sources[j, c])
+                v = self.previous[s - n_in - k] if s >= n_in + k else values[s]
+                z += float(n.weights[j, c]) * v
+            values[n_in + j] = fn(int(n.functions[j]), float(n.biases[j]) + float(n.responses[j]) * z)
+        self.previous = values[n_in:]
+        total = 0.0
+        for o in n.outputs:
+            total += values[int(o)]
+        u = float(n.output_map[0]) * (total / len(n.outputs)) + float(n.output_map[1])
+        f = float(self.task.force_magnitude)
+        if self.task.force == "bang-bang":
+            return f if u >= 0.0 else -f
+        return f * min(1.0, max(-1.0, u))
+
+
+def reference_episode(sim, network: Network, start: np.ndarray, max_steps: int) -> int:
+    """Decisions survived from start, the network run by :class:`ReferenceController` and sim.decision."""
+    ctrl = sim.task.control()
+    controller = ReferenceController(network, sim.task)
+    state = np.array(start, dtype=np.float64)
+    if failed(state, ctrl):
+        return 0
+    for t in range(max_steps):
+        if sim.decision(state, controller.force(state), state, t == 0):
+            return t
+    return max_steps
+
+
+@numba.njit(cache=True, inline="always")
+def network_buffer(ctrl, net):
+    """The value buffer of an episode: n_inputs + n_nodes slots, or zeros for them and the previous values if recurrent."""
+    n_in, k = ctrl.in_index.shape[0], net.functions.shape[0]
+    size = n_in + k
+    for j in range(k):
+        for c in range(net.fan_in[j]):
+            if net.sources[j, c] >= size:
+                return np.zeros(size + k)
+    return np.empty(size)
+
+
 @numba.njit(cache=True)
 def network_force(state, buf, net, ctrl):
     """Compiled :meth:`Network.force`: ``net`` from Network.arrays(), ``ctrl`` from Task.control().
 
-    buf is scratch of size n_inputs + n_nodes.
+    buf is from :func:`network_buffer`: scratch of n_inputs + n_nodes slots, or for a recurrent
+    network also the previous node values (kept from call to call: the network's state).
     """
     functions, fan_in, sources, weights, biases, responses, outputs, omap = net
     in_index, in_scale, force_mode, magnitude = ctrl.in_index, ctrl.in_scale, ctrl.force_mode, ctrl.force
-    n_in = buf.shape[0] - functions.shape[0]
+    n_in = in_index.shape[0]
+    n_nodes = functions.shape[0]
+    if buf.shape[0] > n_in + n_nodes:  # recurrent: the node values of the previous decision
+        for j in range(n_nodes):
+            buf[n_in + n_nodes + j] = buf[n_in + j]
     for k in range(n_in):
         i = in_index[k]
         buf[k] = in_scale[k] if i < 0 else state[i] * in_scale[k]

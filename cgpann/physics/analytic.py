@@ -6,7 +6,7 @@ import numba
 import numpy as np
 
 from cgpann.fitness import jiggle, window_sum
-from cgpann.network import failed, network_force
+from cgpann.network import failed, network_buffer, network_force
 from cgpann.params import PHYSICS, CartPoleParams
 from cgpann.physics import equations as eq
 from cgpann.physics.base import Backend, Kernels
@@ -19,7 +19,7 @@ CART_FRICTION_MODES = ("coulomb", "off")
 @numba.njit(cache=True, nogil=True)
 def episode(phys, ctrl, net, start, max_steps):
     """Decisions survived from one start under the network (0 if the start already fails)."""
-    buf = np.empty(ctrl.in_index.shape[0] + net.functions.shape[0])
+    buf = network_buffer(ctrl, net)
     s = start.copy()
     t = 0
     if failed(s, ctrl):
@@ -39,7 +39,7 @@ register_episode(AnalyticPhys, episode)
 @numba.njit(cache=True, nogil=True)
 def damping_episode(phys, ctrl, net, start, max_steps, window):
     """(decisions balanced, jiggle summed over the last ``window`` of them, oldest first): cgpann.fitness."""
-    buf = np.empty(ctrl.in_index.shape[0] + net.functions.shape[0])
+    buf = network_buffer(ctrl, net)
     ring = np.zeros(window)
     s = start.copy()
     t = 0
@@ -68,7 +68,7 @@ def decision(phys, ctrl, state, force, out, restart):
 @numba.njit(cache=True)
 def trajectory(phys, ctrl, net, start, max_steps, states, forces):
     """Closed loop into states/forces; returns the decisions run (the failing one included)."""
-    buf = np.empty(ctrl.in_index.shape[0] + net.functions.shape[0])
+    buf = network_buffer(ctrl, net)
     states[0] = start
     t = 0
     if failed(start, ctrl):

@@ -21,7 +21,7 @@ from numba import types
 from numba.extending import intrinsic
 
 from cgpann.fitness import jiggle, window_sum
-from cgpann.network import failed, network_force
+from cgpann.network import failed, network_buffer, network_force
 from cgpann.params import PHYSICS, CartPoleParams
 from cgpann.physics.base import Backend, Kernels, PhysicsError
 from cgpann.physics.kernels import MujocoLib, MujocoPhys, register_damping_episode, register_episode
@@ -296,7 +296,7 @@ def episode(phys, ctrl, net, start, max_steps):
 
     A decision on which MuJoCo warns (a bad number: it would reset the state) fails the episode.
     """
-    buf = np.empty(ctrl.in_index.shape[0] + net.functions.shape[0])
+    buf = network_buffer(ctrl, net)
     s = start.copy()
     _set_state(phys, s)
     if failed(s, ctrl):
@@ -322,7 +322,7 @@ def damping_episode(phys, ctrl, net, start, max_steps, window):
 
     A decision on which MuJoCo warns fails, as in episode.
     """
-    buf = np.empty(ctrl.in_index.shape[0] + net.functions.shape[0])
+    buf = network_buffer(ctrl, net)
     ring = np.zeros(window)
     s = start.copy()
     _set_state(phys, s)
@@ -347,7 +347,7 @@ register_damping_episode(MujocoPhys, damping_episode)
 @numba.njit(cache=True, nogil=True)
 def trajectory(phys, ctrl, net, start, max_steps, states, forces):
     """Closed loop into states/forces; returns the decisions run, or -(t + 1) if MuJoCo warned on decision t."""
-    buf = np.empty(ctrl.in_index.shape[0] + net.functions.shape[0])
+    buf = network_buffer(ctrl, net)
     _set_state(phys, start)
     states[0] = start
     if failed(start, ctrl):
