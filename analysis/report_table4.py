@@ -21,6 +21,9 @@ from analysis.markdown import ci, num, runs_txt, table
 from analysis.paper import LITERATURE_METHODS, LITERATURE_SOURCES, LITERATURE_TABLE_IV
 
 RL_DIR = Path(__file__).resolve().parents[1] / "results" / "table4-rl"  # analysis/rl.py's committed runs
+# Re-runs of committed Table IV runs made to count their decisions (python -m analysis.study --cells 'T4-*' ...)
+RECOUNT_DIR = Path(__file__).resolve().parents[1] / "results" / "table4-decisions"
+OUTCOME_SKIP = ("decisions", "wall_time")  # what a re-run may add or change; everything else must be equal
 
 # Published mean evaluations, double pole balancing with velocities (the canonical benchmark), as the
 # CGPANN paper's Table IV prints them (analysis/paper.py): (name, figure, our method beside it, source).
@@ -46,15 +49,66 @@ def _gen(st: dict) -> tuple[str, str]:
     )
 
 
-def decisions_txt(docs: list[dict]) -> str:
-    """Mean decisions simulated of a cell's runs, or how many runs did not count them (runs made before the count)."""
-    dec = [d["result"].get("decisions") for d in docs]
+def load_recounts(recount_dir: Path | None) -> dict[tuple[str, int], dict]:
+    """The re-run files under ``recount_dir`` (every study folder in it), by (cell folder, seed)."""
+    import json
+
+    out: dict[tuple[str, int], dict] = {}
+    if recount_dir is None or not Path(recount_dir).is_dir():
+        return out
+    for p in sorted(Path(recount_dir).glob("*/runs/*/seed-*.json")):
+        if p.name.count(".") == 1:  # seed-S.json (not .champion.json, .error.json)
+            doc = json.loads(p.read_text())
+            out[(p.parent.name, int(doc["seed"]))] = doc
+    return out
+
+
+def same_outcome(a: dict, b: dict) -> bool:
+    """Two run files of one configuration and seed with the same result (decisions and wall time aside)."""
+    from cgpann.methods import config_from_dict
+
+    ra = {k: v for k, v in a["result"].items() if k not in OUTCOME_SKIP}
+    rb = {k: v for k, v in b["result"].items() if k not in OUTCOME_SKIP}
+    return ra == rb and config_from_dict(a["config"]).as_dict() == config_from_dict(b["config"]).as_dict()
+
+
+def decisions_txt(docs: list[dict], recounts: dict | None = None) -> str:
+    """Mean decisions simulated of a cell's runs, or how many runs did not count them (runs made before the count).
+
+    A run made before the count takes it from its re-run in ``recounts`` when the re-run has
+    the same outcome (then the mean is marked †); a re-run with another outcome (pycma's runs
+    do not reproduce across machines) leaves it not recorded.
+    """
+    dec, recounted = [], 0
+    for d in docs:
+        v = d["result"].get("decisions")
+        r = (recounts or {}).get((d.get("cell", ""), int(d["seed"]))) if v is None else None
+        if r is not None and r["result"].get("decisions") is not None and same_outcome(d, r):
+            v, recounted = r["result"]["decisions"], recounted + 1
+        dec.append(v)
     if not dec:
         return ""
     missing = sum(v is None for v in dec)
     if missing:
         return f"not recorded ({missing}/{len(dec)} runs)"
-    return num(float(np.mean(dec)))
+    return num(float(np.mean(dec))) + (" †" if recounted else "")
+
+
+def resample_note(docs: list[dict], recounts: dict, label: str) -> str | None:
+    """A line on a cell whose re-runs have other outcomes: the re-run sample's success, evaluations and decisions."""
+    pairs = [(d, recounts.get((d.get("cell", ""), int(d["seed"])))) for d in docs]
+    again = [r for _, r in pairs if r is not None]
+    differ = sum(1 for d, r in pairs if r is not None and not same_outcome(d, r))
+    if not differ or len(again) < len(pairs) or any(r["result"].get("decisions") is None for r in again):
+        return None
+    ok = sum(bool(r["result"]["success"]) for r in again)
+    ev = float(np.mean([r["result"]["evaluations"] for r in again]))
+    dec = float(np.mean([r["result"]["decisions"] for r in again]))
+    return (
+        f"- {label}: its re-runs (`results/{RECOUNT_DIR.name}/`) do not all reproduce the committed runs ({differ} of "
+        f"{len(pairs)} differ; pycma's runs depend on the CPU's OpenBLAS kernel), so they are another sample: "
+        f"{ok}/{len(again)} solved, mean {num(ev)} evaluations, mean {num(dec)} decisions simulated."
+    )
 
 
 def wall_txt(docs: list[dict]) -> str:
@@ -70,11 +124,12 @@ def ppo_row(cells: list, tname: str, rl_dir: Path | None) -> list[str] | None:
     if rl_dir is None or not Path(rl_dir).is_dir() or not cells:
         return None
     ref = cells[0].config
-    want = ref.task.as_dict()
+    from cgpann.task import Task
+
     docs = [
         d
         for d in load_runs(rl_dir).get(tname, [])
-        if d["config"]["task"] == want and d["config"]["backend"] == ref.backend
+        if Task.from_dict(d["config"]["task"]) == ref.task and d["config"]["backend"] == ref.backend
     ]
     if not docs:
         return None
@@ -123,6 +178,7 @@ def table4_section(
     fig_files: dict | None = None,
     owners: dict | None = None,
     rl_dir: Path | None = RL_DIR,
+    recount_dir: Path | None = RECOUNT_DIR,
 ) -> list[str]:
     """Markdown lines of the section (empty when the study has no T4-* cells); figures into ``out``."""
     t4 = [c for c in cells if c.group == "T4"]
@@ -141,16 +197,18 @@ def table4_section(
         "simulated': every decision simulated up to success (the failing one of each episode included; a failed "
         "run at its count), the currency neuroevolution and RL share: for PPO its training timesteps plus its "
         "checks' decisions; 'not recorded' for runs made before the count existed (they reproduce seed for seed, "
-        "so re-running them adds it). 'wall s': mean wall time per run as recorded (the shared machine's load "
-        "varied between cells).\n"
+        "so re-running them adds it); †: counted by such re-runs (`results/table4-decisions/`), each with the "
+        "same outcome as the committed run it repeats. 'wall s': mean wall time per run as recorded (the shared "
+        "machine's load varied between cells).\n"
     )
+    recounts = load_recounts(recount_dir)
     shared = [f"{c.id} in `runs/{owners[c.id]}/`" for c in t4 if owners and owners.get(c.id, c.id) != c.id]
     if shared:
         md.append("Cells with the configuration of another cell share its runs: " + "; ".join(shared) + ".\n")
     for tname in ("paper", "canonical"):
         cs = [c for c in t4 if c.id.startswith(f"T4-{tname}-")]
         if cs:
-            md += task_table(tname, cs, stats, runs, planned, budget, out, figures, fig_files, rl_dir)
+            md += task_table(tname, cs, stats, runs, planned, budget, out, figures, fig_files, rl_dir, recounts)
     md.append(
         "Published figures (mean evaluations, double pole with velocities), shown only on the canonical task "
         "where they were measured:\n"
@@ -177,6 +235,7 @@ def task_table(
     figures: bool = False,
     fig_files: dict | None = None,
     rl_dir: Path | None = RL_DIR,
+    recounts: dict | None = None,
 ) -> list[str]:
     """One task's table of the section: the published figures (canonical task), every cell, PPO, the figure."""
     md: list[str] = []
@@ -209,7 +268,7 @@ def task_table(
                 num(st.get("median")),
                 num(st.get("mean_successful")),
                 num(st.get("evaluations_performed_mean")),
-                decisions_txt(docs),
+                decisions_txt(docs, recounts),
                 wall_txt(docs),
                 g_all,
                 g_succ,
@@ -242,6 +301,9 @@ def task_table(
         )
     )
     md.append("")
+    notes = [resample_note(runs.get(c.id, []), recounts or {}, f"{c.config.method}") for c in cs]
+    if any(notes):
+        md += [n for n in notes if n] + [""]
     if figures and out is not None:
         name = f"fig-table4-{tname}.png"
         lines = {n: v for n, v, _, _ in PUBLISHED} if tname == "canonical" else None

@@ -39,7 +39,7 @@ from cgpann.experiment import run_many
 from cgpann.functions import FUNCTION_NAMES
 from cgpann.genome import GenomeError
 from cgpann.lock import FolderLock, LockHeld, describe_holder
-from cgpann.methods import METHODS, make_config, option_defaults
+from cgpann.methods import METHODS, config_from_dict, make_config, option_defaults
 from cgpann.mutation import MODES, RATE_ADAPTATIONS, SIGMA_ADAPTATIONS, SIGMA_MAX, SIGMA_MIN
 from cgpann.physics import BACKENDS, PhysicsError, backend_for
 from cgpann.physics.model import ModelError
@@ -260,10 +260,13 @@ def resumed_runs(out: Path, config, seeds: list[int]) -> tuple[list[dict], dict]
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
         raise OutputError(f"--resume: {path} cannot be read ({err})") from None
     want = json.loads(json.dumps(config.as_dict()))
-    if doc.get("config") != want:
-        diff = sorted(
-            k for k in set(want) | set(doc.get("config") or {}) if (doc.get("config") or {}).get(k) != want.get(k)
-        )
+    have = doc.get("config")
+    try:  # as this version records it: a file written before a newer option (e.g. the task's observe) lacks its key
+        have = json.loads(json.dumps(config_from_dict(have).as_dict()))
+    except (AttributeError, TypeError, ValueError, KeyError):
+        pass  # not a configuration this version reads: it differs, and the message says where
+    if have != want:
+        diff = sorted(k for k in set(want) | set(have or {}) if (have or {}).get(k) != want.get(k))
         raise OutputError(
             f"--resume: {out} holds a run of another configuration (differs in {', '.join(diff)}); "
             "give the options of that run, or choose another --out"

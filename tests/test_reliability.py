@@ -318,6 +318,24 @@ def test_resume_finishes_an_interrupted_evolve(tmp_path, capsys):
     ]
 
 
+def test_resume_reads_a_summary_written_before_the_task_had_observe_and_fitness(tmp_path, capsys):
+    """A folder an older version wrote (its task without the later keys) resumes: the defaults are what it ran."""
+    from cgpann import evolve
+
+    out = tmp_path / "e"
+    assert evolve.main([*EVOLVE, "--runs", "1", "--out", str(out)]) == 0
+    doc = json.loads((out / "summary.json").read_text())
+    for key in ("observe", "fitness"):
+        del doc["config"]["task"][key]
+    doc["seeds"], doc["interrupted"] = [0, 1], True
+    (out / "summary.json").write_text(json.dumps(doc))
+    assert evolve.main([*EVOLVE, "--runs", "2", "--out", str(out), "--resume"]) == 0
+    assert json.loads((out / "summary.json").read_text())["completed"] == 2
+    with pytest.raises(SystemExit):  # a task option that differs is still another configuration
+        evolve.main([*EVOLVE, "--runs", "2", "--observe", "positions", "--out", str(out), "--resume"])
+    assert "another configuration (differs in task)" in capsys.readouterr().err
+
+
 def test_overwrite_deletes_the_old_run_only_after_the_new_one_is_written(tmp_path, monkeypatch):
     from cgpann import evolve
     from cgpann.methods.cgpann import CGPANNConfig
