@@ -82,7 +82,7 @@ class Network:
         bad = used & ((self.sources < 0) | ((self.sources >= limit) & ~previous))
         if bad.any():
             raise ValueError(
-                f"node {int(np.argwhere(bad)[0][0])} reads a slot that is neither computed before it nor a node's "
+                f"node {int(np.argwhere(bad)[0][0])} reads a slot that is not computed before it and is not a node's "
                 f"previous value (slots {self.n_inputs + k}..{self.n_inputs + 2 * k - 1})"
             )
         if np.any(self.outputs < 0) or np.any(self.outputs >= self.n_inputs + k):
