@@ -41,6 +41,7 @@ cells of every reading come first, so a study cut short has the headline questio
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import re
 from dataclasses import dataclass, field
@@ -349,3 +350,113 @@ def check_folder(out: Path, readings: bool) -> None:
             f"{out} holds a study of {kinds[held]}; a study of {kinds[readings]} goes in another "
             "--out folder, so readings and the correct physics never share one report"
         )
+
+
+# ---------------------------------------------------------------------------------------
+# The issue-26 operator ablation: each operator alone and in combination on top of the tuned setting
+# ---------------------------------------------------------------------------------------
+
+ABLATION_GROUP = "ablation"
+# The contexts of the ablation (analysis.sweep's names): the canonical task and the paper task from the zero
+# and the canonical start; each uses its issue-13 tuned setting (cgpann/presets.py; paper-t4 the paper-zero one).
+ABLATION_CONTEXTS = {
+    "canonical": ("canonical", "canonical"),
+    "paper-zero": ("paper", "zero"),
+    "paper-t4": ("paper", "canonical"),
+}
+ABLATION_TUNED_FROM = {"canonical": "canonical", "paper-zero": "paper-zero", "paper-t4": "paper-zero"}
+# Named operator combinations: the CGPANNConfig fields each sets on top of the tuned setting (the pilot's values,
+# results/ablation-pilot). "tuned" (no operator) is the reference row the others are tested against.
+OPERATOR_COMBOS: dict[str, dict] = {
+    "tuned": {},
+    "single": {"mutation_mode": "single"},
+    "sigma0.3": {"weight_sigma": 0.3},
+    "sigma0.3-lognormal": {"weight_sigma": 0.3, "sigma_adaptation": "lognormal"},
+    "one-fifth": {"rate_adaptation": "one-fifth"},
+    "grow1-50": {"cols_start": 1, "grow_after": 50},
+    "single+sigma0.3": {"mutation_mode": "single", "weight_sigma": 0.3},
+    "single+sigma0.3-lognormal": {"mutation_mode": "single", "weight_sigma": 0.3, "sigma_adaptation": "lognormal"},
+    "sigma0.3-lognormal+grow1-50": {
+        "weight_sigma": 0.3,
+        "sigma_adaptation": "lognormal",
+        "cols_start": 1,
+        "grow_after": 50,
+    },
+    "sigma0.3-lognormal+one-fifth": {
+        "weight_sigma": 0.3,
+        "sigma_adaptation": "lognormal",
+        "rate_adaptation": "one-fifth",
+    },
+}
+# The fields an operator combination may set (mutation_mode only to "single": the other modes are the setting's).
+OPERATOR_FIELDS = (
+    "mutation_mode",
+    "weight_sigma",
+    "sigma_adaptation",
+    "rate_adaptation",
+    "rate_window",
+    "cols_start",
+    "grow_after",
+)
+
+
+def operator_text(ops: dict) -> str:
+    """An operator combination in words (the row labels of the ablation report)."""
+    if not ops:
+        return "no operator"
+    parts = []
+    if ops.get("mutation_mode") == "single":
+        parts.append("single active mutation")
+    if ops.get("weight_sigma") is not None:
+        ad = ops.get("sigma_adaptation", "none")
+        parts.append(f"weight sigma {ops['weight_sigma']:g}" + ("" if ad == "none" else f" {ad}"))
+    if ops.get("rate_adaptation", "none") != "none":
+        parts.append(f"{ops['rate_adaptation']} rate rule (window {ops.get('rate_window', 10)})")
+    if ops.get("cols_start") is not None:
+        parts.append(
+            f"growing size (from {ops['cols_start']} column(s), +1 after {ops.get('grow_after', 100)} stalled)"
+        )
+    return " + ".join(parts)
+
+
+def operator_config(base: CGPANNConfig, ops: dict) -> CGPANNConfig:
+    """``base`` with an operator combination's fields set; a bad field or value raises ValueError naming it."""
+    unknown = sorted(set(ops) - set(OPERATOR_FIELDS))
+    if unknown:
+        raise ValueError(f"unknown operator option(s) {unknown}; known: {list(OPERATOR_FIELDS)}")
+    if "mutation_mode" in ops and ops["mutation_mode"] != "single":
+        raise ValueError(
+            f"operator option mutation_mode must be 'single' (the other modes are the setting's); "
+            f"got {ops['mutation_mode']!r}"
+        )
+    return dataclasses.replace(base, **ops)
+
+
+def ablation_cells(budget: int = 100_000, goal: int = TASK.goal, combos: dict[str, dict] | None = None) -> list[Cell]:
+    """The ablation's cells: per context, the paper's setting, the tuned setting and each operator combination.
+
+    Ids ``AB-<context>-<combo>`` (``AB-<context>-paper`` for the paper's setting); the configuration is the
+    context's tuned preset plus exactly the combination's fields; analytic backend, RK4.
+    """
+    from cgpann.presets import PAPER_OPTIONS, TUNED
+
+    combos = OPERATOR_COMBOS if combos is None else combos
+    cells = []
+    for ctx, (tname, init) in ABLATION_CONTEXTS.items():
+        task = make_task(tname, init=init, goal=goal)
+        paper = {**PAPER_OPTIONS, "functions": tuple(PAPER_OPTIONS["functions"])}
+        tuned_opts = TUNED[ABLATION_TUNED_FROM[ctx]]
+        tuned = CGPANNConfig(task=task, max_evals=budget, **{**tuned_opts, "functions": tuple(tuned_opts["functions"])})
+        cells.append(
+            Cell(
+                f"AB-{ctx}-paper", ABLATION_GROUP, CGPANNConfig(task=task, max_evals=budget, **paper), "paper settings"
+            )
+        )
+        for name, ops in combos.items():
+            try:
+                cfg = operator_config(tuned, ops)
+            except ValueError as err:
+                raise ValueError(f"operator combination {name!r}: {err}") from None
+            label = "tuned" if not ops else f"tuned + {operator_text(ops)}"
+            cells.append(Cell(f"AB-{ctx}-{name}", ABLATION_GROUP, cfg, label))
+    return cells

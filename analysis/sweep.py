@@ -44,6 +44,7 @@ confirm and held-out runs keep their champions beside them; the screen and refin
 from __future__ import annotations
 
 import argparse
+import fnmatch
 import json
 import math
 import os
@@ -54,6 +55,7 @@ from pathlib import Path
 
 import numpy as np
 
+from analysis.cells import ABLATION_CONTEXTS, OPERATOR_COMBOS, Cell, ablation_cells
 from analysis.study import (
     ConfigMismatch,
     CorruptRun,
@@ -855,6 +857,209 @@ def plot_figures(out: Path, sw: Sweep) -> list[Path]:
 
 
 # ---------------------------------------------------------------------------------------
+# The operator ablation (issue 26): the cells of analysis/cells.py on tuning or held-out seeds
+# ---------------------------------------------------------------------------------------
+
+ABLATION_FORMAT = "cgpann-ablation/1"
+ABLATION_SEEDS = {"tuning": tuple(range(50)), "heldout": tuple(range(1000, 1050))}
+
+
+@dataclass(frozen=True)
+class CellGroup:
+    """One ablation cell run over some seeds (the runner's view of a group: storage, seeds, configuration)."""
+
+    cell: Cell
+    seeds: tuple[int, ...]
+    generalize: bool = False
+    stage: str = "ablation"
+    keeps_champions: bool = True
+
+    @property
+    def context(self) -> str:
+        """The cell's context (the middle of ``AB-<context>-<combo>``)."""
+        return next(c for c in ABLATION_CONTEXTS if self.cell.id.startswith(f"AB-{c}-"))
+
+    @property
+    def storage(self) -> str:
+        """The run-file folder: the cell id and its budget (tuning and held-out seeds share it)."""
+        return f"{self.cell.id}--b{self.cell.config.max_evals}"
+
+    def config(self, grid: Grid | None = None) -> CGPANNConfig:
+        """The run configuration (the grid plays no part)."""
+        return self.cell.config
+
+
+def parse_value(text: str) -> object:
+    """An operator value from the command line: none, an int, a float, or the text itself."""
+    if text.lower() == "none":
+        return None
+    for kind in (int, float):
+        try:
+            return kind(text)
+        except ValueError:
+            pass
+    return text
+
+
+def parse_combo(spec: str) -> tuple[str, dict]:
+    """``NAME=field:value,field:value`` -> (NAME, fields); a malformed spec raises ValueError saying why."""
+    name, sep, body = spec.partition("=")
+    if not sep or not name or not body:
+        raise ValueError(f"--operators {spec!r}: expected NAME=field:value[,field:value...]")
+    ops = {}
+    for part in body.split(","):
+        key, sep, val = part.partition(":")
+        if not sep:
+            raise ValueError(f"--operators {spec!r}: {part!r} is not field:value")
+        ops[key.strip().replace("-", "_")] = parse_value(val.strip())
+    return name, ops
+
+
+def ablation_groups(cells: list[Cell], seeds: tuple[int, ...], generalize: bool) -> list[CellGroup]:
+    """A group per ablation cell over the seeds."""
+    return [CellGroup(c, seeds, generalize) for c in cells]
+
+
+def p_text(p: float | None) -> str:
+    """A p-value as a table cell."""
+    return "-" if p is None else f"{p:.2g}"
+
+
+def ablation_report(out: Path, groups: list[CellGroup], seed_set: str) -> list[Path]:
+    """report-<seed set>.md and .json: per context, every cell's figures and its tests against the tuned row."""
+    grid = FULL
+    rows: dict[str, list[dict]] = {}
+    for g in groups:
+        docs = load_group(out, g, grid)
+        done = [docs[s] for s in g.seeds if s in docs]
+        st = group_stats(done) if len(done) == len(g.seeds) else None
+        ev = [int(d["result"]["evaluations"]) for d in done]
+        rows.setdefault(g.context, []).append({"group": g, "stats": st, "evals": ev, "done": len(done)})
+    L = [
+        f"# CGPANN operator ablation (issue 26), {seed_set} seeds",
+        "",
+        f"Generated {time.strftime('%Y-%m-%d %H:%M')} by `python -m analysis.sweep --ablation --seeds {seed_set}` "
+        "from the run files in this folder. Analytic backend, RK4. Every mean counts a failed run at its budget; "
+        "CIs are 95% bootstrap intervals of the mean; p-values against the row `tuned` of the same context on "
+        "the same seeds: successes by Fisher's exact test, mean evaluations by a two-sided permutation test "
+        "(cgpann/stats.py). Each cell's configuration is its context's `--preset tuned` setting plus exactly "
+        "the operator fields named in its label (analysis/cells.py, `OPERATOR_COMBOS`).",
+        "",
+    ]
+    doc_rows = []
+    for ctx, rs in rows.items():
+        ref = next((r for r in rs if r["group"].cell.id == f"AB-{ctx}-tuned" and r["stats"]), None)
+        seeds = rs[0]["group"].seeds
+        L += [
+            f"## {CONTEXT_TEXT[ctx]}",
+            "",
+            f"Seeds {seeds[0]}-{seeds[-1]} ({len(seeds)} runs per cell), budget {rs[0]['group'].cell.config.max_evals:,}.",
+            "",
+            "| cell | setting | successes | mean [95% CI] | median | mean of successful | generalization (of 625) "
+            "| Fisher p | permutation p |",
+            "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        ]
+        for r in rs:
+            g, st = r["group"], r["stats"]
+            fisher = perm = None
+            if st is None:
+                L.append(f"| {g.cell.id} | {g.cell.label} | {r['done']}/{len(g.seeds)} runs done | | | | | | |")
+            else:
+                if ref is not None and r is not ref:
+                    fisher = fisher_exact(st["successes"], st["runs"], ref["stats"]["successes"], ref["stats"]["runs"])
+                    perm = permutation_test_means(r["evals"], ref["evals"])
+                L.append(f"| {g.cell.id} | {g.cell.label} | {stats_cells(st)} | {p_text(fisher)} | {p_text(perm)} |")
+            doc_rows.append(
+                {
+                    "cell": g.cell.id,
+                    "context": ctx,
+                    "label": g.cell.label,
+                    "config": g.cell.config.as_dict(),
+                    "seeds": list(g.seeds),
+                    "runs_done": r["done"],
+                    "stats": st,
+                    "fisher_p_vs_tuned": fisher,
+                    "permutation_p_vs_tuned": perm,
+                }
+            )
+        L.append("")
+    cpu = sum(r["stats"]["cpu_time_total"] for rs in rows.values() for r in rs if r["stats"])
+    L += [f"Run time of the complete cells: {cpu / 60:,.1f} min (per-run wall time, summed).", ""]
+    md, js = out / f"report-{seed_set}.md", out / f"report-{seed_set}.json"
+    md.write_text("\n".join(L))
+    write_json(
+        md.with_suffix(".json"),
+        {
+            "format": ABLATION_FORMAT,
+            "seed_set": seed_set,
+            "versions": versions(),
+            "generated_at": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+            "cells": doc_rows,
+        },
+    )
+    return [md, js]
+
+
+def ablation_main(args: argparse.Namespace, ap: argparse.ArgumentParser) -> int:
+    """The ``--ablation`` command: run the missing runs of the ablation cells and write the report."""
+    combos = dict(OPERATOR_COMBOS)
+    try:
+        for spec in args.operators or []:
+            name, ops = parse_combo(spec)
+            if name in combos or name == "paper":
+                raise ValueError(f"--operators: combination name {name!r} is taken; known {['paper', *combos]}")
+            combos[name] = ops
+        cells = ablation_cells(budget=args.max_evals or FULL.budget, combos=combos)
+    except ValueError as err:
+        ap.error(str(err))
+    if args.cells:
+        cells = [c for c in cells if any(fnmatch.fnmatchcase(c.id, p) for p in args.cells)]
+        if not cells:
+            ap.error(f"--cells {args.cells} matches no ablation cell; ids are AB-<context>-<combination>")
+    seeds = ABLATION_SEEDS[args.seeds][: args.runs or None]
+    out = args.out or Path("results/ablation")
+    try:
+        prepare_dir(out)
+    except OutputError as err:
+        ap.error(str(err))
+    if (out / "sweep.json").exists():
+        ap.error(f"{out} holds a settings sweep (sweep.json); the ablation goes in another --out")
+    lock = FolderLock(out, "sweep.lock")
+    try:
+        lock.acquire()
+    except LockHeld as err:
+        ap.error(str(err))
+    written: list[str] = []
+    try:
+        marker = out / "ablation.json"
+        if not marker.exists():
+            write_json(
+                marker,
+                {"format": ABLATION_FORMAT, "versions": versions(), "created_at": time.strftime("%Y-%m-%dT%H:%M:%S%z")},
+            )
+            written.append(str(marker))
+        groups = ablation_groups(cells, tuple(seeds), generalize=not args.no_generalize)
+        if not args.report_only:
+            print(f"ablation: {len(groups)} cells x {len(seeds)} seeds ({args.seeds})", file=sys.stderr, flush=True)
+            written += run_groups(out, groups, FULL, args.workers)
+        written += [str(p) for p in ablation_report(out, groups, args.seeds)]
+    except SweepError as err:
+        print(f"{ap.prog}: error: {err}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print(f"interrupted: every finished run is kept in {out}; run the same command to continue", file=sys.stderr)
+        return 130
+    finally:
+        lock.release()
+    n_runs = sum(1 for w in written if "/runs/" in w)
+    print(
+        f"wrote {n_runs} run file(s) under {out / 'runs'}; {', '.join(w for w in written if '/runs/' not in w)}",
+        file=sys.stderr,
+    )
+    return 0
+
+
+# ---------------------------------------------------------------------------------------
 # Command line
 # ---------------------------------------------------------------------------------------
 
@@ -876,6 +1081,22 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--quick", action="store_true", help="a tiny grid for a smoke test (never in results/)")
     ap.add_argument("--report-only", action="store_true", help="write the report from the run files; run nothing")
     ap.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    ab = ap.add_argument_group("the operator ablation (issue 26; analysis/cells.py's AB-* cells)")
+    ab.add_argument("--ablation", action="store_true", help="run the operator ablation instead of the sweep")
+    ab.add_argument(
+        "--seeds", choices=tuple(ABLATION_SEEDS), default="tuning", help="tuning 0-49 or held-out 1000-1049"
+    )
+    ab.add_argument("--runs", type=positive_int, default=None, help="the first N seeds of the set (default all 50)")
+    ab.add_argument("--max-evals", type=positive_int, default=None, help=f"budget per run (default {FULL.budget})")
+    ab.add_argument("--cells", nargs="+", default=None, metavar="GLOB", help="ablation cell ids, e.g. 'AB-canonical-*'")
+    ab.add_argument(
+        "--operators",
+        nargs="+",
+        default=None,
+        metavar="NAME=FIELD:VALUE,...",
+        help="extra combinations on top of the tuned setting, e.g. sigma0.5=weight_sigma:0.5,sigma_adaptation:lognormal",
+    )
+    ab.add_argument("--no-generalize", action="store_true", help="skip the 625-state test of the champions")
     return ap
 
 
@@ -883,6 +1104,11 @@ def main(argv: list[str] | None = None) -> int:
     """Command-line entry point."""
     ap = build_parser()
     args = ap.parse_args(argv)
+    if args.ablation:
+        return ablation_main(args, ap)
+    ablation_only = [o for o in ("runs", "max_evals", "cells", "operators") if getattr(args, o)]
+    if ablation_only or args.no_generalize or args.seeds != "tuning":
+        ap.error("--seeds, --runs, --max-evals, --cells, --operators and --no-generalize are options of --ablation")
     grid = QUICK if args.quick else FULL
     out = args.out or (Path("runs/sweep-quick") if args.quick else Path("results/sweep"))
     try:
@@ -891,6 +1117,8 @@ def main(argv: list[str] | None = None) -> int:
         ap.error(str(err))
     marker = out / "sweep.json"
     kind = {"format": SWEEP_FORMAT, "grid": json.loads(json.dumps(grid_doc(grid)))}
+    if (out / "ablation.json").exists():
+        ap.error(f"{out} holds the operator ablation (ablation.json); the sweep goes in another --out")
     if marker.exists():
         try:
             saved = json.loads(marker.read_text())
