@@ -48,6 +48,7 @@ import fnmatch
 import json
 import math
 import os
+import re
 import sys
 import time
 from dataclasses import dataclass
@@ -906,6 +907,8 @@ def parse_combo(spec: str) -> tuple[str, dict]:
     name, sep, body = spec.partition("=")
     if not sep or not name or not body:
         raise ValueError(f"--operators {spec!r}: expected NAME=field:value[,field:value...]")
+    if not re.fullmatch(r"[A-Za-z0-9.+_-]+", name):
+        raise ValueError(f"--operators {spec!r}: the name {name!r} may hold only letters, digits and . + _ -")
     ops = {}
     for part in body.split(","):
         key, sep, val = part.partition(":")
