@@ -364,7 +364,7 @@ ABLATION_CONTEXTS = {
     "paper-zero": ("paper", "zero"),
     "paper-t4": ("paper", "canonical"),
 }
-ABLATION_TUNED_FROM = {"canonical": "canonical", "paper-zero": "paper-zero", "paper-t4": "canonical"}
+ABLATION_TUNED_FROM = {"canonical": "canonical", "paper-zero": "paper-zero", "paper-t4": "paper-zero"}
 # Named operator combinations: the CGPANNConfig fields each sets on top of the tuned setting (the pilot's values,
 # results/ablation-pilot). "tuned" (no operator) is the reference row the others are tested against.
 OPERATOR_COMBOS: dict[str, dict] = {
