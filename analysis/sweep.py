@@ -2,6 +2,13 @@
 
     python -m analysis.sweep [--stages screen refine confirm heldout] [--workers 1] [--out DIR]
                              [--quick] [--report-only] [--no-figures]
+    python -m analysis.sweep --ablation [--seeds tuning|heldout] [--runs N] [--max-evals B] [--cells GLOB ...]
+                             [--operators NAME=field:value,...] [--out results/ablation] [--report-only]
+
+The second form is issue 26's operator ablation: the ``AB-*`` cells of analysis/cells.py (each
+context's tuned setting plus exactly one named operator combination, and the paper's settings)
+on tuning seeds 0-49 or held-out seeds 1000-1049, with the same runner and run files as the
+sweep; its report (``report-<seeds>.md``) tests every row against the ``tuned`` row.
 
 Read top to bottom: the settings and contexts, the stages (what is run, and how each
 stage's choice follows from the run files of the stages before it), the runner, the
