@@ -125,7 +125,7 @@ def test_interrupted_evolve_keeps_every_finished_run(tmp_path):
             "--workers",
             "2",
             "--max-evals",
-            "20000",
+            "100000",  # long runs: the other 19 must not all finish before the signal lands, even under load
             "--out",
             str(out),
         ],

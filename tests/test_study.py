@@ -194,7 +194,7 @@ def test_resume_after_the_study_process_is_killed(tmp_path, sig):
         "--goal",
         "100000",
         "--max-evals",
-        "4000",
+        "20000",  # runs long enough that the study is still running when the signal lands, even under load
         "--runs",
         "6",
         "--workers",
