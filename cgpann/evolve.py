@@ -143,6 +143,12 @@ def build_parser() -> argparse.ArgumentParser:
         type=nonnegative_int,
     )
     opt("--pop-size", "population size", type=positive_int)
+    opt(
+        "--recurrent",
+        "neat-python's recurrent genomes (feed_forward = False; every node reads the others' previous values)",
+        action="store_const",
+        const=True,
+    )
     opt("--sigma0", "CMA-ES initial step size", type=positive_float)
     opt("--popsize", "CMA-ES population size (default: pycma's 4 + floor(3 ln n))", type=positive_int)
     opt("--mutation-prob", "CoSyNE per-weight mutation probability", type=rate)

@@ -21,7 +21,8 @@ generations; the champion of each species copied unchanged (neat-python: ``eliti
 perturbation, here neat-python's Gaussian of that standard deviation): with
 neat-python's usual 0.5, 2 of 3 canonical-task runs failed within 15,000 evaluations
 (seeds 0-2; with 2.5 all 3 succeeded, in 1,919, 671 and 1,308). Start networks connect
-every input to the output directly, no hidden nodes; feedforward only; sigmoid
+every input to the output directly, no hidden nodes; feedforward (``feed_forward = False``,
+``--recurrent``: neat-python's recurrent genomes, :func:`to_recurrent_network`); sigmoid
 (neat-python's 1 / (1 + exp(-5 z)), close to NEAT 1.2's steepened sigmoid) and sum
 aggregation everywhere; responses fixed at 1. What neat-python does not offer is
 left at its behaviour: every child comes from crossover (of two distinct or equal
@@ -100,9 +101,10 @@ class NEATConfig(MethodConfig):
     """NEAT through neat-python 2.0.0 with the published double-pole settings (module docstring)."""
 
     pop_size: int = 150
+    feed_forward: bool = True  # False: neat-python's recurrent genomes and RecurrentNetwork (--recurrent)
     method: str = "neat"
 
-    OPTIONS: ClassVar[dict[str, tuple[str, ...]]] = {"neat": ("pop_size",)}
+    OPTIONS: ClassVar[dict[str, tuple[str, ...]]] = {"neat": ("pop_size", "recurrent")}
     SUMMARY: ClassVar[dict[str, str]] = {"neat": "NEAT through neat-python 2.0.0, the published double-pole settings"}
 
     def check(self) -> None:
@@ -110,17 +112,27 @@ class NEATConfig(MethodConfig):
         check_positive(self, "pop_size")
         if self.pop_size < 2:
             raise ValueError(f"neat pop_size must be >= 2; got {self.pop_size}")
+        if not isinstance(self.feed_forward, bool):
+            raise ValueError(f"neat feed_forward must be true or false; got {self.feed_forward!r}")
+
+    @classmethod
+    def option_fields(cls, options: dict) -> dict:
+        """Constructor fields from evolve options: ``recurrent`` is ``feed_forward=False``."""
+        fields = dict(options)
+        if "recurrent" in fields:
+            fields["feed_forward"] = not fields.pop("recurrent")
+        return fields
 
     def optimizer(self, rng: np.random.Generator, seed: int) -> NEAT:
         """neat-python's population, seeded from the run's evolution stream."""
-        return NEAT(self.task.n_inputs, self.pop_size, self.goal, int(rng.integers(0, 2**31 - 1)))
+        return NEAT(self.task.n_inputs, self.pop_size, self.goal, int(rng.integers(0, 2**31 - 1)), self.feed_forward)
 
     def champion(self, candidate: NEATCandidate, optimizer) -> NetworkChampion:
         """The best genome's network, with its key in neat-python's population."""
         return NetworkChampion(candidate.network(), "neat", {"neat_genome_key": int(candidate.key)})
 
 
-def neat_config_text(n_inputs: int, pop_size: int, goal: int) -> str:
+def neat_config_text(n_inputs: int, pop_size: int, goal: int, feed_forward: bool = True) -> str:
     """The neat-python configuration file of our NEAT runs (the settings of the module docstring)."""
     return f"""[NEAT]
 fitness_criterion     = max
@@ -133,7 +145,7 @@ reset_on_extinction   = True
 num_inputs              = {n_inputs}
 num_outputs             = 1
 num_hidden              = 0
-feed_forward            = True
+feed_forward            = {bool(feed_forward)}
 initial_connection      = full_direct
 activation_default      = sigmoid
 activation_mutate_rate  = 0.0
@@ -311,13 +323,16 @@ def _activation_ids() -> dict:
 
 
 def to_network(genome, config, output_map: tuple[float, float] = OUTPUT_MAP) -> Network:
-    """Our Network computing exactly what neat-python 2.0.0's FeedForwardNetwork computes for this genome.
+    """Our Network computing what neat-python 2.0.0 computes for this genome (as its configuration's feed_forward says).
 
-    Nodes in neat-python's evaluation order, links in its order (sums are added in the
+    With feed_forward = False, :func:`to_recurrent_network`; otherwise what its FeedForwardNetwork
+    computes: nodes in neat-python's evaluation order, links in its order (sums are added in the
     same order, so the results agree to the last bit up to libm); an output node that
     neat-python never evaluates keeps its initial 0.0, here a node computing identity(0).
     Raises ValueError for an activation or aggregation we do not compile (only ``sum``).
     """
+    if not config.genome_config.feed_forward:
+        return to_recurrent_network(genome, config, output_map)
     neat = _neat()
     import neat.aggregations as agg
 
@@ -354,6 +369,56 @@ def to_network(genome, config, output_map: tuple[float, float] = OUTPUT_MAP) -> 
     return Network(n_in, functions, fan_in, sources, weights, outputs, biases, responses, output_map)
 
 
+def to_recurrent_network(genome, config, output_map: tuple[float, float] = OUTPUT_MAP) -> Network:
+    """Our recurrent Network computing exactly what neat-python 2.0.0's RecurrentNetwork computes for this genome.
+
+    neat-python's ``RecurrentNetwork.activate`` is double-buffered: every node is computed
+    from the values all nodes had at the previous call (``ivalues``, 0.0 after ``reset``)
+    and the current inputs, and written to the other buffer, so the order of its nodes does
+    not matter. Here: its nodes in its order; a link from input key i reads input slot i, a
+    link from any node m (itself included, and also a "forward" link to a node evaluated
+    later) reads slot ``n_inputs + K + m``, node m's previous value; the outputs read the
+    nodes' current values (``ovalues``). Nodes neat-python keeps at 0.0 forever (an output
+    or a link source with no expressed incoming connection) are nodes computing
+    identity(0) = 0.0 here. Links keep their order, so sums are added in the same order.
+    Raises ValueError for an activation or aggregation we do not compile (only ``sum``).
+    """
+    neat = _neat()
+    import neat.aggregations as agg
+
+    rn = neat.nn.RecurrentNetwork.create(genome, config)
+    acts = _activation_ids()
+    inputs = {k: i for i, k in enumerate(rn.input_nodes)}
+    n_in = len(rn.input_nodes)
+    rows = []
+    for node, act, aggf, bias, response, links in rn.node_evals:
+        if aggf is not agg.sum_aggregation:
+            raise ValueError(f"node {node}: only sum aggregation is compiled; got {getattr(aggf, '__name__', aggf)}")
+        if act not in acts:
+            raise ValueError(f"node {node}: activation {getattr(act, '__name__', act)} is not compiled")
+        rows.append((node, acts[act], float(bias), float(response), list(links)))
+    index = {r[0]: j for j, r in enumerate(rows)}
+    constant = [o for o in rn.output_nodes if o not in index]
+    constant += [s for r in rows for s, _ in r[4] if s not in inputs and s not in index and s not in constant]
+    for node in dict.fromkeys(constant):  # held at 0.0 by neat-python: identity(0 + 1 * 0)
+        index[node] = len(rows)
+        rows.append((node, NEAT_IDENTITY, 0.0, 1.0, []))
+    k = len(rows)
+    width = max([len(r[4]) for r in rows] + [1])
+    sources = np.zeros((k, width), dtype=np.int64)
+    weights = np.zeros((k, width))
+    fan_in = np.zeros(k, dtype=np.int64)
+    functions = np.zeros(k, dtype=np.int64)
+    biases, responses = np.zeros(k), np.ones(k)
+    for j, (_, fn, bias, response, links) in enumerate(rows):
+        for c, (src, w) in enumerate(links):
+            sources[j, c] = inputs[src] if src in inputs else n_in + k + index[src]
+            weights[j, c] = w
+        fan_in[j], functions[j], biases[j], responses[j] = len(links), fn, bias, response
+    outputs = np.array([n_in + index[o] for o in rn.output_nodes], dtype=np.int64)
+    return Network(n_in, functions, fan_in, sources, weights, outputs, biases, responses, output_map)
+
+
 @dataclass(eq=False)
 class NEATCandidate:
     """One genome of the population; ``known_fitness`` set for an unchanged genome evaluated before (an elite)."""
@@ -371,9 +436,9 @@ class NEATCandidate:
 class NEAT:
     """neat-python's generation loop as ask/tell (the body of neat.Population.run, split at the evaluation)."""
 
-    def __init__(self, n_inputs: int, pop_size: int, goal: int, seed: int) -> None:
+    def __init__(self, n_inputs: int, pop_size: int, goal: int, seed: int, feed_forward: bool = True) -> None:
         neat = _neat()
-        self.config = make_neat_config(neat_config_text(n_inputs, pop_size, goal))
+        self.config = make_neat_config(neat_config_text(n_inputs, pop_size, goal, feed_forward))
         self.population = neat.Population(self.config, seed=int(seed))
         self.generation = 0
         self.extinctions = 0
