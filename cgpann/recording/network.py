@@ -7,9 +7,9 @@ from collections.abc import Sequence
 import numpy as np
 import rerun as rr
 
-from cgpann.genome import INPUT_NAMES, Genome
+from cgpann.genome import Genome
 from cgpann.recording.style import COLORS, plural
-from cgpann.task import Task, task_of_champion
+from cgpann.task import Task, input_names_of, task_of_champion
 
 
 def _graph_of(champion) -> tuple:
@@ -58,10 +58,20 @@ def network_layout(genome: Genome) -> tuple[list[dict], list[dict]]:
     ("input" | "neuron" | "output" | "force"), function (neurons), used (inputs: read
     by the network), column (layer), row (slot in the layer) and position (x right, y
     down). Edge dicts have source, target, weight and kind ("connection" for evolved
-    weights, "output" for output genes, "force" into the force node). Switched-off
-    connections and inactive neurons are left out; a repeated connection gives two edges.
+    weights, "recurrent" for a weight read from a neuron's value at the previous decision
+    (a recurrent network's source slot n_inputs + K + m: drawn from neuron m, and not
+    counted in the layering), "output" for output genes, "force" into the force node).
+    Switched-off connections and inactive neurons are left out; a repeated connection
+    gives two edges. Inputs are named as the champion's task observes them.
     """
     n_in, sources, outputs, fname = _graph_of(genome)
+    names = input_names_of(genome.meta, n_in)
+    k = len(sources) if not isinstance(genome, Genome) else genome.spec.n_nodes
+    previous = n_in + k  # a source slot at or past this reads neuron (slot - k) at the previous decision
+    sources, recurrent = (
+        {nid: [(s, w) for s, w in lst if s < previous] for nid, lst in sources.items()},
+        {nid: [(s - k, w) for s, w in lst if s >= previous] for nid, lst in sources.items()},
+    )
     used = {src for lst in sources.values() for src, _ in lst if src < n_in} | {o for o in outputs if o < n_in}
     depth = dict.fromkeys(range(n_in), 0)
     for nid in sorted(sources):  # ids ascend in evaluation order: sources come first
@@ -102,7 +112,7 @@ def network_layout(genome: Genome) -> tuple[list[dict], list[dict]]:
 
     for i in range(n_in):
         ids[i] = f"in{i}"
-        name = INPUT_NAMES[i] if i < len(INPUT_NAMES) else f"input {i}"
+        name = names[i]
         add(ids[i], name if i in used else f"{name} (unused)", "input", 0, slot[i], used=i in used)
     for d, members in enumerate(layers[1:], start=1):
         for nid in members:
@@ -113,6 +123,8 @@ def network_layout(genome: Genome) -> tuple[list[dict], list[dict]]:
     for nid in sorted(sources):
         for src, w in sources[nid]:
             edges.append({"source": ids[src], "target": ids[nid], "weight": w, "kind": "connection"})
+        for src, w in recurrent[nid]:
+            edges.append({"source": ids[src], "target": ids[nid], "weight": w, "kind": "recurrent"})
     for o, src in enumerate(outputs):
         oid = f"out{o}"
         add(oid, f"output {o}", "output", out_layer, centre + o - (len(outputs) - 1) / 2.0)
@@ -157,6 +169,17 @@ def edge_offsets(edges: Sequence[dict], spacing: float = 0.09) -> list[float]:
         for j, i in enumerate(idx):
             out[i] = spacing * (j - (len(idx) - 1) / 2.0)
     return out
+
+
+def recurrent_arc(a: np.ndarray, b: np.ndarray, points: int = 25) -> list[tuple[float, float]]:
+    """A recurrent connection from a to b as a curve bowing upward; from a node to itself, a loop above it."""
+    t = np.linspace(0.0, 1.0, points)
+    if np.allclose(a, b):
+        ang = np.pi / 2 + 2 * np.pi * t  # a circle of radius 0.3 touching the node from above
+        return [(float(a[0] + 0.3 * np.cos(x)), float(a[1] - 0.3 - 0.3 * np.sin(x))) for x in ang]
+    mid = (a + b) / 2 + np.array([0.0, -0.4 - 0.15 * float(np.linalg.norm(b - a))])  # y grows downward
+    curve = ((1 - t) ** 2)[:, None] * a + (2 * (1 - t) * t)[:, None] * mid + (t**2)[:, None] * b
+    return [tuple(map(float, p)) for p in curve]
 
 
 def network_bounds(nodes: Sequence[dict]) -> tuple[tuple[float, float], tuple[float, float]]:
@@ -218,7 +241,21 @@ def log_network(rec: rr.RecordingStream, prefix: str, genome: Genome, task: Task
             ),
             static=True,
         )
-    wires = [e for e in edges if e["kind"] != "connection"]
+    back = [e for e in edges if e["kind"] == "recurrent"]
+    if back:
+        rec.log(
+            f"{base}/weights/recurrent",
+            rr.LineStrips2D(
+                [recurrent_arc(pos[e["source"]], pos[e["target"]]) for e in back],
+                colors=[(*COLORS["positive" if e["weight"] >= 0 else "negative"], 210) for e in back],
+                radii=[edge_radius(e["weight"]) for e in back],
+                labels=[f"{e['weight']:+.3f} (previous decision)" for e in back],
+                show_labels=False,
+                draw_order=1.0,
+            ),
+            static=True,
+        )
+    wires = [e for e in edges if e["kind"] not in ("connection", "recurrent")]
     rec.log(
         f"{base}/weights/wires",
         rr.LineStrips2D(
@@ -271,12 +308,19 @@ def log_network(rec: rr.RecordingStream, prefix: str, genome: Genome, task: Task
         "Arrows: blue = positive weight, red = negative, width grows with log(1 + |weight|) "
         "(|w| = 1: 1.6 pt, 2.4: 2.5 pt, 28 and more: 6 pt); two connections between the same "
         "two nodes are drawn side by side. Inputs on the left, neurons by depth, outputs and the "
-        "force on the right.",
+        "force on the right."
+        + (
+            " A curve bowing upward (a loop for a neuron's own value) is a recurrent weight on a neuron's value "
+            "at the previous decision; it does not count in the layering."
+            if back
+            else ""
+        ),
         "",
         "| from | to | weight |",
         "|---|---|---|",
     ]
     lines += [f"| {label[e['source']]} | {label[e['target']]} | {e['weight']:+.4f} |" for e in conn]
+    lines += [f"| {label[e['source']]} (previous decision) | {label[e['target']]} | {e['weight']:+.4f} |" for e in back]
     lines += [
         f"| {label[e['source']]} | {label[e['target']]} | (output gene) |" for e in edges if e["kind"] == "output"
     ]
