@@ -59,7 +59,7 @@ from analysis.paper import (
     SIZES,
 )
 from cgpann.methods import make_config
-from cgpann.methods.cgpann import CGPANNConfig
+from cgpann.methods.cgpann import OPERATOR_OPTIONS, CGPANNConfig
 from cgpann.methods.weights_es import WeightsESConfig
 from cgpann.params import TASK
 from cgpann.task import PAPER, Task, make_task
@@ -389,15 +389,7 @@ OPERATOR_COMBOS: dict[str, dict] = {
     },
 }
 # The fields an operator combination may set (mutation_mode only to "single": the other modes are the setting's).
-OPERATOR_FIELDS = (
-    "mutation_mode",
-    "weight_sigma",
-    "sigma_adaptation",
-    "rate_adaptation",
-    "rate_window",
-    "cols_start",
-    "grow_after",
-)
+OPERATOR_FIELDS = ("mutation_mode", *OPERATOR_OPTIONS)
 
 
 def operator_text(ops: dict) -> str:
