@@ -82,7 +82,7 @@ def decisions_txt(docs: list[dict], recounts: dict | None = None) -> str:
     dec, recounted = [], 0
     for d in docs:
         v = d["result"].get("decisions")
-        r = (recounts or {}).get((d.get("cell", ""), int(d["seed"]))) if v is None else None
+        r = recounts.get((d.get("cell", ""), int(d["seed"]))) if v is None and recounts else None
         if r is not None and r["result"].get("decisions") is not None and same_outcome(d, r):
             v, recounted = r["result"]["decisions"], recounted + 1
         dec.append(v)
