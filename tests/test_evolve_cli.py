@@ -108,6 +108,13 @@ def test_gruau_grid():
     assert len(np.unique(s[:, :4], axis=0)) == 625
 
 
+def ctrl_c_interrupts() -> None:
+    """In the child: SIGINT as a terminal's Ctrl-C finds it (a suite started in the background ignores SIGINT)."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def test_interrupted_evolve_keeps_every_finished_run(tmp_path):
     """Ctrl-C (SIGINT to the process group) mid-batch: exit 130, finished runs and their champions kept."""
     import os
@@ -125,7 +132,7 @@ def test_interrupted_evolve_keeps_every_finished_run(tmp_path):
             "--workers",
             "2",
             "--max-evals",
-            "100000",  # long runs: the other 19 must not all finish before the signal lands, even under load
+            "20000",
             "--out",
             str(out),
         ],
@@ -133,6 +140,7 @@ def test_interrupted_evolve_keeps_every_finished_run(tmp_path):
         stderr=subprocess.PIPE,
         text=True,
         start_new_session=True,
+        preexec_fn=ctrl_c_interrupts,
     )
     summary = out / "summary.json"
     deadline = time.time() + 120

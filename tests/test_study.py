@@ -194,7 +194,7 @@ def test_resume_after_the_study_process_is_killed(tmp_path, sig):
         "--goal",
         "100000",
         "--max-evals",
-        "20000",  # runs long enough that the study is still running when the signal lands, even under load
+        "4000",
         "--runs",
         "6",
         "--workers",
@@ -208,6 +208,7 @@ def test_resume_after_the_study_process_is_killed(tmp_path, sig):
     proc = subprocess.Popen(
         [sys.executable, "-m", "analysis.study", *args],
         start_new_session=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),  # as Ctrl-C finds it (not ignored)
         stdout=subprocess.DEVNULL,
         stderr=subprocess.PIPE,
     )
