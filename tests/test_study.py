@@ -382,7 +382,7 @@ LONG = [
     "--max-evals",
     "100000",
     "--runs",
-    "4",
+    "40",  # more than the workers can finish before the tests stop them (a 3x3 run takes about 1 s of CPU)
     "--cells",
     "II-3x3-r0.1-o1",
     "--no-figures",
