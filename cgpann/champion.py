@@ -44,11 +44,9 @@ from cgpann.functions import ALL_FUNCTION_NAMES
 from cgpann.genome import Genome, GenomeError
 from cgpann.jsonio import write_json
 from cgpann.network import Network
-from cgpann.params import NETWORK_INPUT_NAMES
 from cgpann.task import input_names_of, task_of_champion
 
 FORMAT = "cgpann-network/1"
-INPUT_NAMES = (*NETWORK_INPUT_NAMES, "bias")
 _KEYS = ("format", "method", "n_inputs", "input_names", "nodes", "outputs", "output_map", "decision")
 
 

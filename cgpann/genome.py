@@ -31,7 +31,6 @@ from cgpann.params import NETWORK_INPUT_NAMES
 from cgpann.task import input_names_of, task_of_champion
 
 FORMAT = "cgpann-genome/1"
-INPUT_NAMES = (*NETWORK_INPUT_NAMES, "bias")  # a task with a bias input gives the constant as input 6
 
 
 class GenomeError(ValueError):

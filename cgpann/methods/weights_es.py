@@ -44,7 +44,6 @@ from cgpann.task import input_names_of, task_of_champion
 
 FORMAT = "cgpann-fixed-network/1"
 N_INPUTS = len(NETWORK_INPUT_NAMES)
-INPUT_NAMES = (*NETWORK_INPUT_NAMES, "bias")
 
 
 @dataclass(frozen=True)
