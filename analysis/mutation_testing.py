@@ -25,7 +25,8 @@ Each target names a module, the functions to mutate in it, and the fast rule tes
 should kill its mutants. Operators: cosmic-ray's core set less the replacements that
 only make noise here (binary operators by bit operations, shifts, modulo, floor division
 and powers; ``is`` comparisons; decorator removal, which leaves a numba function the same
-function in Python). ``--sample N`` runs N mutants per target drawn with ``--seed`` and
+function in Python), and any mutant inside a type annotation of a module that never evaluates
+them (``from __future__ import annotations``; annotation_spans). ``--sample N`` runs N mutants per target drawn with ``--seed`` and
 marks the rest skipped (the report says how many). Results accumulate in
 ``OUT/results.json`` and ``OUT/report.md`` is rewritten from it. Resumable: each entry
 records the module's digest and every mutant it ran (``operator#occurrence``, the same in
@@ -180,6 +181,36 @@ def function_lines(path: Path, names: tuple[str, ...]) -> list[tuple[int, int]]:
     return spans
 
 
+def annotation_spans(path: Path) -> list[tuple[tuple[int, int], tuple[int, int]]]:
+    """(start, end) (line, column) of every type annotation, if the module never evaluates them; else none.
+
+    With ``from __future__ import annotations`` an annotation stays a string nobody evaluates
+    (dataclasses only look for a ``ClassVar``/``InitVar`` prefix, which no operator makes), so a
+    mutant inside one is equivalent by construction and only makes noise in the survivors.
+    """
+    tree = ast.parse(path.read_text())
+    lazy = any(
+        isinstance(n, ast.ImportFrom) and n.module == "__future__" and any(a.name == "annotations" for a in n.names)
+        for n in tree.body
+    )
+    if not lazy:
+        return []
+    notes = []
+    for n in ast.walk(tree):
+        if isinstance(n, ast.arg) and n.annotation is not None:
+            notes.append(n.annotation)
+        elif isinstance(n, ast.FunctionDef | ast.AsyncFunctionDef) and n.returns is not None:
+            notes.append(n.returns)
+        elif isinstance(n, ast.AnnAssign):
+            notes.append(n.annotation)
+    return [((a.lineno, a.col_offset), (a.end_lineno, a.end_col_offset)) for a in notes]
+
+
+def in_annotation(pos: tuple[int, int], spans: list[tuple[tuple[int, int], tuple[int, int]]]) -> bool:
+    """Whether a (line, column) position lies inside one of the annotation spans."""
+    return any(a <= tuple(pos) < b for a, b in spans)
+
+
 def make_copy(work: Path, commit: str = "HEAD") -> Path:
     """A fresh copy of a commit's tree (plus the data files the tests read) at work/src."""
     src = work / "src"
@@ -252,6 +283,7 @@ def run_target(t: Target, work: Path, sample: int | None, seed: int, previous: d
     cr = [str(Path(sys.executable).parent / "cosmic-ray")]
     subprocess.run([*cr, "init", str(config), str(session)], cwd=src, env=env, check=True)
     spans = function_lines(src / t.module, t.functions)
+    notes = annotation_spans(src / t.module)
     digest = module_digest(src / t.module)
     if previous is not None and previous.get("module_digest") != digest:
         raise ValueError(f"{t.name}: the earlier entry is of another text of {t.module}; it cannot be resumed")
@@ -263,7 +295,7 @@ def run_target(t: Target, work: Path, sample: int | None, seed: int, previous: d
         for item in items:
             m = item.mutations[0]
             inside = any(a <= m.start_pos[0] <= b for a, b in spans)
-            if not inside or excluded.match(m.operator_name):
+            if not inside or excluded.match(m.operator_name) or in_annotation(m.start_pos, notes):
                 db.set_result(item.job_id, WorkResult(worker_outcome=WorkerOutcome.SKIPPED, output="filtered"))
             else:
                 kept.append(item)

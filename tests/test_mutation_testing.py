@@ -101,3 +101,34 @@ def test_a_results_file_is_rewritten_without_losing_targets(tmp_path):
 def test_a_sample_must_be_positive(tmp_path):
     with pytest.raises(SystemExit):
         mt.main(["--out", str(tmp_path), "--sample", "0", "--targets", "starts"])
+
+
+LAZY = """from __future__ import annotations
+
+LIMIT: int | None = 3
+
+
+def f(x: float | None, n: int = 2) -> tuple[int, ...]:
+    y: list[int] = [n + 1]
+    return (x + 1, y)
+"""
+
+
+def test_annotation_spans_cover_the_annotations_and_nothing_else(tmp_path):
+    """Positions counted by hand in LAZY: inside each annotation yes; defaults, values and the body no."""
+    p = tmp_path / "m.py"
+    p.write_text(LAZY)
+    spans = mt.annotation_spans(p)
+    # int, None; float, None, int, tuple, int, ...; list, int
+    inside = [(3, 7), (3, 13), (6, 9), (6, 17), (6, 26), (6, 38), (6, 44), (6, 49), (7, 7), (7, 12)]
+    # the value 3; the name f, the default 2, the arrow; n + 1; x + 1
+    outside = [(3, 20), (6, 4), (6, 32), (6, 35), (7, 20), (8, 14)]
+    assert all(mt.in_annotation(pos, spans) for pos in inside)
+    assert not any(mt.in_annotation(pos, spans) for pos in outside)
+
+
+def test_a_module_that_evaluates_its_annotations_keeps_its_annotation_mutants(tmp_path):
+    """Without the __future__ import an annotation is evaluated at definition: its mutants are real."""
+    p = tmp_path / "m.py"
+    p.write_text(LAZY.replace("from __future__ import annotations\n", ""))
+    assert mt.annotation_spans(p) == []
