@@ -250,7 +250,10 @@ def header_section(r: ReportData) -> list[str]:
         r.errors,
     )
     md: list[str] = []
-    md.append("# CGPANN double-pole study: the paper's experiments on our physics\n")
+    if settings.nonmarkov:
+        md.append("# CGPANN double-pole study: the tasks without velocities, every method, on our physics\n")
+    else:
+        md.append("# CGPANN double-pole study: the paper's experiments on our physics\n")
     n_files = len({(owners[c], d["seed"]) for c, v in runs.items() for d in v})
     md.append(f"Generated {time.strftime('%Y-%m-%d %H:%M:%S %z')} from {n_files} run files in `{out}/runs/`.\n")
     if settings.goal != TASK.goal or tuple(settings.sizes) != (5, 10, 15) or planned != 50:

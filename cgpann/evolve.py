@@ -224,20 +224,8 @@ def rerun_path_problem(args) -> str | None:
 
 
 def task_text(task) -> str:
-    """The task by the preset it is closest to: 'canonical task', 'paper task with init='random'', ..."""
-    from dataclasses import fields
-
-    from cgpann.task import TASKS
-
-    def diffs(base) -> list[str]:
-        return [
-            f"{f.name}={getattr(task, f.name)!r}"
-            for f in fields(task)
-            if getattr(task, f.name) != getattr(base, f.name)
-        ]
-
-    name, d = min(((n, diffs(t)) for n, t in TASKS.items()), key=lambda nd: len(nd[1]))
-    return f"{name} task" + (f" with {', '.join(d)}" if d else "")
+    """The task by the preset it is closest to (Task.describe): 'canonical task', 'paper task with init='random'', ..."""
+    return task.describe()
 
 
 def method_text(config) -> str:

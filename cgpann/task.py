@@ -188,13 +188,17 @@ class Task:
         return cls(**d)
 
     def describe(self) -> str:
-        """A short human-readable summary of how this task differs from the paper's."""
-        diffs = [
-            f"{f.name}={getattr(self, f.name)!r}"
-            for f in fields(self)
-            if getattr(self, f.name) != getattr(PAPER, f.name)
-        ]
-        return "paper task" if not diffs else "paper task with " + ", ".join(diffs)
+        """The task by the preset it differs least from: 'canonical task', "paper task with init='random'", ..."""
+
+        def diffs(base: Task) -> list[str]:
+            return [
+                f"{f.name}={getattr(self, f.name)!r}"
+                for f in fields(self)
+                if getattr(self, f.name) != getattr(base, f.name)
+            ]
+
+        name, d = min(((n, diffs(t)) for n, t in TASKS.items()), key=lambda nd: len(nd[1]))
+        return f"{name} task" + (f" with {', '.join(d)}" if d else "")
 
 
 PAPER = Task()

@@ -140,3 +140,17 @@ def test_the_report_section_adds_test_episodes_apart_and_shows_published_figures
     assert "33,184 (NEAT, verified)" in md  # beside the population-1,000 cell
     assert "CE (Gruau) 840,000" in md and "quoted" in md
     assert nonmarkov_section(tmp_path, define_cells(Settings()), {}, {}, {}, 2, 100_000) == []
+
+
+def test_the_report_title_names_the_study_it_reports(tmp_path):
+    """A study without velocities is not titled as the paper's experiments, and the paper's study still is."""
+    from analysis.cells import Settings
+    from analysis.report import ReportData, header_section
+
+    def title(settings: Settings) -> str:
+        r = ReportData(tmp_path, [], {}, {}, settings, list(range(50)), {}, False, {}, {})
+        return header_section(r)[0]
+
+    assert "without velocities" in title(Settings(nonmarkov=True))
+    assert "paper's experiments" not in title(Settings(nonmarkov=True))
+    assert "paper's experiments" in title(Settings())

@@ -452,3 +452,13 @@ def test_program_names_help_defaults_and_task_names(capsys):
     assert evolve.task_text(make_task("canonical")) == "canonical task"
     assert evolve.task_text(make_task("canonical", init="zero")) == "canonical task with init='zero'"
     assert evolve.task_text(make_task("paper", goal=30)) == "paper task with goal=30"
+
+
+def test_every_task_is_described_by_the_preset_it_differs_least_from():
+    """Each preset by its own name (review, Rerun and the progress line say it); one change named after it."""
+    from cgpann.task import TASKS, make_task
+
+    for name in TASKS:
+        assert make_task(name).describe() == f"{name} task"
+    assert make_task("gruau", goal=500).describe() == "gruau task with goal=500"
+    assert make_task("canonical-nv", observe="full").describe() == "canonical task"
