@@ -308,6 +308,31 @@ def test_progress_charts_share_axes_and_mark_the_end(tmp_path):
     assert titles[0] == "evaluations" and "parent fitness" in titles[1]
 
 
+def test_damping_progress_is_drawn_against_the_score_not_the_goal(tmp_path):
+    """Under damping the fitness is a score near 0.01-1, not decisions: drawn to a goal of 100,000 it is a flat line."""
+    from cgpann.methods.base import RunResult
+    from cgpann.physics import make_backend
+    from cgpann.task import make_task
+
+    path = tmp_path / "damping.rrd"
+    log = recording.EvolutionLogger(recording.open_recording(path), make_backend("analytic", task=make_task("gruau")))
+    hist = [[5, 0.004], [40, 0.0133]]
+    log.run_finished(RunResult(3, False, 200, 200, 50, 0.0133, [0.0] * 6, history=hist, fitness_rule="damping"))
+    log.close()
+    data = readers.read_rrd(path)
+    h = recording.CHART_H
+    curve = np.asarray(static_value(data["/progress_chart/seed-3/run/curve"], "LineStrips2D:strips")[0])
+    # top: the smallest 1, 2, 2.5 or 5 x 10^k at or above the best score 0.0133, i.e. 0.02
+    np.testing.assert_allclose(
+        curve[:, 1], [-0.004 / 0.02 * h] * 2 + [-0.0133 / 0.02 * h] * 2, rtol=1e-6
+    )  # float32 in the .rrd
+    titles = static_value(data["/progress_chart/seed-3/titles"], "Points2D:labels")
+    assert "damping score" in titles[1] and "goal" not in titles[1]
+    ticks = static_value(data["/progress_chart/seed-3/ticks"], "Points2D:labels")
+    assert ticks[-1] == "0.02"
+    assert [recording.nice_top(v) for v in (0.0133, 0.02, 0.021, 3.0, 0.0)] == [0.02, 0.02, 0.025, 5.0, 1.0]
+
+
 def test_crossval_generic_walk(tmp_path):
     results = {
         "trajectories": {"rk4": {"max_error_curve": [0.0, 1e-9, 3e-8], "horizon": 12}},

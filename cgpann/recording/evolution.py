@@ -11,7 +11,7 @@ import rerun.blueprint as rrb
 from cgpann.genome import Genome
 from cgpann.params import TASK
 from cgpann.recording.layout import build_blueprint, trajectory_ranges
-from cgpann.recording.progress import MAX_PROGRESS_PANELS, log_progress, log_progress_charts
+from cgpann.recording.progress import MAX_PROGRESS_PANELS, log_progress, log_progress_charts, nice_top
 from cgpann.recording.sinks import close, send_blueprint
 from cgpann.recording.style import run_color
 from cgpann.recording.trajectory import log_champion
@@ -80,8 +80,16 @@ class EvolutionLogger:
             }
         )
         self.progress.sort(key=lambda r: _by_seed(r["label"]))
-        goal = getattr(getattr(self.backend, "task", None), "goal", None) or TASK.goal
-        log_progress_charts(self.rec, self.progress, goal, one_chart=len(self.progress) > MAX_PROGRESS_PANELS)
+        task = getattr(self.backend, "task", None)
+        damping = getattr(task, "fitness", "steps") == "damping"
+        if damping:  # a score, not decisions: the axis tops at the best score drawn, success is the test's
+            top = nice_top(max(h[1] for r in self.progress for h in r["history"]))
+            title = "parent fitness (damping score 0.1 f1 + 0.9 f2)"
+        else:
+            top, title = getattr(task, "goal", None) or TASK.goal, None
+        log_progress_charts(
+            self.rec, self.progress, top, one_chart=len(self.progress) > MAX_PROGRESS_PANELS, y_title=title
+        )
         status = "success" if result.success else f"failed, best {result.best_fitness}"
         self.rows[label] = f"| {label} | {status} | {result.evaluations} | {result.best_fitness} |"
         self.run_labels.append(label)
@@ -92,9 +100,15 @@ class EvolutionLogger:
             "|---|---|---|---|",
             *(self.rows[k] for k in sorted(self.rows, key=_by_seed)),
             "",
-            "Charts: the parent's fitness (decisions balanced) from the evaluation that found "
-            "it until the next improvement, every run on the same axes; green dot: the goal reached, "
-            "red: the run stopped at --max-evals.",
+            (
+                "Charts: the parent's damping score (0.1 f1 + 0.9 f2) from the evaluation that found it until "
+                "the next improvement, every run on the same axes; green dot: a candidate passed the success "
+                "test (100,000 decisions, then at least 200 of the 625 starts), red: the run stopped at --max-evals."
+                if damping
+                else "Charts: the parent's fitness (decisions balanced) from the evaluation that found "
+                "it until the next improvement, every run on the same axes; green dot: the goal reached, "
+                "red: the run stopped at --max-evals."
+            ),
         ]
         self.rec.log(
             "progress_summary", rr.TextDocument("\n".join(text), media_type=rr.MediaType.MARKDOWN), static=True

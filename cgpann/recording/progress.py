@@ -75,7 +75,21 @@ def progress_chart_lines(history: Sequence[Sequence[float]], end: float, x_max: 
     return np.column_stack((pts[:, 0] / x_max * CHART_W, -pts[:, 1] / goal * CHART_H))
 
 
-def log_progress_charts(rec: rr.RecordingStream, runs: Sequence[Mapping], goal: float, one_chart: bool = False) -> None:
+def nice_top(v: float) -> float:
+    """The smallest 1, 2, 2.5 or 5 times a power of ten at or above v (1.0 for v <= 0): a chart's top."""
+    if not v > 0:
+        return 1.0
+    k = 10.0 ** np.floor(np.log10(v))
+    return next(c * k for c in (1.0, 2.0, 2.5, 5.0, 10.0) if c * k >= v * (1 - 1e-12))
+
+
+def log_progress_charts(
+    rec: rr.RecordingStream,
+    runs: Sequence[Mapping],
+    goal: float,
+    one_chart: bool = False,
+    y_title: str | None = None,
+) -> None:
     """Every run's parent fitness against evaluations, drawn on shared fixed axes (static, any timeline shows it).
 
     ``runs``: dicts with label, history ([[evaluations, parent fitness], ...]), end (the
@@ -83,6 +97,7 @@ def log_progress_charts(rec: rr.RecordingStream, runs: Sequence[Mapping], goal: 
     ``progress_chart/LABEL`` (``one_chart``: all runs in ``progress_chart/all``), all
     with the same axes (0 to the longest run's evaluations, 0 to the goal), tick labels,
     axis titles and the run's end marked: a green dot "goal at N" or a red cross "failed".
+    ``goal`` is the y axis' top; ``y_title`` its title (default: decisions balanced up to the goal).
     Drawn, not plotted: Rerun 0.41's bar and time-series charts have no axis titles and
     cannot share a fixed x range on a timeline that is not the one the viewer is on.
     """
@@ -122,7 +137,7 @@ def log_progress_charts(rec: rr.RecordingStream, runs: Sequence[Mapping], goal: 
                 [(CHART_W / 2.0, 1.5), (3.0, -CHART_H - 0.9)],
                 radii=[-0.1],
                 colors=[(220, 220, 220)],
-                labels=["evaluations", f"parent fitness (decisions balanced, goal {goal:g})"],
+                labels=["evaluations", y_title or f"parent fitness (decisions balanced, goal {goal:g})"],
                 show_labels=True,
                 draw_order=0.3,
             ),
@@ -141,7 +156,11 @@ def log_progress_charts(rec: rr.RecordingStream, runs: Sequence[Mapping], goal: 
             )
             last = line[-1]
             best = r["history"][-1][1] if len(r["history"]) else 0
-            text = f"goal at {r['end']:,}" if r["success"] else f"failed: best {best:g} after {r['end']:,}"
+            text = (
+                f"{'goal' if y_title is None else 'success'} at {r['end']:,}"
+                if r["success"]
+                else f"failed: best {best:g} after {r['end']:,}"
+            )
             mark = (90, 220, 110) if r["success"] else FAILURE_COLOR
             rec.log(
                 f"{base}/{part}/end",
