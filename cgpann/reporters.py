@@ -186,7 +186,7 @@ class Console(BaseReporter):
         if time.perf_counter() - self.last_print > self.every:
             self.last_print = time.perf_counter()
             running = ", ".join(
-                f"seed {s}: {e} evals, best {_fitness_text(b)}" for s, (e, b) in sorted(self.live.items())
+                f"seed {s}: {e} evals, best {fitness_text(b)}" for s, (e, b) in sorted(self.live.items())
             )
             print(f"  [{self.batch.finished}/{len(self.batch.seeds)} done] {running}", file=sys.stderr, flush=True)
 
@@ -195,7 +195,7 @@ class Console(BaseReporter):
         self.live.pop(r.seed, None)
         gen = r.champion.meta.get("generalization")
         gtxt = f", generalizes to {gen['successes']}/625" if gen else ""
-        status = "success" if r.success else f"FAILED (best {_fitness_text(r.best_fitness)})"
+        status = "success" if r.success else f"FAILED (best {fitness_text(r.best_fitness)})"
         tests = ""
         if r.test_episodes is not None:  # the damping fitness: its success tests, not counted as evaluations
             tests = f" + {r.test_episodes} success-test episodes ({r.candidates_tested} candidates tested)"
@@ -218,7 +218,7 @@ class Console(BaseReporter):
         )
 
 
-def _fitness_text(b: float) -> str:
+def fitness_text(b: float) -> str:
     """A best fitness for a progress line: whole decisions as an integer, a damping score to 4 digits."""
     return f"{b:.0f}" if float(b).is_integer() else f"{b:.4g}"
 

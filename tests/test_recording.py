@@ -317,7 +317,8 @@ def test_damping_progress_is_drawn_against_the_score_not_the_goal(tmp_path):
     path = tmp_path / "damping.rrd"
     log = recording.EvolutionLogger(recording.open_recording(path), make_backend("analytic", task=make_task("gruau")))
     hist = [[5, 0.004], [40, 0.0133]]
-    log.run_finished(RunResult(3, False, 200, 200, 50, 0.0133, [0.0] * 6, history=hist, fitness_rule="damping"))
+    best = 0.1 * 0.133  # 0.013300000000000001 in floating point: printed to 4 digits
+    log.run_finished(RunResult(3, False, 200, 200, 50, best, [0.0] * 6, history=hist, fitness_rule="damping"))
     log.close()
     data = readers.read_rrd(path)
     h = recording.CHART_H
@@ -330,6 +331,8 @@ def test_damping_progress_is_drawn_against_the_score_not_the_goal(tmp_path):
     assert "damping score" in titles[1] and "goal" not in titles[1]
     ticks = static_value(data["/progress_chart/seed-3/ticks"], "Points2D:labels")
     assert ticks[-1] == "0.02"
+    summary = static_value(data["/progress_summary"], "TextDocument:text")[0]
+    assert "| seed-3 | failed, best 0.0133 | 200 | 0.0133 |" in summary and "damping score" in summary
     assert [recording.nice_top(v) for v in (0.0133, 0.02, 0.021, 3.0, 0.0)] == [0.02, 0.02, 0.025, 5.0, 1.0]
 
 

@@ -15,6 +15,7 @@ from cgpann.recording.progress import MAX_PROGRESS_PANELS, log_progress, log_pro
 from cgpann.recording.sinks import close, send_blueprint
 from cgpann.recording.style import run_color
 from cgpann.recording.trajectory import log_champion
+from cgpann.reporters import fitness_text
 
 
 def _by_seed(label: str) -> tuple:
@@ -90,8 +91,9 @@ class EvolutionLogger:
         log_progress_charts(
             self.rec, self.progress, top, one_chart=len(self.progress) > MAX_PROGRESS_PANELS, y_title=title
         )
-        status = "success" if result.success else f"failed, best {result.best_fitness}"
-        self.rows[label] = f"| {label} | {status} | {result.evaluations} | {result.best_fitness} |"
+        best = fitness_text(result.best_fitness)
+        status = "success" if result.success else f"failed, best {best}"
+        self.rows[label] = f"| {label} | {status} | {result.evaluations} | {best} |"
         self.run_labels.append(label)
         text = [
             "### Runs finished",
