@@ -491,6 +491,58 @@ def ablation_cells(budget: int = 100_000, goal: int = TASK.goal, combos: dict[st
     return cells
 
 
+# Per-operator sensitivity (issue 26): each operator's main parameter at three values around the ablation's, on the
+# context's tuned setting. Per operator: (the parameter's field, its name in words, the fields every value shares,
+# {value: combination name}). A value the ablation already runs names its OPERATOR_COMBOS entry (that AB- cell is
+# the point: no duplicate runs); the others are SENSITIVITY_COMBOS, cells ``SENS-<context>-<name>``, chosen only by
+# ``--cells 'SENS-*'`` (a plain ``--ablation``, or ``--cells 'AB-<context>-*'``, runs exactly what it ran before).
+# Single active mutation has no parameter and is not here.
+SENSITIVITY_GROUP = "sensitivity"
+SENSITIVITY: dict[str, tuple[str, str, dict, dict]] = {
+    "sigma": ("weight_sigma", "weight sigma (fixed)", {}, {0.1: "sigma0.1", 0.3: "sigma0.3", 1.0: "sigma1.0"}),
+    "sigma-lognormal": (
+        "weight_sigma",
+        "starting weight sigma (log-normal self-adaptation)",
+        {"sigma_adaptation": "lognormal"},
+        {0.1: "sigma0.1-lognormal", 0.3: "sigma0.3-lognormal", 1.0: "sigma1.0-lognormal"},
+    ),
+    "one-fifth": (
+        "rate_window",
+        "one-fifth rule window (generations)",
+        {"rate_adaptation": "one-fifth"},
+        {5: "one-fifth-w5", 10: "one-fifth", 20: "one-fifth-w20"},
+    ),
+    "grow": (
+        "grow_after",
+        "growth stall (generations without improvement)",
+        {"cols_start": 1},
+        {20: "grow1-20", 50: "grow1-50", 200: "grow1-200"},
+    ),
+    "cma": (
+        "tune_evals",
+        "CMA-ES evaluations per weight tuning",
+        {"tune_weights": "cma", "tune_sigma": 0.3},
+        {100: "cma100", 300: "cma300", 1000: "cma1000"},
+    ),
+}
+SENSITIVITY_COMBOS: dict[str, dict] = {
+    name: {**shared, field: value}
+    for field, _, shared, points in SENSITIVITY.values()
+    for value, name in points.items()
+    if name not in OPERATOR_COMBOS
+}
+
+
+def sensitivity_cells(budget: int = 100_000, goal: int = TASK.goal) -> list[Cell]:
+    """The sensitivity-only cells ``SENS-<context>-<name>`` (the values the ablation does not already run)."""
+    cells = ablation_cells(budget=budget, goal=goal, combos=SENSITIVITY_COMBOS)
+    return [
+        dataclasses.replace(c, id="SENS-" + c.id.removeprefix("AB-"), group=SENSITIVITY_GROUP)
+        for c in cells
+        if not c.id.endswith("-paper")
+    ]
+
+
 # ---------------------------------------------------------------------------------------
 # Without velocities (issue 22): every method on the double pole that shows only positions
 # ---------------------------------------------------------------------------------------

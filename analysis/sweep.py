@@ -63,7 +63,7 @@ from pathlib import Path
 
 import numpy as np
 
-from analysis.cells import ABLATION_CONTEXTS, OPERATOR_COMBOS, Cell, ablation_cells
+from analysis.cells import ABLATION_CONTEXTS, OPERATOR_COMBOS, Cell, ablation_cells, sensitivity_cells
 from analysis.study import (
     ConfigMismatch,
     CorruptRun,
@@ -884,8 +884,8 @@ class CellGroup:
 
     @property
     def context(self) -> str:
-        """The cell's context (the middle of ``AB-<context>-<combo>``)."""
-        return next(c for c in ABLATION_CONTEXTS if self.cell.id.startswith(f"AB-{c}-"))
+        """The cell's context (the middle of ``AB-<context>-<combo>`` or ``SENS-<context>-<combo>``)."""
+        return next(c for c in ABLATION_CONTEXTS if self.cell.id.partition("-")[2].startswith(f"{c}-"))
 
     @property
     def storage(self) -> str:
@@ -935,16 +935,71 @@ def p_text(p: float | None) -> str:
     return "-" if p is None else f"{p:.2g}"
 
 
-def ablation_report(out: Path, groups: list[CellGroup], seed_set: str) -> list[Path]:
-    """report-<seed set>.md and .json: per context, every cell's figures and its tests against the tuned row."""
-    grid = FULL
+def ablation_rows(out: Path, groups: list[CellGroup]) -> dict[str, list[dict]]:
+    """Per context, a row per group: its cell, seeds, finished runs, statistics (None unless every seed is done)."""
     rows: dict[str, list[dict]] = {}
     for g in groups:
-        docs = load_group(out, g, grid)
+        docs = load_group(out, g, FULL)
         done = [docs[s] for s in g.seeds if s in docs]
         st = group_stats(done) if len(done) == len(g.seeds) else None
         ev = [int(d["result"]["evaluations"]) for d in done]
-        rows.setdefault(g.context, []).append({"group": g, "stats": st, "evals": ev, "done": len(done)})
+        rows.setdefault(g.context, []).append(
+            {"cell": g.cell, "context": g.context, "seeds": g.seeds, "stats": st, "evals": ev, "done": len(done)}
+        )
+    return rows
+
+
+def tests_vs_tuned(ctx: str, rs: list[dict]) -> dict[str, tuple[float | None, float | None]]:
+    """Per cell id, (Fisher p of the successes, permutation p of the mean) against the context's complete tuned row."""
+    ref = next((r for r in rs if r["cell"].id == f"AB-{ctx}-tuned" and r["stats"]), None)
+    out: dict[str, tuple[float | None, float | None]] = {}
+    for r in rs:
+        st = r["stats"]
+        if ref is None or r is ref or st is None:
+            out[r["cell"].id] = (None, None)
+        else:
+            fisher = fisher_exact(st["successes"], st["runs"], ref["stats"]["successes"], ref["stats"]["runs"])
+            out[r["cell"].id] = (fisher, permutation_test_means(r["evals"], ref["evals"]))
+    return out
+
+
+ABLATION_TABLE_HEADER = [
+    "| cell | setting | successes | mean [95% CI] | median | mean of successful | generalization (of 625) "
+    "| Fisher p | permutation p |",
+    "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+]
+
+
+def ablation_table(ctx: str, rs: list[dict]) -> tuple[list[str], list[dict]]:
+    """A context's ablation table (Markdown lines: every row tested against tuned) and its rows as JSON."""
+    L, doc_rows = list(ABLATION_TABLE_HEADER), []
+    tests = tests_vs_tuned(ctx, rs)
+    for r in rs:
+        cell, st = r["cell"], r["stats"]
+        fisher, perm = tests[cell.id]
+        if st is None:
+            L.append(f"| {cell.id} | {cell.label} | {r['done']}/{len(r['seeds'])} runs done | | | | | | |")
+        else:
+            L.append(f"| {cell.id} | {cell.label} | {stats_cells(st)} | {p_text(fisher)} | {p_text(perm)} |")
+        doc_rows.append(
+            {
+                "cell": cell.id,
+                "context": ctx,
+                "label": cell.label,
+                "config": cell.config.as_dict(),
+                "seeds": list(r["seeds"]),
+                "runs_done": r["done"],
+                "stats": st,
+                "fisher_p_vs_tuned": fisher,
+                "permutation_p_vs_tuned": perm,
+            }
+        )
+    return L, doc_rows
+
+
+def ablation_report(out: Path, groups: list[CellGroup], seed_set: str) -> list[Path]:
+    """report-<seed set>.md and .json: per context, every cell's figures and its tests against the tuned row."""
+    rows = ablation_rows(out, groups)
     L = [
         f"# CGPANN operator ablation (issue 26), {seed_set} seeds",
         "",
@@ -958,41 +1013,16 @@ def ablation_report(out: Path, groups: list[CellGroup], seed_set: str) -> list[P
     ]
     doc_rows = []
     for ctx, rs in rows.items():
-        ref = next((r for r in rs if r["group"].cell.id == f"AB-{ctx}-tuned" and r["stats"]), None)
-        seeds = rs[0]["group"].seeds
+        seeds = rs[0]["seeds"]
         L += [
             f"## {CONTEXT_TEXT[ctx]}",
             "",
-            f"Seeds {seeds[0]}-{seeds[-1]} ({len(seeds)} runs per cell), budget {rs[0]['group'].cell.config.max_evals:,}.",
+            f"Seeds {seeds[0]}-{seeds[-1]} ({len(seeds)} runs per cell), budget {rs[0]['cell'].config.max_evals:,}.",
             "",
-            "| cell | setting | successes | mean [95% CI] | median | mean of successful | generalization (of 625) "
-            "| Fisher p | permutation p |",
-            "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
         ]
-        for r in rs:
-            g, st = r["group"], r["stats"]
-            fisher = perm = None
-            if st is None:
-                L.append(f"| {g.cell.id} | {g.cell.label} | {r['done']}/{len(g.seeds)} runs done | | | | | | |")
-            else:
-                if ref is not None and r is not ref:
-                    fisher = fisher_exact(st["successes"], st["runs"], ref["stats"]["successes"], ref["stats"]["runs"])
-                    perm = permutation_test_means(r["evals"], ref["evals"])
-                L.append(f"| {g.cell.id} | {g.cell.label} | {stats_cells(st)} | {p_text(fisher)} | {p_text(perm)} |")
-            doc_rows.append(
-                {
-                    "cell": g.cell.id,
-                    "context": ctx,
-                    "label": g.cell.label,
-                    "config": g.cell.config.as_dict(),
-                    "seeds": list(g.seeds),
-                    "runs_done": r["done"],
-                    "stats": st,
-                    "fisher_p_vs_tuned": fisher,
-                    "permutation_p_vs_tuned": perm,
-                }
-            )
-        L.append("")
+        lines, docs = ablation_table(ctx, rs)
+        L += [*lines, ""]
+        doc_rows += docs
     cpu = sum(r["stats"]["cpu_time_total"] for rs in rows.values() for r in rs if r["stats"])
     L += [f"Run time of the complete cells: {cpu / 60:,.1f} min (per-run wall time, summed).", ""]
     md, js = out / f"report-{seed_set}.md", out / f"report-{seed_set}.json"
@@ -1022,10 +1052,14 @@ def ablation_main(args: argparse.Namespace, ap: argparse.ArgumentParser) -> int:
         cells = ablation_cells(budget=args.max_evals or FULL.budget, combos=combos)
     except ValueError as err:
         ap.error(str(err))
-    if args.cells:
-        cells = [c for c in cells if any(fnmatch.fnmatchcase(c.id, p) for p in args.cells)]
+    every = cells + sensitivity_cells(budget=args.max_evals or FULL.budget)  # what the report's last section reads
+    if args.cells:  # the sensitivity cells (SENS-*) only by name: a plain --ablation runs the AB-* cells
+        cells = [c for c in every if any(fnmatch.fnmatchcase(c.id, p) for p in args.cells)]
         if not cells:
-            ap.error(f"--cells {args.cells} matches no ablation cell; ids are AB-<context>-<combination>")
+            ap.error(
+                f"--cells {args.cells} matches no ablation cell; ids are AB-<context>-<combination> "
+                "and SENS-<context>-<combination> (the sensitivity cells)"
+            )
     seeds = ABLATION_SEEDS[args.seeds][: args.runs or None]
     out = args.out or Path("results/ablation")
     try:
@@ -1053,6 +1087,9 @@ def ablation_main(args: argparse.Namespace, ap: argparse.ArgumentParser) -> int:
             print(f"ablation: {len(groups)} cells x {len(seeds)} seeds ({args.seeds})", file=sys.stderr, flush=True)
             written += run_groups(out, groups, FULL, args.workers)
         written += [str(p) for p in ablation_report(out, groups, args.seeds)]
+        from analysis.report_ablation import needs_report  # here: report_ablation reads run files through this module
+
+        written += [str(p) for p in needs_report(out, every, figures=not args.no_figures)]
     except SweepError as err:
         print(f"{ap.prog}: error: {err}", file=sys.stderr)
         return 1

@@ -1,0 +1,448 @@
+"""What CGPANN needs (issue 26): the ablation's summary, from whichever ablation run files exist.
+
+Every ``python -m analysis.sweep --ablation ...`` (running or ``--report-only``) writes ``report.md`` and
+``report.json`` (this section) and ``fig-sensitivity-<operator>.png`` into the ablation folder, beside the
+per-seed-set listings ``report-<seeds>.md`` (analysis/sweep.py). It reads every cell of the ablation
+(``AB-*``) and of the sensitivity (``SENS-*``, analysis/cells.py ``SENSITIVITY``) on both seed sets, using
+only cells whose runs are complete on a seed set, so it fills in as contexts and held-out seeds are added.
+
+Read top to bottom: the targets, the rules (which row tuning chose, the targets check, the closest
+operator), the sensitivity figures, the section's text, the file. The rules work on run summaries
+(rows: a cell, its statistics from analysis.sweep.group_stats, its evaluations), not on run files.
+
+The rules:
+- tuning seeds choose, held-out seeds report: per context the *chosen* row is the complete tuning row
+  with the lowest mean evaluations (failures at the budget), then most successes, then the cell id;
+  the targets check uses that row's held-out runs when they are complete, otherwise its tuning runs,
+  marked "provisional (tuning seeds)";
+- the *closest operator* is, on the same seed set, the complete row with an operator (not ``tuned``,
+  not ``paper``) with the lowest mean evaluations, then most successes, then the cell id: the mean is
+  the targets' quantity, and it already counts every failure at the budget.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from analysis.cells import ABLATION_CONTEXTS, OPERATOR_COMBOS, SENSITIVITY, Cell
+
+SEED_SETS = ("tuning", "heldout")
+SEED_TEXT = {"tuning": "tuning seeds 0-49", "heldout": "held-out seeds 1000-1049"}
+REFERENCE_COMBOS = ("tuned", "paper")  # the reference rows: no operator
+ALPHA = 0.05
+
+
+@dataclass(frozen=True)
+class Target:
+    """One context's target (issue 26, Targets): mean evaluations, successes of 50 runs, generalization of 625."""
+
+    mean: float
+    successes: int
+    generalization: float
+    source: str
+
+    def text(self) -> str:
+        """The target in words."""
+        return f"mean <= {self.mean:,.0f} with >= {self.successes}/50 solved, generalization >= {self.generalization:g}"
+
+
+# The CMA-ES means are results/table4-analytic's (seeds 0-49); the generalization figures are issue 13's held-out
+# tuned CGPANN (results/sweep/report.md). The issue sets no target for the paper task from the zero start.
+TARGETS = {
+    "canonical": Target(
+        2_400, 49, 194, "3x CMA-ES's 787 on the canonical task; issue 13's tuned CGPANN generalized 194"
+    ),
+    "paper-t4": Target(
+        5_400, 50, 325, "3x CMA-ES's 1,787 on the paper task, canonical start; issue 13's tuned CGPANN generalized 325"
+    ),
+}
+
+
+def combo_of(row: dict) -> str:
+    """The combination name of a row's cell (``AB-<context>-<name>`` or ``SENS-<context>-<name>``)."""
+    return row["cell"].id.partition("-")[2].removeprefix(f"{row['context']}-")
+
+
+def complete(rows: list[dict]) -> list[dict]:
+    """The rows whose runs are all done (their statistics exist)."""
+    return [r for r in rows if r["stats"] is not None]
+
+
+def rank_key(row: dict) -> tuple:
+    """Lowest mean evaluations, then most successes, then the cell id."""
+    return (row["stats"]["mean"], -row["stats"]["successes"], row["cell"].id)
+
+
+def chosen_row(rows: list[dict]) -> dict | None:
+    """The best complete row (``rank_key``); None when no row is complete."""
+    done = complete(rows)
+    return min(done, key=rank_key) if done else None
+
+
+def closest_operator(rows: list[dict]) -> dict | None:
+    """The complete operator row (not tuned, not paper) with the lowest mean, then most successes; None if none."""
+    return chosen_row([r for r in rows if combo_of(r) not in REFERENCE_COMBOS])
+
+
+def check_target(target: Target, st: dict) -> dict:
+    """Each part of the target against a row's statistics: met or not, and by how much."""
+    need = target.successes * st["runs"] / 50  # the target's share of the runs (50 runs: the issue's count)
+    gen = st.get("generalization_mean")
+    parts = {
+        "mean": {"value": st["mean"], "target": target.mean, "met": st["mean"] <= target.mean},
+        "successes": {"value": st["successes"], "of": st["runs"], "target": need, "met": st["successes"] >= need},
+        "generalization": {
+            "value": gen,
+            "target": target.generalization,
+            "met": gen is not None and gen >= target.generalization,
+        },
+    }
+    parts["mean"]["over"] = max(0.0, st["mean"] - target.mean)
+    parts["mean"]["ratio"] = st["mean"] / target.mean
+    return {"met": all(p["met"] for p in parts.values()), "parts": parts}
+
+
+def targets_check(rows_by_set: dict[str, dict[str, list[dict]]]) -> list[dict]:
+    """Per context with complete tuning rows: the chosen row, the seed set that reports it, the check, the closest."""
+    out = []
+    for ctx in ABLATION_CONTEXTS:
+        tuning = rows_by_set.get("tuning", {}).get(ctx, [])
+        chosen = chosen_row(tuning)
+        if chosen is None:
+            continue
+        held = {r["cell"].id: r for r in complete(rows_by_set.get("heldout", {}).get(ctx, []))}
+        seed_set = "heldout" if chosen["cell"].id in held else "tuning"
+        row = held.get(chosen["cell"].id, chosen)
+        pool = list(held.values()) if seed_set == "heldout" else tuning
+        target = TARGETS.get(ctx)
+        out.append(
+            {
+                "context": ctx,
+                "chosen": chosen["cell"].id,
+                "seed_set": seed_set,
+                "provisional": seed_set == "tuning",
+                "stats": row["stats"],
+                "target": target,
+                "check": check_target(target, row["stats"]) if target else None,
+                "closest": closest_operator(pool),
+                "closest_check": None,
+            }
+        )
+        c = out[-1]
+        if target and c["closest"] is not None:
+            c["closest_check"] = check_target(target, c["closest"]["stats"])
+    return out
+
+
+# ---------------------------------------------------------------------------------------
+# Sensitivity figures
+# ---------------------------------------------------------------------------------------
+
+
+def sensitivity_id(ctx: str, name: str) -> str:
+    """The cell of a sensitivity point: the ablation's own cell where it runs that value, else the SENS- cell."""
+    return f"AB-{ctx}-{name}" if name in OPERATOR_COMBOS else f"SENS-{ctx}-{name}"
+
+
+def sensitivity_series(rows_by_set: dict[str, dict[str, list[dict]]], op: str) -> list[dict]:
+    """The operator's series (a context on a seed set) that have at least one complete point, points by value."""
+    _, _, _, points = SENSITIVITY[op]
+    series = []
+    for seed_set in SEED_SETS:
+        for ctx in ABLATION_CONTEXTS:
+            by_id = {r["cell"].id: r for r in rows_by_set.get(seed_set, {}).get(ctx, [])}
+            pts = []
+            for value, name in sorted(points.items()):
+                cid = sensitivity_id(ctx, name)
+                row = by_id.get(cid)
+                pts.append({"value": value, "cell": cid, "stats": row["stats"] if row else None})
+            if any(p["stats"] for p in pts):
+                tuned = by_id.get(f"AB-{ctx}-tuned")
+                series.append(
+                    {"context": ctx, "seed_set": seed_set, "points": pts, "tuned": tuned["stats"] if tuned else None}
+                )
+    return series
+
+
+def missing_cells(series: list[dict]) -> list[str]:
+    """The points of the series without complete runs, as ``cell (seed set)``."""
+    return [f"{p['cell']} ({s['seed_set']})" for s in series for p in s["points"] if p["stats"] is None]
+
+
+def sensitivity_plot(op: str, series: list[dict]):  # noqa: ANN201 (a matplotlib Figure; matplotlib is imported late)
+    """The figure of one operator: mean evaluations [95% CI] against the parameter, successes annotated."""
+    from analysis.figures import plt_module
+
+    plt = plt_module()
+    field, text, _, _ = SENSITIVITY[op]
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    for s in series:
+        pts = [p for p in s["points"] if p["stats"]]
+        x = [p["value"] for p in pts]
+        y = [p["stats"]["mean"] for p in pts]
+        ci = [p["stats"].get("ci95") or (p["stats"]["mean"], p["stats"]["mean"]) for p in pts]
+        err = [[m - lo for m, (lo, _) in zip(y, ci, strict=True)], [hi - m for m, (_, hi) in zip(y, ci, strict=True)]]
+        line = ax.errorbar(x, y, yerr=err, marker="o", capsize=4, label=f"{s['context']}, {SEED_TEXT[s['seed_set']]}")
+        if s.get("tuned"):
+            ax.axhline(
+                s["tuned"]["mean"],
+                ls="--",
+                lw=1,
+                color=line[0].get_color(),
+                label=f"{s['context']} tuned (no operator), {SEED_TEXT[s['seed_set']]}",
+            )
+        for p, xv, yv in zip(pts, x, y, strict=True):
+            ax.annotate(
+                f"{p['stats']['successes']}/{p['stats']['runs']}", (xv, yv), textcoords="offset points", xytext=(6, 6)
+            )
+    values = sorted(SENSITIVITY[op][3])
+    ax.set_xscale("log")
+    ax.set_xticks(values, [f"{v:g}" for v in values])
+    ax.minorticks_off()
+    ax.set_xlabel(f"{text} ({field})")
+    ax.set_ylabel("mean evaluations (failures at the budget)")
+    ax.yaxis.set_major_formatter(plt.FuncFormatter(lambda v, _: f"{v:,.0f}"))
+    ax.set_title(f"Sensitivity: {text}; labels: runs solved")
+    ax.legend(fontsize=8)
+    missing = missing_cells(series)
+    if missing:
+        fig.text(0.01, 0.01, "missing (no complete runs): " + ", ".join(missing), fontsize=7, wrap=True)
+        fig.subplots_adjust(bottom=0.22)
+    return fig, missing
+
+
+def write_sensitivity_figure(path: Path, op: str, series: list[dict]) -> list[str]:
+    """Draw and save one operator's figure; returns the missing cells it names."""
+    if not series:
+        raise ValueError(f"sensitivity figure {op!r}: no cell has complete runs; nothing to draw")
+    from analysis.figures import plt_module
+
+    fig, missing = sensitivity_plot(op, series)
+    fig.savefig(path, dpi=110)
+    plt_module().close(fig)
+    return missing
+
+
+# ---------------------------------------------------------------------------------------
+# The section's text
+# ---------------------------------------------------------------------------------------
+
+
+def fmt(v: float | None) -> str:
+    """A number with thousands separators, or a dash."""
+    return "-" if v is None else f"{v:,.0f}"
+
+
+def mean_ci(st: dict) -> str:
+    """mean [CI] of a row's statistics."""
+    ci = st.get("ci95")
+    return fmt(st["mean"]) + (f" [{fmt(ci[0])}, {fmt(ci[1])}]" if ci else "")
+
+
+def figures_set(rows_by_set: dict[str, dict[str, list[dict]]], ctx: str) -> str | None:
+    """The seed set a context's figures come from: held-out if any row is complete there, else tuning, else None."""
+    for seed_set in ("heldout", "tuning"):
+        if complete(rows_by_set.get(seed_set, {}).get(ctx, [])):
+            return seed_set
+    return None
+
+
+def check_text(c: dict) -> str:
+    """The targets-check cells of one context: met, or short by how much on which part."""
+    if c["check"] is None:
+        return "no target (the issue sets none for this context)"
+    if c["check"]["met"]:
+        return "met"
+    p = c["check"]["parts"]
+    short = []
+    if not p["mean"]["met"]:
+        short.append(f"mean {p['mean']['ratio']:.1f}x the target ({fmt(p['mean']['over'])} over)")
+    if not p["successes"]["met"]:
+        short.append(f"{p['successes']['value']}/{p['successes']['of']} solved, {p['successes']['target']:g} needed")
+    if not p["generalization"]["met"]:
+        short.append(f"generalization {fmt(p['generalization']['value'])} < {p['generalization']['target']:g}")
+    return "not met: " + "; ".join(short)
+
+
+def closest_text(c: dict) -> str:
+    """The closest operator row of a context, with its mean as a multiple of the target."""
+    r = c["closest"]
+    if r is None:
+        return "no operator row complete"
+    st = r["stats"]
+    tail = f", {c['closest_check']['parts']['mean']['ratio']:.1f}x the target" if c["closest_check"] else ""
+    return f"{r['cell'].id} ({r['cell'].label}): {mean_ci(st)}, {st['successes']}/{st['runs']}{tail}"
+
+
+def answer(rows_by_set: dict[str, dict[str, list[dict]]], checks: list[dict]) -> str:
+    """The one-paragraph answer, generated from the rows (each claim one the table above shows)."""
+    from analysis.sweep import tests_vs_tuned
+
+    by_ctx = {c["context"]: c for c in checks}
+    parts = []
+    for ctx in ABLATION_CONTEXTS:
+        seed_set = figures_set(rows_by_set, ctx)
+        if seed_set is None:
+            continue
+        rs = complete(rows_by_set[seed_set][ctx])
+        ref = next((r for r in rs if combo_of(r) == "tuned"), None)
+        where = SEED_TEXT[seed_set] + (
+            ", provisional: tuning seeds choose, they do not report" * (seed_set == "tuning")
+        )
+        if ref is None:
+            parts.append(f"On {ctx} ({where}) the tuned row is not complete, so no operator is tested.")
+            continue
+        tests = tests_vs_tuned(ctx, rs)
+        ops = [r for r in rs if combo_of(r) not in REFERENCE_COMBOS]
+        better = [r for r in ops if tests[r["cell"].id][1] < ALPHA and r["stats"]["mean"] < ref["stats"]["mean"]]
+        worse = [r for r in ops if tests[r["cell"].id][1] < ALPHA and r["stats"]["mean"] > ref["stats"]["mean"]]
+        s = (
+            f"On {ctx} ({where}; {len(ops)} operator rows against tuned's {mean_ci(ref['stats'])} evaluations, "
+            f"{ref['stats']['successes']}/{ref['stats']['runs']} solved; permutation tests at p < {ALPHA}, "
+            f"not corrected for the {len(ops)} comparisons): "
+        )
+        if better:
+            s += "lower mean with " + ", ".join(
+                f"{combo_of(r)} ({fmt(r['stats']['mean'])}, p = {tests[r['cell'].id][1]:.2g})" for r in better
+            )
+        elif ops:
+            lo = min(ops, key=rank_key)
+            s += (
+                f"no operator lowers the mean detectably; the lowest is {combo_of(lo)} "
+                f"({mean_ci(lo['stats'])}, {lo['stats']['successes']}/{lo['stats']['runs']}, "
+                f"p = {tests[lo['cell'].id][1]:.2g})"
+            )
+        else:
+            s += "no operator row is complete"
+        if worse:
+            s += "; higher mean with " + ", ".join(combo_of(r) for r in worse)
+        c = by_ctx.get(ctx)
+        if c is not None and c["check"] is not None:
+            s += f". Target ({c['target'].text()}): {check_text(c)}"
+            s += " (provisional, tuning seeds)" if c["provisional"] else f" ({SEED_TEXT[c['seed_set']]})"
+        parts.append(s + ".")
+    return " ".join(parts) if parts else "No ablation cell has complete runs yet: nothing to answer."
+
+
+def needs_section(
+    rows_by_set: dict[str, dict[str, list[dict]]], figures: dict[str, tuple[str, list[str]]]
+) -> list[str]:
+    """The section's Markdown lines; ``figures``: per operator, (file name, missing cells) of the figures drawn."""
+    from analysis.sweep import CONTEXT_TEXT, ablation_table
+
+    checks = targets_check(rows_by_set)
+    held = any(complete(rs) for rs in rows_by_set.get("heldout", {}).values())
+    L = ["## What CGPANN needs", ""]
+    if held:
+        L.append(
+            "Held-out runs exist: where a context has them, its table below is on held-out seeds 1000-1049 (the "
+            "figures); the tuning seeds' table, which chose the rows to hold out, is report-tuning.md."
+        )
+    else:
+        L.append(
+            "No held-out runs yet: every table and figure below is on tuning seeds 0-49. Tuning seeds choose, "
+            "they do not report: these are not the issue's figures, and every targets check is provisional."
+        )
+    L += ["", "### The answer", "", answer(rows_by_set, checks), ""]
+    for ctx in ABLATION_CONTEXTS:
+        seed_set = figures_set(rows_by_set, ctx)
+        L += [f"### {CONTEXT_TEXT[ctx]}", ""]
+        if seed_set is None:
+            L += [f"No complete cells yet (`python -m analysis.sweep --ablation --cells 'AB-{ctx}-*'`).", ""]
+            continue
+        rs = complete(rows_by_set[seed_set][ctx])
+        lines, _ = ablation_table(ctx, rs)
+        L += [f"{SEED_TEXT[seed_set]}, complete cells only (all cells: report-{seed_set}.md).", "", *lines, ""]
+    L += [
+        "### Targets (issue 26)",
+        "",
+        "The row is the one the tuning seeds chose (lowest mean, then most successes), reported on its held-out "
+        "runs when they are complete, else provisional on its tuning runs. Closest operator: on the same seeds, the "
+        "operator row (not tuned, not paper) with the lowest mean, then most successes.",
+        "",
+        "| context | target | row (chosen on tuning seeds) | seeds | successes | mean [95% CI] | generalization "
+        "| check | closest operator |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for c in checks:
+        st = c["stats"]
+        seeds = "provisional (tuning seeds)" if c["provisional"] else SEED_TEXT[c["seed_set"]]
+        tgt = c["target"].text() if c["target"] else "-"
+        L.append(
+            f"| {c['context']} | {tgt} | {c['chosen']} | {seeds} | {st['successes']}/{st['runs']} | {mean_ci(st)} "
+            f"| {fmt(st.get('generalization_mean'))} | {check_text(c)} | {closest_text(c)} |"
+        )
+    if not checks:
+        L.append("| (no context has complete tuning runs) | | | | | | | | |")
+    L += ["", *[f"- {ctx}: {t.source}." for ctx, t in TARGETS.items()], ""]
+    L += [
+        "### Per-operator sensitivity",
+        "",
+        "Each operator's main parameter at three values on the context's tuned setting (analysis/cells.py "
+        "`SENSITIVITY`; the middle value is the ablation's own cell, the others are `SENS-*` cells, run by "
+        "`python -m analysis.sweep --ablation --cells 'SENS-<context>-*'`). Single active mutation has no "
+        "parameter. Mean evaluations [95% CI] per value; p against tuned in the tables above.",
+        "",
+    ]
+    for op, (field, text, _, points) in SENSITIVITY.items():
+        if op in figures:
+            name, missing = figures[op]
+            L.append(f"- {text} (`{field}` in {sorted(points)}): ![{op}]({name})")
+            if missing:
+                L.append(f"  missing (no complete runs): {', '.join(missing)}")
+        else:
+            L.append(f"- {text} (`{field}` in {sorted(points)}): no cell has complete runs; no figure")
+    return [*L, ""]
+
+
+def needs_report(out: Path, cells: list[Cell], figures: bool = True) -> list[Path]:
+    """Write report.md / report.json (the section) and the sensitivity figures from the folder's run files."""
+    import time
+
+    from analysis.sweep import ABLATION_FORMAT, ABLATION_SEEDS, CellGroup, ablation_rows, versions, write_json
+
+    rows_by_set = {s: ablation_rows(out, [CellGroup(c, ABLATION_SEEDS[s]) for c in cells]) for s in SEED_SETS}
+    written, drawn = [], {}
+    for op in SENSITIVITY:
+        series = sensitivity_series(rows_by_set, op)
+        if series and figures:
+            p = out / f"fig-sensitivity-{op}.png"
+            drawn[op] = (p.name, write_sensitivity_figure(p, op, series))
+            written.append(p)
+    L = [
+        "# CGPANN operator ablation (issue 26): what CGPANN needs",
+        "",
+        f"Generated {time.strftime('%Y-%m-%d %H:%M')} by `python -m analysis.sweep --ablation` (any seeds and "
+        "cells) from every complete cell in this folder, both seed sets. Analytic backend, RK4; means count a "
+        "failed run at its budget; CIs are 95% bootstrap intervals; p-values against the context's `tuned` row "
+        "on the same seeds (Fisher's exact test of the successes, permutation test of the means).",
+        "",
+        *needs_section(rows_by_set, drawn),
+    ]
+    md = out / "report.md"
+    md.write_text("\n".join(L))
+    checks = targets_check(rows_by_set)
+    write_json(
+        out / "report.json",
+        {
+            "format": ABLATION_FORMAT,
+            "versions": versions(),
+            "generated_at": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+            "targets": [
+                {
+                    "context": c["context"],
+                    "chosen": c["chosen"],
+                    "seed_set": c["seed_set"],
+                    "provisional": c["provisional"],
+                    "stats": c["stats"],
+                    "target": None if c["target"] is None else vars(c["target"]),
+                    "check": c["check"],
+                    "closest": None if c["closest"] is None else c["closest"]["cell"].id,
+                }
+                for c in checks
+            ],
+            "figures": {op: {"file": f, "missing": m} for op, (f, m) in drawn.items()},
+        },
+    )
+    return [md, out / "report.json", *written]
