@@ -1,0 +1,224 @@
+"""Issue 26's "What CGPANN needs" section (analysis/report_ablation.py) and its sensitivity cells (analysis/cells.py).
+
+The expected figures are worked by hand from the issue's Targets (canonical: mean <= 2,400 with >= 49/50 solved,
+generalization >= 194; paper task from the canonical start: <= 5,400, 50/50, >= 325) and from the rule
+"tuning seeds choose, held-out seeds report", on hand-made run summaries, not on the code's earlier output.
+"""
+
+from __future__ import annotations
+
+import pytest
+
+from analysis import report_ablation as ra
+from analysis import sweep
+from analysis.cells import ablation_cells, sensitivity_cells
+from cgpann.methods.cgpann import CGPANNConfig
+from cgpann.task import make_task
+
+CELLS = {c.id: c for c in ablation_cells() + sensitivity_cells()}
+
+
+def run_doc(evals: int, ok: bool, gen: int) -> dict:
+    """A hand-made run document: what group_stats reads."""
+    return {
+        "result": {"evaluations": evals, "success": ok, "best_fitness": 0.0 if ok else 10.0, "wall_time": 1.0},
+        "generalization": {"successes": gen},
+    }
+
+
+def row(cid: str, evals: list[int], budget: int = 100_000, gen: int = 200) -> dict:
+    """A hand-made complete row: a run below the budget succeeded."""
+    docs = [run_doc(e, e < budget, gen) for e in evals]
+    ctx = sweep.CellGroup(CELLS[cid], tuple(range(len(evals)))).context
+    return {
+        "cell": CELLS[cid],
+        "context": ctx,
+        "seeds": tuple(range(len(evals))),
+        "stats": sweep.group_stats(docs),
+        "evals": evals,
+        "done": len(evals),
+    }
+
+
+def fifty(mean_ok: int, solved: int) -> list[int]:
+    """50 runs: `solved` of them at mean_ok evaluations, the rest failed at the budget."""
+    return [mean_ok] * solved + [100_000] * (50 - solved)
+
+
+def stats(mean: float, successes: int, gen: float | None, runs: int = 50) -> dict:
+    """Just the figures a targets check reads."""
+    return {"mean": mean, "successes": successes, "runs": runs, "generalization_mean": gen}
+
+
+# --- the targets check -------------------------------------------------------------------
+
+
+def test_the_canonical_target_is_met_exactly_at_its_bounds_and_missed_just_past_each():
+    t = ra.TARGETS["canonical"]
+    assert ra.check_target(t, stats(2_400, 49, 194))["met"]  # every bound is inclusive
+    over = ra.check_target(t, stats(2_401, 50, 300))
+    assert not over["met"] and over["parts"]["mean"]["over"] == 1 and over["parts"]["successes"]["met"]
+    assert not ra.check_target(t, stats(1_000, 48, 300))["met"]  # 48/50 < 49/50
+    assert not ra.check_target(t, stats(1_000, 50, 193.9))["met"]
+    assert not ra.check_target(t, stats(1_000, 50, None))["met"]  # no generalization measured: not met
+    paper = ra.check_target(ra.TARGETS["paper-t4"], stats(5_400, 49, 400))
+    assert not paper["met"] and not paper["parts"]["successes"]["met"]  # the paper task wants 50/50
+    assert ra.check_target(ra.TARGETS["paper-t4"], stats(5_400, 50, 325))["met"]
+    assert ra.check_target(t, stats(10_800, 20, 300))["parts"]["mean"]["ratio"] == pytest.approx(4.5)
+
+
+def test_tuning_seeds_choose_and_held_out_seeds_report():
+    # tuning: sigma0.3 is best (mean 20,000 + 2 failures); on held-out seeds cma300 would look better, but it
+    # was not the row tuning chose: the check must report sigma0.3's held-out mean, not pick anew on held-out seeds.
+    tuning = [
+        row("AB-canonical-tuned", fifty(30_000, 40)),
+        row("AB-canonical-sigma0.3", fifty(10_000, 48)),
+        row("AB-canonical-cma300", fifty(20_000, 45)),
+    ]
+    held = [row("AB-canonical-sigma0.3", fifty(20_000, 45)), row("AB-canonical-cma300", fifty(1_000, 50))]
+    (c,) = ra.targets_check({"tuning": {"canonical": tuning}, "heldout": {"canonical": held}})
+    assert c["chosen"] == "AB-canonical-sigma0.3" and c["seed_set"] == "heldout" and not c["provisional"]
+    assert c["stats"]["mean"] == pytest.approx((45 * 20_000 + 5 * 100_000) / 50)  # 28,000: the held-out figure
+    assert c["closest"]["cell"].id == "AB-canonical-cma300"  # closest on the held-out seeds
+    # without the chosen row's held-out runs the check is provisional, on its tuning runs
+    (p,) = ra.targets_check({"tuning": {"canonical": tuning}, "heldout": {"canonical": held[1:]}})
+    assert p["provisional"] and p["seed_set"] == "tuning"
+    assert p["stats"]["mean"] == pytest.approx((48 * 10_000 + 2 * 100_000) / 50)  # 13,600
+    assert p["closest"]["cell"].id == "AB-canonical-sigma0.3"
+
+
+def test_the_paper_zero_context_has_no_target_but_is_still_checked_for_its_row():
+    (c,) = ra.targets_check({"tuning": {"paper-zero": [row("AB-paper-zero-tuned", fifty(5_000, 50))]}})
+    assert c["target"] is None and c["check"] is None and c["closest"] is None
+    assert "no target" in ra.check_text(c)
+
+
+def test_the_closest_operator_is_the_lowest_mean_operator_row_ties_to_more_successes():
+    rows = [
+        row("AB-canonical-tuned", [500] * 50),  # lowest of all, but no operator
+        row("AB-canonical-paper", [400] * 50),
+        row("AB-canonical-single", [90_000] * 50),
+        # equal means, 21,000: 40 solved at 1,250 and 10 failures, vs 45 solved (44 at 12,222, one at 12,232) and 5
+        row("AB-canonical-sigma0.3", [1_250] * 40 + [100_000] * 10),
+        row("AB-canonical-cma300", [12_222] * 44 + [12_232] + [100_000] * 5),
+    ]
+    a, b = rows[3]["stats"], rows[4]["stats"]
+    assert a["mean"] == b["mean"] == 21_000 and (a["successes"], b["successes"]) == (40, 45)
+    assert ra.closest_operator(rows)["cell"].id == "AB-canonical-cma300"
+    assert ra.closest_operator(rows[:2]) is None  # no operator row
+
+
+# --- the sensitivity figure ----------------------------------------------------------------
+
+
+def test_the_figure_is_written_and_names_the_missing_cells(tmp_path):
+    rows = [
+        row("AB-canonical-tuned", fifty(30_000, 40)),
+        row("AB-canonical-sigma0.3", fifty(20_000, 45)),
+        row("SENS-canonical-sigma0.1", fifty(25_000, 42)),
+    ]
+    series = ra.sensitivity_series({"tuning": {"canonical": rows}}, "sigma")
+    assert [s["context"] for s in series] == ["canonical"]
+    assert [p["value"] for p in series[0]["points"]] == [0.1, 0.3, 1.0]
+    assert [p["cell"] for p in series[0]["points"]] == [
+        "SENS-canonical-sigma0.1",
+        "AB-canonical-sigma0.3",  # the ablation's own cell: no duplicate run
+        "SENS-canonical-sigma1.0",
+    ]
+    path = tmp_path / "fig.png"
+    missing = ra.write_sensitivity_figure(path, "sigma", series)
+    assert missing == ["SENS-canonical-sigma1.0 (tuning)"]
+    assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    fig, _ = ra.sensitivity_plot("sigma", series)
+    texts = " ".join(t.get_text() for t in fig.texts)
+    assert "SENS-canonical-sigma1.0 (tuning)" in texts
+    labels = " ".join(t.get_text() for t in fig.axes[0].texts)
+    assert "45/50" in labels and "42/50" in labels  # the success counts annotated
+    with pytest.raises(ValueError, match="no cell has complete runs"):
+        ra.write_sensitivity_figure(tmp_path / "none.png", "grow", ra.sensitivity_series({}, "grow"))
+
+
+# --- the section ---------------------------------------------------------------------------
+
+
+def canonical_tuning() -> list[dict]:
+    return [
+        row("AB-canonical-tuned", fifty(30_000, 40)),
+        row("AB-canonical-single", [100_000] * 50),
+        row("AB-canonical-sigma0.3", fifty(29_000, 40)),
+    ]
+
+
+def test_the_section_without_held_out_runs_says_tuning_seeds_only_and_provisional():
+    text = "\n".join(ra.needs_section({"tuning": {"canonical": canonical_tuning()}}, {}))
+    assert "No held-out runs yet" in text and "Held-out runs exist" not in text
+    assert "tuning seeds 0-49, complete cells only" in text
+    assert "| canonical | mean <= 2,400 with >= 49/50 solved" in text and "provisional (tuning seeds)" in text
+    assert "| AB-canonical-single |" in text  # the table is the ablation's, every complete row
+    # the answer: single's mean is far above tuned's; sigma0.3's 1,000 fewer is no detectable difference
+    assert "no operator lowers the mean detectably; the lowest is sigma0.3" in text
+    assert "higher mean with single" in text
+    assert "No complete cells yet" in text  # the paper contexts, unrun
+    assert "no cell has complete runs; no figure" in text
+
+
+def test_the_section_with_held_out_runs_reports_them_and_says_what_chose():
+    held = [
+        row("AB-canonical-tuned", fifty(30_000, 40)),
+        row("AB-canonical-sigma0.3", [2_000] * 50),  # mean 2,000, 50/50: the target's mean and successes
+    ]
+    text = "\n".join(ra.needs_section({"tuning": {"canonical": canonical_tuning()}, "heldout": {"canonical": held}}, {}))
+    assert "Held-out runs exist" in text and "report-tuning.md" in text and "No held-out runs yet" not in text
+    assert "held-out seeds 1000-1049, complete cells only" in text
+    line = next(x for x in text.splitlines() if x.startswith("| canonical | mean <="))
+    assert "AB-canonical-sigma0.3 | held-out seeds 1000-1049 | 50/50 | 2,000" in line and "provisional" not in line
+    assert "| met |" in line  # generalization 200 >= 194
+    assert "lower mean with sigma0.3 (2,000, p = " in text
+    assert "| AB-canonical-single |" not in text  # held-out table: only the held-out rows
+
+
+def test_the_report_file_from_an_empty_folder_and_the_sensitivity_cells_only_by_name(tmp_path):
+    out = tmp_path / "ab"
+    assert sweep.main(["--ablation", "--report-only", "--runs", "2", "--out", str(out)]) == 0
+    assert "SENS-" not in (out / "report-tuning.md").read_text()  # a plain --ablation lists no sensitivity cell
+    text = (out / "report.md").read_text()
+    assert "No held-out runs yet" in text and "(no context has complete tuning runs)" in text
+    assert not list(out.glob("fig-*.png"))
+    assert sweep.main(["--ablation", "--report-only", "--cells", "AB-canonical-*", "--out", str(out)]) == 0
+    assert "SENS-" not in (out / "report-tuning.md").read_text()
+    assert sweep.main(["--ablation", "--report-only", "--cells", "SENS-canonical-cma*", "--out", str(out)]) == 0
+    listed = (out / "report-tuning.md").read_text()
+    assert "| SENS-canonical-cma100 | tuned + CMA-ES weight tuning (improve, 100 evals, sigma 0.3) | 0/50" in listed
+    assert "SENS-canonical-cma1000" in listed and "AB-canonical" not in listed
+
+
+# --- the sensitivity cells -------------------------------------------------------------------
+
+
+def test_a_sensitivity_cell_is_the_tuned_setting_plus_its_operator_at_the_value_by_hand():
+    cfg = CELLS["SENS-canonical-one-fifth-w20"].config
+    hand = CGPANNConfig(
+        task=make_task("canonical", init="canonical"),
+        max_evals=100_000,
+        rows=5,
+        cols=5,
+        arity=6,
+        outputs=1,
+        functions=("tanh",),
+        mutation_mode="probability",
+        mutation_rate=0.1,
+        rate_adaptation="one-fifth",
+        rate_window=20,
+    )
+    assert cfg == hand
+    assert CELLS["SENS-paper-t4-grow1-200"].config.grow_after == 200
+    assert CELLS["SENS-paper-t4-grow1-200"].config.cols_start == 1
+
+
+def test_no_sensitivity_cell_repeats_an_ablation_cell_and_each_context_has_ten():
+    ab = [c for c in ablation_cells()]
+    sens = sensitivity_cells()
+    assert not {c.config for c in sens} & {c.config for c in ab}  # no duplicate runs
+    assert len({c.config for c in sens}) == len(sens) == 30
+    for ctx in ("canonical", "paper-zero", "paper-t4"):
+        assert len([c for c in sens if c.id.startswith(f"SENS-{ctx}-")]) == 10
