@@ -123,6 +123,7 @@ def targets_check(rows_by_set: dict[str, dict[str, list[dict]]]) -> list[dict]:
                 "seed_set": seed_set,
                 "provisional": seed_set == "tuning",
                 "stats": row["stats"],
+                "tuning_stats": chosen["stats"],
                 "target": target,
                 "check": check_target(target, row["stats"]) if target else None,
                 "closest": closest_operator(pool),
@@ -326,9 +327,9 @@ def answer(rows_by_set: dict[str, dict[str, list[dict]]], checks: list[dict]) ->
 
 
 def needs_section(
-    rows_by_set: dict[str, dict[str, list[dict]]], figures: dict[str, tuple[str, list[str]]]
+    rows_by_set: dict[str, dict[str, list[dict]]], figures: dict[str, tuple[str, list[str]]] | None
 ) -> list[str]:
-    """The section's Markdown lines; ``figures``: per operator, (file name, missing cells) of the figures drawn."""
+    """The section's Markdown lines; ``figures``: per operator, (file name, missing cells) drawn; None: not drawn."""
     from analysis.sweep import CONTEXT_TEXT, ablation_table
 
     checks = targets_check(rows_by_set)
@@ -369,8 +370,10 @@ def needs_section(
         st = c["stats"]
         seeds = "provisional (tuning seeds)" if c["provisional"] else SEED_TEXT[c["seed_set"]]
         tgt = c["target"].text() if c["target"] else "-"
+        t = c["tuning_stats"]
+        chose = c["chosen"] + ("" if c["provisional"] else f" (tuning: {fmt(t['mean'])}, {t['successes']}/{t['runs']})")
         L.append(
-            f"| {c['context']} | {tgt} | {c['chosen']} | {seeds} | {st['successes']}/{st['runs']} | {mean_ci(st)} "
+            f"| {c['context']} | {tgt} | {chose} | {seeds} | {st['successes']}/{st['runs']} | {mean_ci(st)} "
             f"| {fmt(st.get('generalization_mean'))} | {check_text(c)} | {closest_text(c)} |"
         )
     if not checks:
@@ -386,7 +389,9 @@ def needs_section(
         "",
     ]
     for op, (field, text, _, points) in SENSITIVITY.items():
-        if op in figures:
+        if figures is None:
+            L.append(f"- {text} (`{field}` in {sorted(points)}): figures not drawn (--no-figures)")
+        elif op in figures:
             name, missing = figures[op]
             L.append(f"- {text} (`{field}` in {sorted(points)}): ![{op}]({name})")
             if missing:
@@ -418,7 +423,7 @@ def needs_report(out: Path, cells: list[Cell], figures: bool = True) -> list[Pat
         "failed run at its budget; CIs are 95% bootstrap intervals; p-values against the context's `tuned` row "
         "on the same seeds (Fisher's exact test of the successes, permutation test of the means).",
         "",
-        *needs_section(rows_by_set, drawn),
+        *needs_section(rows_by_set, drawn if figures else None),
     ]
     md = out / "report.md"
     md.write_text("\n".join(L))

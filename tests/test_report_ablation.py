@@ -167,11 +167,14 @@ def test_the_section_with_held_out_runs_reports_them_and_says_what_chose():
         row("AB-canonical-tuned", fifty(30_000, 40)),
         row("AB-canonical-sigma0.3", [2_000] * 50),  # mean 2,000, 50/50: the target's mean and successes
     ]
-    text = "\n".join(ra.needs_section({"tuning": {"canonical": canonical_tuning()}, "heldout": {"canonical": held}}, {}))
+    text = "\n".join(
+        ra.needs_section({"tuning": {"canonical": canonical_tuning()}, "heldout": {"canonical": held}}, {})
+    )
     assert "Held-out runs exist" in text and "report-tuning.md" in text and "No held-out runs yet" not in text
     assert "held-out seeds 1000-1049, complete cells only" in text
     line = next(x for x in text.splitlines() if x.startswith("| canonical | mean <="))
-    assert "AB-canonical-sigma0.3 | held-out seeds 1000-1049 | 50/50 | 2,000" in line and "provisional" not in line
+    assert "AB-canonical-sigma0.3 (tuning: 43,200, 40/50) | held-out seeds 1000-1049 | 50/50 | 2,000" in line
+    assert "provisional" not in line
     assert "| met |" in line  # generalization 200 >= 194
     assert "lower mean with sigma0.3 (2,000, p = " in text
     assert "| AB-canonical-single |" not in text  # held-out table: only the held-out rows
@@ -190,6 +193,8 @@ def test_the_report_file_from_an_empty_folder_and_the_sensitivity_cells_only_by_
     listed = (out / "report-tuning.md").read_text()
     assert "| SENS-canonical-cma100 | tuned + CMA-ES weight tuning (improve, 100 evals, sigma 0.3) | 0/50" in listed
     assert "SENS-canonical-cma1000" in listed and "AB-canonical" not in listed
+    assert sweep.main(["--ablation", "--report-only", "--no-figures", "--out", str(out)]) == 0
+    assert "figures not drawn (--no-figures)" in (out / "report.md").read_text()
 
 
 # --- the sensitivity cells -------------------------------------------------------------------
