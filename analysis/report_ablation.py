@@ -24,8 +24,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from analysis.cells import ABLATION_CONTEXTS, OPERATOR_COMBOS, SENSITIVITY, Cell
+
+if TYPE_CHECKING:  # matplotlib is imported only when a figure is drawn
+    from matplotlib.figure import Figure
 
 SEED_SETS = ("tuning", "heldout")
 SEED_TEXT = {"tuning": "tuning seeds 0-49", "heldout": "held-out seeds 1000-1049"}
@@ -171,7 +175,7 @@ def missing_cells(series: list[dict]) -> list[str]:
     return [f"{p['cell']} ({s['seed_set']})" for s in series for p in s["points"] if p["stats"] is None]
 
 
-def sensitivity_plot(op: str, series: list[dict]):  # noqa: ANN201 (a matplotlib Figure; matplotlib is imported late)
+def sensitivity_plot(op: str, series: list[dict]) -> tuple[Figure, list[str]]:
     """The figure of one operator: mean evaluations [95% CI] against the parameter, successes annotated."""
     from analysis.figures import plt_module
 
