@@ -188,7 +188,14 @@ def sensitivity_plot(op: str, series: list[dict]) -> tuple[Figure, list[str]]:
         y = [p["stats"]["mean"] for p in pts]
         ci = [p["stats"].get("ci95") or (p["stats"]["mean"], p["stats"]["mean"]) for p in pts]
         err = [[m - lo for m, (lo, _) in zip(y, ci, strict=True)], [hi - m for m, (_, hi) in zip(y, ci, strict=True)]]
-        line = ax.errorbar(x, y, yerr=err, marker="o", capsize=4, label=f"{s['context']}, {SEED_TEXT[s['seed_set']]}")
+        line = ax.errorbar(
+            x,
+            y,
+            yerr=err,
+            marker="s" if s["seed_set"] == "heldout" else "o",
+            capsize=4,
+            label=f"{s['context']}, {SEED_TEXT[s['seed_set']]}",
+        )
         if s.get("tuned"):
             ax.axhline(
                 s["tuned"]["mean"],
@@ -209,7 +216,7 @@ def sensitivity_plot(op: str, series: list[dict]) -> tuple[Figure, list[str]]:
     ax.set_ylabel("mean evaluations (failures at the budget)")
     ax.yaxis.set_major_formatter(plt.FuncFormatter(lambda v, _: f"{v:,.0f}"))
     ax.set_title(f"Sensitivity: {text}; labels: runs solved")
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=7, loc="best", framealpha=0.6)
     missing = missing_cells(series)
     if missing:
         fig.text(0.01, 0.01, "missing (no complete runs): " + ", ".join(missing), fontsize=7, wrap=True)
