@@ -51,6 +51,7 @@ confirm and held-out runs keep their champions beside them; the screen and refin
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import fnmatch
 import json
 import math
@@ -63,7 +64,7 @@ from pathlib import Path
 
 import numpy as np
 
-from analysis.cells import ABLATION_CONTEXTS, OPERATOR_COMBOS, Cell, ablation_cells
+from analysis.cells import ABLATION_CONTEXTS, NONMARKOV_RECURRENCE, OPERATOR_COMBOS, Cell, ablation_cells
 from analysis.study import (
     ConfigMismatch,
     CorruptRun,
@@ -77,6 +78,7 @@ from cgpann.cli import HelpFormatter, OutputError, positive_int, prepare_dir
 from cgpann.jsonio import write_json
 from cgpann.lock import FolderLock, LockHeld
 from cgpann.methods.cgpann import CGPANNConfig
+from cgpann.presets import TUNED
 from cgpann.provenance import versions
 from cgpann.stats import bootstrap_ci, fisher_exact, permutation_test_means, summarize
 from cgpann.task import Task, make_task
@@ -100,6 +102,8 @@ class Setting:
     functions: tuple[str, ...] = ("sigmoid", "tanh")
     mode: str = "count"
     rate: float = 0.1
+    recurrence: float = 0.0  # node-level recurrence p (issue 22); named in id, text and options only when on
+    feedback: bool = False  # output feedback (issue 22); likewise
 
     @property
     def shape(self) -> str:
@@ -110,14 +114,18 @@ class Setting:
     def id(self) -> str:
         """A file-name-safe id naming every option."""
         fs = "+".join(f[:4] for f in self.functions)
-        return f"{self.shape}-a{self.arity}-o{self.outputs}-{fs}-{self.mode[:4]}-r{self.rate:g}"
+        memory = (f"-p{self.recurrence:g}" if self.recurrence else "") + ("-fb" if self.feedback else "")
+        return f"{self.shape}-a{self.arity}-o{self.outputs}-{fs}-{self.mode[:4]}-r{self.rate:g}{memory}"
 
     def text(self) -> str:
         """The setting in words."""
         lb = "" if self.levels_back is None else f", levels-back {self.levels_back}"
+        memory = (f", recurrence p {self.recurrence:g}" if self.recurrence else "") + (
+            ", output feedback" if self.feedback else ""
+        )
         return (
             f"{self.rows}x{self.cols}{lb}, arity {self.arity}, {self.outputs} output(s), "
-            f"{'+'.join(self.functions)}, {self.mode} mode rate {self.rate:g}"
+            f"{'+'.join(self.functions)}, {self.mode} mode rate {self.rate:g}{memory}"
         )
 
     def options(self) -> dict:
@@ -131,7 +139,25 @@ class Setting:
             "functions": list(self.functions),
             "mutation_mode": self.mode,
             "mutation_rate": self.rate,
+            **({"recurrence": self.recurrence} if self.recurrence else {}),
+            **({"output_feedback": True} if self.feedback else {}),
         }
+
+    @classmethod
+    def from_options(cls, o: dict) -> Setting:
+        """The setting of :meth:`options` output (a ``cgpann.presets.TUNED`` entry)."""
+        return cls(
+            rows=o["rows"],
+            cols=o["cols"],
+            levels_back=o["levels_back"],
+            arity=o["arity"],
+            outputs=o["outputs"],
+            functions=tuple(o["functions"]),
+            mode=o["mutation_mode"],
+            rate=o["mutation_rate"],
+            recurrence=o.get("recurrence", 0.0),
+            feedback=o.get("output_feedback", False),
+        )
 
     def config(self, task: Task, budget: int) -> CGPANNConfig:
         """The run configuration of this setting on a task and budget."""
@@ -173,6 +199,51 @@ class Grid:
                 f"the screen budget must be below the full budget; got {self.screen_budget}, {self.budget}"
             )
 
+    def screen_settings(self, base: Setting) -> list[Setting]:
+        """The screen's settings: every shape x mode x rate at the base's other options."""
+        return [
+            base.replace(rows=rows, cols=cols, levels_back=lb, mode=mode, rate=rate)
+            for rows, cols, lb in self.shapes
+            for mode in self.modes
+            for rate in self.rates
+        ]
+
+    def refine_settings(self, best: Setting) -> list[Setting]:
+        """The refine stage's settings: every arity x outputs x function set around the best screened setting."""
+        return [
+            best.replace(arity=arity, outputs=n_out, functions=fs)
+            for arity in self.arities
+            for n_out in self.outputs
+            for fs in self.function_sets
+        ]
+
+
+@dataclass(frozen=True)
+class NonMarkovGrid(Grid):
+    """The grid of the tasks without velocities: the screen adds the memory (node-level recurrence p and output
+    feedback) to the shape and rate; the refine stage adds every mode x rate to arity x outputs x function set."""
+
+    screen_modes: tuple[str, ...] = ("probability",)  # the canonical task's tuned mode
+    screen_rates: tuple[float, ...] = (0.01, 0.03, 0.1, 0.2)
+    recurrences: tuple[float, ...] = (0.0, 0.1, 0.3, 0.5, 0.7)
+    feedbacks: tuple[bool, ...] = (False, True)
+
+    def screen_settings(self, base: Setting) -> list[Setting]:
+        """Every shape x recurrence p x output feedback x screen mode x screen rate at the base's other options."""
+        return [
+            base.replace(rows=rows, cols=cols, levels_back=lb, recurrence=p, feedback=fb, mode=mode, rate=rate)
+            for rows, cols, lb in self.shapes
+            for p in self.recurrences
+            for fb in self.feedbacks
+            for mode in self.screen_modes
+            for rate in self.screen_rates
+        ]
+
+    def refine_settings(self, best: Setting) -> list[Setting]:
+        """Arity x outputs x function set, then every mode x rate, around the best screened setting (each once)."""
+        rates = [best.replace(mode=mode, rate=rate) for mode in self.modes for rate in self.rates]
+        return list(dict.fromkeys(super().refine_settings(best) + rates))
+
 
 FULL = Grid()
 QUICK = Grid(
@@ -190,16 +261,109 @@ QUICK = Grid(
     budget=600,
     goal=200,
 )
+# The tasks without velocities (issue 22). Per context: screen 4 shapes x 5 p x 2 feedback x 4 rates = 160 groups,
+# refine 5 x 2 x 2 + 2 x 6 - 1 = 31 (the best screened setting is in both blocks); cost in the module docstring.
+NV_FULL = NonMarkovGrid()
+NV_QUICK = NonMarkovGrid(
+    rates=(0.03, 0.1),
+    modes=("probability",),
+    shapes=((3, 3, None), (1, 9, 3)),
+    arities=(3, 6),
+    outputs=(1,),
+    function_sets=(("tanh",),),
+    screen_seeds=(0, 1),
+    screen_budget=300,
+    confirm_top=2,
+    confirm_seeds=(0, 1, 2),
+    heldout_seeds=(1000, 1001, 1002),
+    budget=600,
+    goal=200,
+    screen_rates=(0.1,),
+    recurrences=(0.0, 0.3),
+    feedbacks=(False, True),
+)
 
 CONTEXT_TEXT = {
     "paper-zero": "paper task, zero start (Table II)",
     "paper-random": "paper task, random start drawn once per run (Table III)",
     "canonical": "canonical task (NEAT 1.2), canonical start (Table IV)",
     "paper-t4": "paper task, canonical start (Table IV's paper column)",
+    "canonical-nv": "canonical task without velocities, steps fitness, canonical start",
+    "gruau": "canonical task without velocities, Gruau's damping fitness (success: 100,000 decisions, 200 of 625)",
 }
 TUNED_CONTEXTS = ("paper-zero", "paper-random", "canonical")
 HELDOUT_CONTEXTS = ("paper-zero", "paper-random", "paper-t4", "canonical")
 TUNED_FROM = {"paper-t4": "paper-zero"}  # held out with another context's tuned setting
+
+
+@dataclass(frozen=True)
+class Plan:
+    """A kind of sweep: the contexts it tunes and holds out, the setting its screen starts from, the rows its
+    held-out stage compares the tuned setting with, its grids and its default folder (a folder keeps its kind)."""
+
+    kind: str
+    tuned: tuple[str, ...]
+    heldout: tuple[str, ...]
+    base: Setting
+    references: tuple[tuple[str, Setting], ...]  # (name, setting), each beside the tuned on the held-out seeds
+    full: Grid
+    quick: Grid
+    out: str
+    tuned_from: tuple[tuple[str, str], ...] = ()  # (held-out context, the tuned context whose setting it uses)
+
+    def source(self, ctx: str) -> str:
+        """The tuned context whose setting a held-out context uses."""
+        return dict(self.tuned_from).get(ctx, ctx)
+
+    def select(self, contexts: list[str]) -> Plan:
+        """This plan restricted to some of its tuned contexts (and the held-out contexts they serve)."""
+        unknown = [c for c in contexts if c not in self.tuned]
+        if unknown:
+            raise ValueError(f"contexts {unknown} are not tuned by the {self.kind} sweep ({list(self.tuned)})")
+        return dataclasses.replace(
+            self,
+            tuned=tuple(c for c in self.tuned if c in contexts),
+            heldout=tuple(c for c in self.heldout if self.source(c) in contexts),
+        )
+
+
+MARKOV = Plan(
+    "markov",
+    TUNED_CONTEXTS,
+    HELDOUT_CONTEXTS,
+    PAPER_SETTING,
+    (("paper", PAPER_SETTING),),
+    FULL,
+    QUICK,
+    "results/sweep",
+    tuple(TUNED_FROM.items()),
+)
+# The tasks without velocities: the screen starts from the canonical task's tuned setting, and the held-out stage
+# compares the tuned setting with the study's NV-*-cgpann cell (that setting, feedforward) and its
+# NV-*-cgpann-recurrent cell (the same with node-level recurrence p NONMARKOV_RECURRENCE), on the fresh seeds.
+NV_BASE = Setting.from_options(TUNED["canonical"])
+NONMARKOV = Plan(
+    "nonmarkov",
+    ("canonical-nv", "gruau"),
+    ("canonical-nv", "gruau"),
+    NV_BASE,
+    (("feedforward", NV_BASE), ("recurrent", NV_BASE.replace(recurrence=NONMARKOV_RECURRENCE))),
+    NV_FULL,
+    NV_QUICK,
+    "results/sweep-nonmarkov",
+)
+PLANS = {"markov": MARKOV, "nonmarkov": NONMARKOV}
+
+
+def plan_of(contexts: list[str] | None) -> Plan:
+    """The plan whose tuned contexts hold all of these (None: the markov sweep's three); ValueError when none does."""
+    if not contexts:
+        return MARKOV
+    for plan in PLANS.values():
+        if all(c in plan.tuned for c in contexts):
+            return plan.select(contexts)
+    known = {k: list(p.tuned) for k, p in PLANS.items()}
+    raise ValueError(f"--contexts {contexts}: give contexts of one sweep only; the sweeps tune {known}")
 
 
 def context_task(name: str, goal: int) -> Task:
@@ -210,8 +374,8 @@ def context_task(name: str, goal: int) -> Task:
         return make_task("paper", init="random", init_draw="run", goal=goal)
     if name == "paper-t4":
         return make_task("paper", init="canonical", goal=goal)
-    if name == "canonical":
-        return make_task("canonical", goal=goal)
+    if name in ("canonical", "canonical-nv", "gruau"):  # each from its canonical start
+        return make_task(name, goal=goal)
     raise ValueError(f"unknown context {name!r}; known {list(CONTEXT_TEXT)}")
 
 
@@ -249,28 +413,22 @@ class Group:
 STAGES = ("screen", "refine", "confirm", "heldout", "rates")
 
 
-def screen_groups(grid: Grid) -> list[Group]:
-    """Every rate x mode x shape at the paper's other settings, on each tuned context."""
-    out = []
-    for ctx in TUNED_CONTEXTS:
-        for rows, cols, lb in grid.shapes:
-            for mode in grid.modes:
-                for rate in grid.rates:
-                    s = PAPER_SETTING.replace(rows=rows, cols=cols, levels_back=lb, mode=mode, rate=rate)
-                    out.append(Group("screen", ctx, s, grid.screen_budget, grid.screen_seeds))
-    return out
+def screen_groups(grid: Grid, plan: Plan = MARKOV) -> list[Group]:
+    """The grid's screen settings (Grid.screen_settings) from the plan's base, on each tuned context."""
+    return [
+        Group("screen", ctx, s, grid.screen_budget, grid.screen_seeds)
+        for ctx in plan.tuned
+        for s in grid.screen_settings(plan.base)
+    ]
 
 
 def refine_groups(grid: Grid, best_screen: dict[str, Setting]) -> list[Group]:
-    """Arity x outputs x function set around each context's best screened setting."""
-    out = []
-    for ctx, best in best_screen.items():
-        for arity in grid.arities:
-            for n_out in grid.outputs:
-                for fs in grid.function_sets:
-                    s = best.replace(arity=arity, outputs=n_out, functions=fs)
-                    out.append(Group("refine", ctx, s, grid.screen_budget, grid.screen_seeds))
-    return out
+    """The grid's refine settings (Grid.refine_settings) around each context's best screened setting."""
+    return [
+        Group("refine", ctx, s, grid.screen_budget, grid.screen_seeds)
+        for ctx, best in best_screen.items()
+        for s in grid.refine_settings(best)
+    ]
 
 
 def confirm_groups(grid: Grid, finalists: dict[str, list[Setting]]) -> list[Group]:
@@ -278,14 +436,15 @@ def confirm_groups(grid: Grid, finalists: dict[str, list[Setting]]) -> list[Grou
     return [Group("confirm", ctx, s, grid.budget, grid.confirm_seeds) for ctx, ss in finalists.items() for s in ss]
 
 
-def heldout_groups(grid: Grid, tuned: dict[str, Setting]) -> list[Group]:
-    """Tuned and paper settings of every held-out context on the fresh seeds."""
+def heldout_groups(grid: Grid, tuned: dict[str, Setting], plan: Plan = MARKOV) -> list[Group]:
+    """Tuned and reference settings (the paper's; the NV cells' for the tasks without velocities) of every
+    held-out context on the fresh seeds."""
     out = []
-    for ctx in HELDOUT_CONTEXTS:
-        src = TUNED_FROM.get(ctx, ctx)
+    for ctx in plan.heldout:
+        src = plan.source(ctx)
         if src not in tuned:
             continue
-        for s in dict.fromkeys([tuned[src], PAPER_SETTING]):  # once if the tuned setting is the paper's
+        for s in dict.fromkeys([tuned[src], *(r for _, r in plan.references)]):  # once if tuned is a reference
             out.append(Group("heldout", ctx, s, grid.budget, grid.heldout_seeds, generalize=True))
     return out
 
@@ -304,9 +463,9 @@ def rates_groups(grid: Grid, tuned: dict[str, Setting]) -> list[Group]:
 def rank_key(stats: dict, setting: Setting) -> tuple:
     """Sort key: lower mean (failures at the budget), then more successes, then further progress, then the id.
 
-    Progress is the mean of log10(1 + best fitness) over the runs: where no setting
-    succeeds within a stage's budget (the random start and the canonical task at the
-    screen's budget), how far the runs got is the only signal left.
+    Progress (:func:`progress`) is how far the runs got: where no setting succeeds within
+    a stage's budget (the random start and the canonical task at the screen's budget), it
+    is the only signal left.
     """
     return (stats["mean"], -stats["successes"], -round(stats["progress"], 9), setting.id)
 
@@ -340,13 +499,39 @@ def load_group(out: Path, group: Group, grid: Grid) -> dict[int, dict]:
     return docs
 
 
+def fitness_rule(docs: list[dict]) -> str:
+    """The fitness rule of a group's runs: "steps" or "damping" (run files from before the rule existed: steps)."""
+    rules = {d["config"].get("task", {}).get("fitness", "steps") for d in docs}
+    if len(rules) > 1:
+        raise SweepError(f"a group's runs mix fitness rules {sorted(rules)}")
+    return rules.pop() if rules else "steps"
+
+
+def progress(docs: list[dict]) -> float:
+    """How far a group's runs got, higher is further: the ranking's tiebreak after the mean and the successes.
+
+    Steps fitness (decisions balanced, 1 to the goal): the mean of log10(1 + best fitness), the
+    orders of magnitude reached, so that one long run does not outweigh the rest. Damping fitness
+    (Gruau's score, 0.1 f1 + 0.9 f2): the mean best score itself. The score is already on a
+    bounded-in-practice linear scale (at most 0.1 until an episode passes 100 decisions; about
+    0.1 to 1 for a controller that balances the 1,000 decisions, more the better it damps; +inf
+    only for a state exactly at rest), and its log would only rescale it, unevenly.
+    """
+    if not docs:
+        return 0.0
+    best = [float(d["result"]["best_fitness"]) for d in docs]
+    if fitness_rule(docs) == "damping":
+        return float(np.mean(best))
+    return float(np.mean([math.log10(1 + f) for f in best]))
+
+
 def group_stats(docs: list[dict]) -> dict:
     """The study's statistics of a group's runs (failures at the budget)."""
     ev = [int(d["result"]["evaluations"]) for d in docs]
     ok = [bool(d["result"]["success"]) for d in docs]
     st = summarize(ev, ok)
     st["ci95"] = bootstrap_ci(ev) if ev else None
-    st["progress"] = float(np.mean([math.log10(1 + d["result"]["best_fitness"]) for d in docs])) if docs else 0.0
+    st["progress"] = progress(docs)
     st["best_fitness_median"] = float(np.median([d["result"]["best_fitness"] for d in docs])) if docs else None
     gen = [d["generalization"]["successes"] for d in docs if d.get("generalization")]
     st["generalization_mean"] = float(np.mean(gen)) if gen else None
@@ -414,6 +599,7 @@ class Sweep:
     best_screen: dict[str, Setting]
     finalists: dict[str, list[Setting]]
     tuned: dict[str, Setting]
+    plan: Plan = MARKOV
 
 
 def complete(out: Path, group: Group, grid: Grid) -> dict | None:
@@ -424,7 +610,7 @@ def complete(out: Path, group: Group, grid: Grid) -> dict | None:
     return group_stats([docs[s] for s in group.seeds])
 
 
-def resolve(out: Path, grid: Grid, upto: str = "rates") -> Sweep:
+def resolve(out: Path, grid: Grid, upto: str = "rates", plan: Plan = MARKOV) -> Sweep:
     """Every stage's groups and choices as far as the run files allow (a stage needs the previous one complete)."""
     stats: dict[str, dict] = {}
     groups: list[Group] = []
@@ -443,27 +629,27 @@ def resolve(out: Path, grid: Grid, upto: str = "rates") -> Sweep:
     best_screen: dict[str, Setting] = {}
     finalists: dict[str, list[Setting]] = {}
     tuned: dict[str, Setting] = {}
-    sw = Sweep(grid, stats, groups, best_screen, finalists, tuned)
-    screen = screen_groups(grid)
+    sw = Sweep(grid, stats, groups, best_screen, finalists, tuned, plan)
+    screen = screen_groups(grid, plan)
     if not take(screen) or upto == "screen":
         return sw
-    for ctx in TUNED_CONTEXTS:
+    for ctx in plan.tuned:
         cands = [g for g in screen if g.context == ctx]
         best_screen[ctx] = min(cands, key=lambda g: rank_key(stats[f"screen:{g.storage}"], g.setting)).setting
     refine = refine_groups(grid, best_screen)
     if not take(refine) or upto == "refine":
         return sw
-    for ctx in TUNED_CONTEXTS:
+    for ctx in plan.tuned:
         cands = {g.setting: stats[f"{g.stage}:{g.storage}"] for g in screen + refine if g.context == ctx}
         order = sorted(cands, key=lambda s: rank_key(cands[s], s))
         finalists[ctx] = order[: grid.confirm_top]
     confirm = confirm_groups(grid, finalists)
     if not take(confirm) or upto == "confirm":
         return sw
-    for ctx in TUNED_CONTEXTS:
+    for ctx in plan.tuned:
         cands = {g.setting: stats[f"confirm:{g.storage}"] for g in confirm if g.context == ctx}
         tuned[ctx] = min(cands, key=lambda s: rank_key(cands[s], s))
-    take(heldout_groups(grid, tuned))
+    take(heldout_groups(grid, tuned, plan))
     if upto != "heldout":
         take(rates_groups(grid, tuned))
     return sw
@@ -492,37 +678,54 @@ def stage_stats(sw: Sweep, stage: str, ctx: str) -> list[tuple[Group, dict]]:
 
 
 def heldout_comparison(out: Path, sw: Sweep) -> list[dict]:
-    """Per held-out context: tuned vs paper settings on the same fresh seeds, with two-sample tests."""
+    """Per held-out context: tuned vs each reference setting on the same fresh seeds, with two-sample tests.
+
+    The markov sweep's one reference is the paper's settings (keys ``paper_stats``, ``fisher_p``,
+    ``permutation_p``, as results/sweep/report.json has them); the nonmarkov sweep's are listed
+    under ``references``.
+    """
     rows = []
-    for ctx in HELDOUT_CONTEXTS:
-        src = TUNED_FROM.get(ctx, ctx)
+    plan = sw.plan
+    for ctx in plan.heldout:
+        src = plan.source(ctx)
         if src not in sw.tuned:
             continue
         gs = {g.setting: g for g in sw.groups if g.stage == "heldout" and g.context == ctx}
-        t, p = gs.get(sw.tuned[src]), gs.get(PAPER_SETTING)
-        if t is None or p is None:
+        groups = [gs.get(sw.tuned[src]), *(gs.get(r) for _, r in plan.references)]
+        if any(g is None for g in groups):
             continue
-        docs_t = load_group(out, t, sw.grid)
-        docs_p = load_group(out, p, sw.grid)
-        if len(docs_t) < len(t.seeds) or len(docs_p) < len(p.seeds):
+        docs = [load_group(out, g, sw.grid) for g in groups]
+        if any(len(d) < len(g.seeds) for d, g in zip(docs, groups, strict=True)):
             continue
-        st_t = group_stats([docs_t[s] for s in t.seeds])
-        st_p = group_stats([docs_p[s] for s in p.seeds])
-        ev_t = [docs_t[s]["result"]["evaluations"] for s in t.seeds]
-        ev_p = [docs_p[s]["result"]["evaluations"] for s in p.seeds]
-        rows.append(
-            {
-                "context": ctx,
-                "tuned_from": src,
-                "tuned": sw.tuned[src].options(),
-                "tuned_text": sw.tuned[src].text(),
-                "tuned_stats": st_t,
-                "paper_stats": st_p,
-                "fisher_p": fisher_exact(st_t["successes"], st_t["runs"], st_p["successes"], st_p["runs"]),
-                "permutation_p": permutation_test_means(ev_t, ev_p),
-                "seeds": [min(t.seeds), max(t.seeds)],
-            }
-        )
+        sts = [group_stats([d[s] for s in g.seeds]) for d, g in zip(docs, groups, strict=True)]
+        evs = [[d[s]["result"]["evaluations"] for s in g.seeds] for d, g in zip(docs, groups, strict=True)]
+        st_t, refs = sts[0], []
+        for (name, setting), st, ev in zip(plan.references, sts[1:], evs[1:], strict=True):
+            refs.append(
+                {
+                    "name": name,
+                    "setting": setting.options(),
+                    "text": setting.text(),
+                    "stats": st,
+                    "fisher_p": fisher_exact(st_t["successes"], st_t["runs"], st["successes"], st["runs"]),
+                    "permutation_p": permutation_test_means(evs[0], ev),
+                }
+            )
+        row = {
+            "context": ctx,
+            "tuned_from": src,
+            "tuned": sw.tuned[src].options(),
+            "tuned_text": sw.tuned[src].text(),
+            "tuned_stats": st_t,
+        }
+        if plan.kind == "markov":
+            row.update(
+                paper_stats=refs[0]["stats"], fisher_p=refs[0]["fisher_p"], permutation_p=refs[0]["permutation_p"]
+            )
+        else:
+            row["references"] = refs
+        row["seeds"] = [min(groups[0].seeds), max(groups[0].seeds)]
+        rows.append(row)
     return rows
 
 
@@ -533,14 +736,20 @@ def sensitivity(sw: Sweep, ctx: str) -> list[dict]:
         return []
     best = min(st["mean"] for _, st in rows)
     out = []
-    for opt, get in (
+    options = [
         ("rate", lambda s: f"{s.rate:g}"),
         ("mode", lambda s: s.mode),
         ("shape", lambda s: s.shape),
         ("arity", lambda s: str(s.arity)),
         ("outputs", lambda s: str(s.outputs)),
         ("functions", lambda s: "+".join(s.functions)),
-    ):
+    ]
+    if sw.plan.kind == "nonmarkov":  # the memory, which the markov sweep never varied
+        options += [
+            ("recurrence", lambda s: f"{s.recurrence:g}"),
+            ("feedback", lambda s: "on" if s.feedback else "off"),
+        ]
+    for opt, get in options:
         values: dict[str, list] = {}
         for g, st in rows:
             values.setdefault(get(g.setting), []).append(st)
@@ -614,11 +823,9 @@ def stats_cells(st: dict) -> str:
     )
 
 
-def write_report(out: Path, sw: Sweep, figures: bool = True) -> list[Path]:
-    """report.md, report.json and the figures from the run files; returns the files written."""
+def markov_head(sw: Sweep, heldout: list[dict], t4: list[dict]) -> list[str]:
+    """The markov report's title, method, held-out comparison and Table IV."""
     g = sw.grid
-    heldout = heldout_comparison(out, sw)
-    t4 = table4_rows(sw, heldout)
     L = [
         "# CGPANN settings sweep on correct physics (analytic backend, RK4)",
         "",
@@ -670,8 +877,67 @@ def write_report(out: Path, sw: Sweep, figures: bool = True) -> list[Path]:
         ]
         L += [f"| {r['task']} | {r['method']} | {r['seeds']} | {stats_cells(r['stats'])} |" for r in t4]
         L.append("")
-    for ctx in TUNED_CONTEXTS:
+    return L
+
+
+def nonmarkov_head(sw: Sweep, heldout: list[dict]) -> list[str]:
+    """The report of the tasks without velocities: title, method, held-out comparison against the NV cells' rows."""
+    g = sw.grid
+    refs = "; ".join(f"{name}: {st.text()}" for name, st in sw.plan.references)
+    L = [
+        "# CGPANN settings sweep without velocities (analytic backend, RK4)",
+        "",
+        f"Generated {time.strftime('%Y-%m-%d %H:%M')} by `python -m analysis.sweep --contexts "
+        f"{' '.join(sw.plan.tuned)}` from the run files in this folder. Every mean counts a failed run at its "
+        "budget; CIs are 95% bootstrap intervals of the mean.",
+        "",
+        "## How the settings were chosen",
+        "",
+        f"- screen: from the canonical task's tuned setting ({sw.plan.base.text()}), every shape "
+        f"{[Setting(rows=r, cols=c, levels_back=lb).shape for r, c, lb in g.shapes]} x node-level recurrence p "
+        f"{list(g.recurrences)} x output feedback {['on' if f else 'off' for f in g.feedbacks]} x "
+        f"{'/'.join(g.screen_modes)} mode rate {list(g.screen_rates)}; tuning seeds "
+        f"{g.screen_seeds[0]}-{g.screen_seeds[-1]}, budget {g.screen_budget:,};",
+        f"- refine: arity {list(g.arities)} x outputs {list(g.outputs)} x function sets "
+        f"{['+'.join(f) for f in g.function_sets]}, then every rate in {list(g.rates)} x mode {list(g.modes)}, "
+        "around each context's best screened setting; same seeds and budget;",
+        f"- confirm: the {g.confirm_top} best of screen and refine on tuning seeds {g.confirm_seeds[0]}-"
+        f"{g.confirm_seeds[-1]} at the full budget {g.budget:,}; the best is the tuned setting;",
+        f"- held out: the tuned setting and the study's CGPANN settings without velocities ({refs}) on seeds "
+        f"{g.heldout_seeds[0]}-{g.heldout_seeds[-1]}, which took no part in any choice; full budget; champions "
+        "tested on the 625 starts.",
+        "- ranking: lowest mean evaluations (failures at the budget), then most successes, then further progress "
+        "(steps fitness: mean log10(1 + best decisions balanced); damping fitness: the mean best damping score), "
+        "then the setting id.",
+        "",
+        "## Held-out comparison: tuned vs the study's CGPANN settings (the NV cells) on the same fresh seeds",
+        "",
+        "| context | settings | successes | mean [95% CI] | median | mean of successful | generalization (of 625) |",
+        "| --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for r in heldout:
+        L.append(f"| {CONTEXT_TEXT[r['context']]} | tuned: {r['tuned_text']} | {stats_cells(r['tuned_stats'])} |")
+        for ref in r["references"]:
+            L.append(f"| | {ref['name']}: {ref['text']} | {stats_cells(ref['stats'])} |")
+            L.append(
+                f"| | tuned vs {ref['name']} | successes Fisher p = {ref['fisher_p']:.2g} | means permutation p = "
+                f"{ref['permutation_p']:.2g} | | | |"
+            )
+    if not heldout:
+        L.append("| (held-out stage not complete) | | | | | | |")
+    L.append("")
+    return L
+
+
+def write_report(out: Path, sw: Sweep, figures: bool = True) -> list[Path]:
+    """report.md, report.json and the figures from the run files; returns the files written."""
+    g = sw.grid
+    heldout = heldout_comparison(out, sw)
+    t4 = table4_rows(sw, heldout)
+    L = nonmarkov_head(sw, heldout) if sw.plan.kind == "nonmarkov" else markov_head(sw, heldout, t4)
+    for ctx in sw.plan.tuned:
         L += [f"## {CONTEXT_TEXT[ctx]}", ""]
+        damping = context_task(ctx, g.goal).fitness == "damping"  # a score near 0.1-1, not decisions: 3 decimals
         if ctx in sw.tuned:
             L += [f"Tuned: **{sw.tuned[ctx].text()}**.", ""]
         conf = stage_stats(sw, "confirm", ctx)
@@ -726,14 +992,15 @@ def write_report(out: Path, sw: Sweep, figures: bool = True) -> list[Path]:
                 continue
             L += [
                 f"{name}, all {len(rows)} settings, best first (x best: mean / the best mean of screen and refine; "
-                "progress: mean log10(1 + best fitness)):",
+                f"progress: {'mean best damping score' if damping else 'mean log10(1 + best fitness)'}):",
                 "",
                 "| setting | successes | mean | median | median best fitness | progress | x best |",
                 "| --- | --- | --- | --- | --- | --- | --- |",
             ]
             L += [
                 f"| {gr.setting.text()} | {st['successes']}/{st['runs']} | {fmt(st['mean'])} | {fmt(st['median'])} | "
-                f"{fmt(st['best_fitness_median'])} | {st['progress']:.2f} | {st['mean'] / best:.2f} |"
+                f"{fmt(st['best_fitness_median'], 3 if damping else 0)} | {st['progress']:.{3 if damping else 2}f} | "
+                f"{st['mean'] / best:.2f} |"
                 for gr, st in rows
             ]
             L.append("")
@@ -766,7 +1033,7 @@ def write_report(out: Path, sw: Sweep, figures: bool = True) -> list[Path]:
             }
             for gr in sw.groups
         ],
-        "sensitivity": {ctx: sensitivity(sw, ctx) for ctx in TUNED_CONTEXTS},
+        "sensitivity": {ctx: sensitivity(sw, ctx) for ctx in sw.plan.tuned},
     }
     write_json(out / "report.json", doc)
     written += [out / "report.md", out / "report.json", *figs]
@@ -778,6 +1045,56 @@ def grid_doc(g: Grid) -> dict:
     return {k: getattr(g, k) for k in g.__dataclass_fields__}
 
 
+def nonmarkov_screen_figures(out: Path, sw: Sweep, plt: object) -> list[Path]:
+    """fig-sweep-<context>.png of the tasks without velocities: success rate, mean evaluations and progress against
+    the recurrence p, a line per shape and output feedback, each point the best of its rates (the ranking's)."""
+    files = []
+    g = sw.grid
+    for ctx in sw.plan.tuned:
+        rows = stage_stats(sw, "screen", ctx)  # best first: the first row of a point is its best rate
+        if not rows:
+            continue
+        damping = context_task(ctx, g.goal).fitness == "damping"
+        fig, axes = plt.subplots(1, 3, figsize=(15, 4.2))
+        shapes = list(dict.fromkeys(gr.setting.shape for gr, _ in rows))
+        colors = dict(zip(shapes, plt.rcParams["axes.prop_cycle"].by_key()["color"], strict=False))
+        for shape in shapes:
+            for fb, style in ((False, "-"), (True, "--")):
+                best: dict[float, dict] = {}
+                for gr, st in rows:
+                    if gr.setting.shape == shape and gr.setting.feedback == fb:
+                        best.setdefault(gr.setting.recurrence, st)
+                if not best:
+                    continue
+                x = sorted(best)
+                label = f"{shape}, feedback {'on' if fb else 'off'}"
+                axes[0].plot(
+                    x, [best[p]["success_rate"] for p in x], style, marker="o", color=colors[shape], label=label
+                )
+                axes[1].plot(x, [best[p]["mean"] for p in x], style, marker="o", color=colors[shape])
+                axes[2].plot(x, [best[p]["progress"] for p in x], style, marker="o", color=colors[shape])
+        progress_text = "mean best damping score" if damping else "mean log10(1 + best decisions)"
+        for ax, yl in (
+            (axes[0], "success rate"),
+            (axes[1], "mean evaluations (failures at the budget)"),
+            (axes[2], f"progress ({progress_text})"),
+        ):
+            ax.set_xlabel("node-level recurrence p (best rate of each point)")
+            ax.set_ylabel(yl)
+            ax.grid(alpha=0.3)
+        axes[0].set_ylim(-0.03, 1.03)
+        axes[0].legend(fontsize=7, ncol=2)
+        fig.suptitle(
+            f"Screen: {CONTEXT_TEXT[ctx]}; {len(g.screen_seeds)} seeds, budget {g.screen_budget:,}", fontsize=10
+        )
+        fig.tight_layout()
+        p = out / f"fig-sweep-{ctx}.png"
+        fig.savefig(p, dpi=110)
+        plt.close(fig)
+        files.append(p)
+    return files
+
+
 def plot_figures(out: Path, sw: Sweep) -> list[Path]:
     """fig-sweep-<context>.png: success rate and mean evaluations against the mutation rate, a line per shape."""
     import matplotlib
@@ -785,8 +1102,8 @@ def plot_figures(out: Path, sw: Sweep) -> list[Path]:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    files = []
-    for ctx in TUNED_CONTEXTS:
+    files = nonmarkov_screen_figures(out, sw, plt) if sw.plan.kind == "nonmarkov" else []
+    for ctx in sw.plan.tuned if sw.plan.kind == "markov" else ():
         rows = stage_stats(sw, "screen", ctx)
         if not rows:
             continue
@@ -835,10 +1152,10 @@ def plot_figures(out: Path, sw: Sweep) -> list[Path]:
         fig.savefig(p, dpi=110)
         plt.close(fig)
         files.append(p)
-    rates = {ctx: stage_stats(sw, "rates", ctx) for ctx in TUNED_CONTEXTS}
+    rates = {ctx: stage_stats(sw, "rates", ctx) for ctx in sw.plan.tuned}
     if any(rates.values()):
-        fig, axes = plt.subplots(1, len(TUNED_CONTEXTS), figsize=(15, 4.2))
-        for ax, ctx in zip(axes, TUNED_CONTEXTS, strict=True):
+        fig, axes = plt.subplots(1, len(sw.plan.tuned), figsize=(15, 4.2), squeeze=False)
+        for ax, ctx in zip(axes[0], sw.plan.tuned, strict=True):
             for mode, style in (("count", "-"), ("probability", "--")):
                 pts = sorted((gr.setting.rate, st["success_rate"]) for gr, st in rates[ctx] if gr.setting.mode == mode)
                 if pts:
@@ -1087,7 +1404,21 @@ def build_parser() -> argparse.ArgumentParser:
         help="stages to run, in order (each needs the ones before it complete)",
     )
     ap.add_argument("--workers", type=positive_int, default=min(2, os.cpu_count() or 1))
-    ap.add_argument("--out", type=Path, default=None, help="default results/sweep; --quick: runs/sweep-quick")
+    ap.add_argument(
+        "--contexts",
+        nargs="+",
+        default=None,
+        metavar="CONTEXT",
+        help=f"the contexts to tune (default: {' '.join(MARKOV.tuned)}); the tasks without velocities, "
+        f"{' '.join(NONMARKOV.tuned)}, are a sweep of their own (default --out {NONMARKOV.out})",
+    )
+    ap.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        help=f"default {MARKOV.out} ({NONMARKOV.out} for the tasks without velocities); --quick: runs/sweep-quick "
+        "(runs/sweep-nonmarkov-quick)",
+    )
     ap.add_argument("--quick", action="store_true", help="a tiny grid for a smoke test (never in results/)")
     ap.add_argument("--report-only", action="store_true", help="write the report from the run files; run nothing")
     ap.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
@@ -1119,14 +1450,21 @@ def main(argv: list[str] | None = None) -> int:
     ablation_only = [o for o in ("runs", "max_evals", "cells", "operators") if getattr(args, o)]
     if ablation_only or args.no_generalize or args.seeds != "tuning":
         ap.error("--seeds, --runs, --max-evals, --cells, --operators and --no-generalize are options of --ablation")
-    grid = QUICK if args.quick else FULL
-    out = args.out or (Path("runs/sweep-quick") if args.quick else Path("results/sweep"))
+    try:
+        plan = plan_of(args.contexts)
+    except ValueError as err:
+        ap.error(str(err))
+    grid = plan.quick if args.quick else plan.full
+    quick_out = "runs/sweep-quick" if plan.kind == "markov" else "runs/sweep-nonmarkov-quick"
+    out = args.out or Path(quick_out if args.quick else plan.out)
     try:
         prepare_dir(out)
     except OutputError as err:
         ap.error(str(err))
     marker = out / "sweep.json"
     kind = {"format": SWEEP_FORMAT, "grid": json.loads(json.dumps(grid_doc(grid)))}
+    if plan.kind != "markov":  # the markov sweep's folders (results/sweep) predate the key
+        kind["kind"] = plan.kind
     if (out / "ablation.json").exists():
         ap.error(f"{out} holds the operator ablation (ablation.json); the sweep goes in another --out")
     if marker.exists():
@@ -1134,6 +1472,12 @@ def main(argv: list[str] | None = None) -> int:
             saved = json.loads(marker.read_text())
         except (OSError, json.JSONDecodeError) as err:
             ap.error(f"{marker} is unreadable ({err}); it records the sweep's grid: restore it or use another --out")
+        if saved.get("kind", "markov") != plan.kind:
+            ap.error(
+                f"{out} holds the {saved.get('kind', 'markov')} sweep (contexts "
+                f"{' '.join(PLANS[saved.get('kind', 'markov')].tuned) if saved.get('kind', 'markov') in PLANS else '?'}"
+                f"), not the {plan.kind} one: a folder keeps its kind; use another --out"
+            )
         if saved.get("grid") != kind["grid"]:
             ap.error(
                 f"{out} holds a sweep made with another grid ({'--quick' if not args.quick else 'the full one'}?);"
@@ -1153,14 +1497,14 @@ def main(argv: list[str] | None = None) -> int:
             for stage in STAGES:
                 if stage not in args.stages:
                     continue
-                sw = resolve(out, grid, upto=stage)
+                sw = resolve(out, grid, upto=stage, plan=plan)
                 gs = [gr for gr in sw.groups if gr.stage == stage]
                 if not gs:
                     before = STAGES[STAGES.index(stage) - 1]
                     raise SweepError(f"stage {stage} needs stage {before} complete first (run --stages {before})")
                 print(f"stage {stage}: {len(gs)} groups", file=sys.stderr, flush=True)
                 written += run_groups(out, gs, grid, args.workers)
-        sw = resolve(out, grid)
+        sw = resolve(out, grid, plan=plan)
         written += [str(p) for p in write_report(out, sw, figures=not args.no_figures)]
     except SweepError as err:
         print(f"{ap.prog}: error: {err}", file=sys.stderr)
