@@ -7,6 +7,12 @@ chose on tuning seeds for a task and start, and reported on held-out seeds in
 A tuned setting exists for the paper task from the zero start, from a random start
 drawn once per run, and from the canonical start (the zero start's setting: only the
 start differs), and for the canonical task; other tasks have none.
+
+The tasks without velocities (``canonical-nv``, ``gruau``) are served by contexts of the
+same names, tuned by their own sweep (``NONMARKOV_SWEEP``, into results/sweep-nonmarkov).
+Their TUNED entries are added only once that sweep's held-out stage has run; until then
+``--preset tuned`` on them says so and names the command. Their entries may hold the memory
+options ``recurrence`` and ``output_feedback`` beside the others.
 """
 
 from __future__ import annotations
@@ -67,7 +73,12 @@ CONTEXT_OF = {
     ("paper", "random", "run"): "paper-random",
     ("paper", "canonical", "run"): "paper-zero",
     ("canonical", "canonical", "run"): "canonical",
+    ("canonical-nv", "canonical", "run"): "canonical-nv",
+    ("gruau", "canonical", "run"): "gruau",
 }
+# The command that makes the tuned settings of the tasks without velocities (analysis/sweep.py's nonmarkov plan).
+NONMARKOV_SWEEP = "python -m analysis.sweep --contexts canonical-nv gruau --workers 2"
+SWEEP_OF = {"canonical-nv": NONMARKOV_SWEEP, "gruau": NONMARKOV_SWEEP}
 
 
 class PresetError(ValueError):
@@ -90,8 +101,14 @@ def preset_options(preset: str, task: Task) -> dict:
     if preset != "tuned":
         raise PresetError(f"unknown preset {preset!r}; known {list(PRESETS)}")
     ctx = task_context(task)
+    if ctx in SWEEP_OF and ctx not in TUNED:
+        raise PresetError(
+            f"no tuned CGPANN setting exists yet for --task {ctx} (context {ctx!r}): its sweep has not been run; "
+            f"make one with `{SWEEP_OF[ctx]}` (results/sweep-nonmarkov), then add the held-out winner to "
+            "cgpann/presets.py's TUNED; until then use --preset paper or explicit options"
+        )
     if ctx is None or ctx not in TUNED:
-        served = ", ".join(f"--task {n} --init {i}" for n, i, _ in CONTEXT_OF)
+        served = ", ".join(f"--task {n} --init {i}" for (n, i, _), c in CONTEXT_OF.items() if c in TUNED)
         raise PresetError(
             f"no tuned CGPANN setting for this task and start ({task.describe()}, {task.init} start); "
             f"tuned settings exist for: {served}"
