@@ -79,7 +79,8 @@ def test_presets_match_the_committed_sweep():
     if not path.exists():
         pytest.skip("no committed sweep")
     doc = json.loads(path.read_text())
-    assert presets.TUNED == doc["tuned"]
+    assert {k: v for k, v in presets.TUNED.items() if k in sweep.TUNED_CONTEXTS} == doc["tuned"]
+    assert set(presets.TUNED) <= set(sweep.TUNED_CONTEXTS) | set(sweep.NONMARKOV.tuned)  # the rest: sweep-nonmarkov
 
 
 def test_the_tuned_preset_is_chosen_by_task_and_start_and_explicit_options_win(tmp_path, monkeypatch):

@@ -132,11 +132,11 @@ def test_damping_progress_is_the_mean_best_score(tmp_path):
 
 
 def test_steps_progress_stays_orders_of_magnitude(tmp_path):
-    # canonical-nv (steps fitness): p 0 balanced 0 and 99,999 decisions (mean log10(1+f) = 2.50), p 0.3 300 twice
-    # (2.48): the orders of magnitude prefer p 0, though p 0.3's plain mean (300) is far lower than p 0's (49,999.5).
+    # canonical-nv (steps fitness): p 0 balanced 3,000 decisions twice (mean log10(1+f) = 3.48), p 0.3 0 and 99,999
+    # (2.50): the orders of magnitude prefer p 0, though p 0.3's plain mean (49,999.5) is far higher than p 0's.
     b = 10_000
-    runs = {(0.0, False): [(False, b, 0), (False, b, 99_999)], (0.3, False): [(False, b, 300), (False, b, 300)]}
-    assert (math.log10(1) + math.log10(100_000)) / 2 > math.log10(301)
+    runs = {(0.0, False): [(False, b, 3_000), (False, b, 3_000)], (0.3, False): [(False, b, 0), (False, b, 99_999)]}
+    assert math.log10(3_001) > (math.log10(1) + math.log10(100_000)) / 2
     assert best_screened(tmp_path, "canonical-nv", runs).recurrence == 0.0
 
 
@@ -153,6 +153,16 @@ def test_no_tuned_setting_yet_for_the_tasks_without_velocities_says_how_to_make_
         evolve_main(["--task", "canonical-nv", "--preset", "tuned", "--runs", "1", "--out", str(tmp_path / "x")])
     assert "no tuned CGPANN setting exists yet for --task canonical-nv" in capsys.readouterr().err
     assert not (tmp_path / "x").exists()
+
+
+def test_tuned_entries_of_the_tasks_without_velocities_come_from_their_held_out_sweep():
+    mine = {k: v for k, v in presets.TUNED.items() if k in sweep.NONMARKOV.tuned}
+    path = ROOT / sweep.NONMARKOV.out / "report.json"
+    if not path.exists():
+        assert not mine, f"TUNED has {sorted(mine)} but {sweep.NONMARKOV.out} holds no sweep report"
+        return
+    doc = json.loads(path.read_text())
+    assert mine == doc["tuned"] and {r["context"] for r in doc["heldout"]} >= set(mine)  # held out, then added
 
 
 def test_a_tuned_entry_with_memory_is_applied_and_explicit_options_win(tmp_path, monkeypatch):
