@@ -1,7 +1,7 @@
 """CGPANN at its best on correct physics: a settings sweep on tuning seeds, judged on held-out seeds.
 
     python -m analysis.sweep [--stages screen refine confirm heldout] [--workers 1] [--out DIR]
-                             [--quick] [--report-only] [--no-figures]
+                             [--contexts CONTEXT ...] [--quick] [--report-only] [--no-figures]
     python -m analysis.sweep --ablation [--seeds tuning|heldout] [--runs N] [--max-evals B] [--cells GLOB ...]
                              [--operators NAME=field:value,...] [--out results/ablation] [--report-only]
 
@@ -41,6 +41,29 @@ again from the files, so an interrupted sweep continues where it stopped):
 5. ``rates`` (after the choice, for the report only): every rate x mode at each tuned
    setting, at the screen's seeds and budget (the screen varied the rate only at the
    paper's arity, outputs and function set).
+
+**Without velocities** (issue 22; ``--contexts canonical-nv gruau``, the ``NONMARKOV`` plan,
+default folder ``results/sweep-nonmarkov``, which keeps its kind: ``"kind": "nonmarkov"`` in
+its sweep.json): the canonical task without velocities under the steps fitness and under
+Gruau's damping fitness (success: 100,000 decisions from the start, then >= 200 of the 625
+starts), each from the canonical start. Same stages; the grid is ``NonMarkovGrid``: the screen
+starts from the canonical task's tuned setting and ranges over shape x node-level recurrence p
+x output feedback x rate (probability mode), 160 settings per context; the refine stage adds
+every mode x rate to arity x outputs x function set (31 settings); the held-out stage compares
+the tuned setting with the two CGPANN settings of the study's NV cells (``feedforward``: the
+canonical task's tuned setting; ``recurrent``: the same with recurrence p 0.3). The progress
+tiebreak follows each run's fitness rule (:func:`progress`).
+
+Cost of the full nonmarkov sweep, from a measurement (2026-12-17, this 2-core machine at load
+5-6, nice 10; CPU time per run from getrusage, one process): a sample of every 10th screen
+group (16 per context, seeds 0-1, budget 10,000) took 1.20 s CPU per run (max 3.7 s, a 15x15
+with p 0.5 and feedback; 0 of 64 succeeded); the two reference rows at the full budget with
+the 625-start test took 4.0 s per run (0 of 12 succeeded). Estimate, failures at the budget:
+screen 2 x 160 x 8 = 2,560 runs x 1.2 s = 3,100 s; refine about 2 x 27 new settings x 8 = 432
+runs, 520 s; rates at most 128 runs, 150 s; confirm 2 x 3 x 30 = 180 runs at about 10 x the
+screen cost (12 s), 2,200 s; held out 2 x 50 tuned runs (12 s) and 2 x 2 x 50 reference runs
+(4 s), 2,000 s. In all about 7,900 s, 2.2 CPU hours (1.1 h on 2 idle workers); about 3.4 CPU
+hours if every finalist is a 15x15 grid; successes make it cheaper.
 
 Run files are the study's (``DIR/runs/<storage>/seed-<S>.json``, written atomically by
 analysis.study's machinery); storage ids are ``<context>--<setting>--b<budget>``. The
