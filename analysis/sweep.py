@@ -1468,6 +1468,8 @@ def main(argv: list[str] | None = None) -> int:
     """Command-line entry point."""
     ap = build_parser()
     args = ap.parse_args(argv)
+    if args.ablation and args.contexts:
+        ap.error("--contexts is an option of the settings sweep; the ablation's contexts are its cells (--cells)")
     if args.ablation:
         return ablation_main(args, ap)
     ablation_only = [o for o in ("runs", "max_evals", "cells", "operators") if getattr(args, o)]

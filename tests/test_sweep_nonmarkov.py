@@ -65,7 +65,7 @@ def test_the_held_out_stage_compares_with_the_nv_cells_cgpann_rows():
     assert len(same) == 2
 
 
-def test_contexts_select_a_plan_and_its_folder():
+def test_contexts_select_a_plan_and_its_folder(tmp_path):
     assert sweep.plan_of(None) is sweep.MARKOV and sweep.MARKOV.out == "results/sweep"
     nv = sweep.plan_of(["gruau", "canonical-nv"])
     assert nv.kind == "nonmarkov" and nv.tuned == ("canonical-nv", "gruau") and nv.out == "results/sweep-nonmarkov"
@@ -73,6 +73,8 @@ def test_contexts_select_a_plan_and_its_folder():
     assert sweep.plan_of(["paper-zero"]).heldout == ("paper-zero", "paper-t4")
     with pytest.raises(ValueError, match="one sweep only"):
         sweep.plan_of(["canonical", "gruau"])
+    with pytest.raises(SystemExit):
+        sweep.main(["--ablation", "--contexts", "gruau", "--report-only", "--out", str(tmp_path / "ab")])
     for ctx in ("canonical-nv", "gruau"):
         assert sweep.context_task(ctx, 100_000) == make_task(ctx)
 
@@ -170,6 +172,7 @@ def test_a_tuned_entry_with_memory_is_applied_and_explicit_options_win(tmp_path,
     monkeypatch.setitem(presets.TUNED, "canonical-nv", entry)
     out = tmp_path / "ev"
     args = ["--task", "canonical-nv", "--preset", "tuned", "--recurrence", "0.1", "--runs", "1", "--max-evals", "20"]
+    args += ["--workers", "1"]
     assert evolve_main([*args, "--out", str(out)]) == 0
     cfg = json.loads((out / "summary.json").read_text())["config"]
     assert (cfg["rows"], cfg["recurrence"], cfg["output_feedback"], cfg["functions"]) == (3, 0.1, True, ["tanh"])
