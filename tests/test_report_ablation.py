@@ -21,6 +21,7 @@ CELLS = {c.id: c for c in ablation_cells() + sensitivity_cells()}
 def run_doc(evals: int, ok: bool, gen: int) -> dict:
     """A hand-made run document: what group_stats reads."""
     return {
+        "config": {"task": {"fitness": "steps"}},
         "result": {"evaluations": evals, "success": ok, "best_fitness": 0.0 if ok else 10.0, "wall_time": 1.0},
         "generalization": {"successes": gen},
     }
