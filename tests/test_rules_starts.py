@@ -82,3 +82,13 @@ def test_generalization_count_matches_an_independent_count(path=CHAMPION):
     assert 0 < got["successes"] < 625  # a count that tells the two readings apart
     stored = json.loads((REPO / path.replace(".champion", "")).read_text())["generalization"]["successes"]
     assert got["successes"] == stored  # the committed study counted the same
+
+
+def test_a_controller_passes_gruaus_test_at_200_of_625_starts():
+    # facts.md section 2: the classic pass mark is 200 of the 625 starts (a controller passes at >= 200).
+    # Counted through the code that applies it: the report's generalization statistics.
+    from analysis.report import generalization_stats
+
+    stats = generalization_stats([(199, True), (200, True), (201, False), (625, False), (0, True)])
+    assert stats["all"]["passing"] == 3  # 200, 201 and 625
+    assert stats["successful"]["passing"] == 1  # of 199, 200 and 0: only 200
