@@ -380,3 +380,53 @@ def test_neat_tell_refuses_a_wrong_number_of_fitnesses():
     for k in (n - 1, n + 1):
         with pytest.raises(ValueError, match=f"tell needs {n} fitnesses; got {k}"):
             opt.tell([0.0] * k)
+
+
+# Fitness of genome index i (in the population's order) of generation g: a per-generation level that rises,
+# holds (a tie with an earlier generation's best) and falls, and within a generation ties between odd indices.
+LEVELS = (1.0, 3.0, 3.0, 2.0, 5.0, 5.0, 0.0, 4.0)
+
+
+def neat_state(population) -> tuple:
+    """What a neat.Population carries from one generation to the next, as plain data."""
+    species = tuple(
+        (sid, s.created, s.last_improved, tuple(s.members), tuple(s.fitness_history))
+        for sid, s in sorted(population.species.species.items())
+    )
+    return population.generation, population.best_genome.key, tuple(population.population), species
+
+
+def test_neat_ask_tell_is_neat_populations_own_run_split_at_the_evaluation():
+    # NEAT's docstring: ask/tell is the body of neat.Population.run (neat-python 2.0.0) split at the evaluation.
+    # So from the same configuration and seed, a generation told through tell leaves the population as
+    # Population.run leaves it after evaluating that generation with the same fitnesses: the same generation
+    # number, best genome ever (replaced only by a strictly fitter one), next population and species (their
+    # creation and last-improvement generations, which stagnation reads).
+    neat = pytest.importorskip("neat")
+    from cgpann.methods.neat import NEAT, make_neat_config, neat_config_text
+
+    pop_size, goal, seed = 12, 1000, 5
+
+    def fitness(g: int, i: int) -> float:
+        return LEVELS[g] + 0.5 * (i % 2)
+
+    reference, told = [], []
+
+    def evaluate(genomes, config):
+        g = len(reference)
+        for i, (_, genome) in enumerate(genomes):
+            genome.fitness = fitness(g, i)
+        reference.append(None)  # filled after the generation ends
+
+    population = neat.Population(make_neat_config(neat_config_text(6, pop_size, goal)), seed=seed)
+    for g in range(len(LEVELS)):
+        population.run(evaluate, 1)
+        reference[g] = neat_state(population)
+    opt = NEAT(6, pop_size, goal, seed=seed)
+    for g in range(len(LEVELS)):
+        n = len(opt.ask())
+        opt.tell([fitness(g, i) for i in range(n)])
+        told.append(neat_state(opt.population))
+        assert opt.generation == g + 1
+    assert told == reference
+    assert [r[1] for r in reference] != [reference[0][1]] * len(LEVELS)  # the best genome does change
