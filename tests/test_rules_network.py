@@ -124,7 +124,7 @@ def test_the_output_is_the_mapped_mean_of_the_output_slots():
 
 @pytest.mark.parametrize(
     ("u", "expected"),
-    [(0.5, 5.0), (-0.75, -7.5), (1.0, 10.0), (-1.0, -10.0), (1.5, 10.0), (-3.0, -10.0)],
+    [(0.5, 5.0), (-0.75, -7.5), (1.0, 10.0), (-1.0, -10.0), (1.5, 10.0), (-1.5, -10.0), (-3.0, -10.0)],
 )
 def test_continuous_force_is_f_times_u_clipped_to_one(u, expected):
     task = Task(force="continuous", force_magnitude=10.0)
@@ -172,6 +172,24 @@ def test_each_recurrent_node_reads_its_own_previous_value():
     assert got == [0.15625, 0.40625, 0.34375]
 
 
+def test_a_network_reading_only_a_later_nodes_previous_value_is_recurrent():
+    # slots 6, 7: nodes 0, 1 now; 8, 9: their previous values. Node 1 = x + node1(prev) reads slot 9 only (no link
+    # reads slot 8): the buffer still needs the previous values, zero at the start. With x = 0.25, 0.5, 0.125 the
+    # output (node 1) is 0.25, 0.75, 0.875.
+    net = Network(
+        6,
+        np.array([NEAT_IDENTITY, NEAT_IDENTITY]),
+        np.array([1, 2]),
+        np.array([[0, 0], [0, 9]]),
+        np.array([[1.0, 0.0], [1.0, 1.0]]),
+        np.array([7]),
+    )
+    buf = network_buffer(CONTINUOUS.control(), net.arrays())
+    assert buf.shape == (10,) and np.all(buf == 0.0)
+    got = [force(net, CONTINUOUS, np.array([x, 0, 0, 0, 0, 0]), buf) for x in (0.25, 0.5, 0.125)]
+    assert got == [0.25, 0.75, 0.875]
+
+
 # ---------------------------------------------------------------- the failure rule
 
 
@@ -193,6 +211,17 @@ def test_failure_is_strictly_past_a_limit(index, sign):
 def test_velocities_never_fail_a_state_with_limits():
     ctrl = Task().control()
     assert not failed(np.array([0.0, 1e6, 0.0, -1e6, 0.0, 1e6]), ctrl)
+
+
+def test_with_limits_a_non_finite_velocity_alone_does_not_fail():
+    # The failure rule with limits reads x, theta1 and theta2 only (module docstring; the paper's limits): a
+    # velocity, finite or not, never fails a state whose positions are within the limits.
+    ctrl = Task().control()
+    for i in (1, 3, 5):
+        for bad in (np.inf, -np.inf, np.nan):
+            s = np.zeros(6)
+            s[i] = bad
+            assert not failed(s, ctrl), (i, bad)
 
 
 def test_without_an_angle_limit_only_the_track_and_a_non_finite_state_fail():
