@@ -230,3 +230,89 @@ def test_a_runs_streams_are_spawned_from_the_seed_evolution_first(seed):
             assert np.array_equal(s, fixed) and per_eval is False
             assert start_rng.random() == np.random.default_rng(start).random()
             assert rng.random() == np.random.default_rng(evo).random()
+
+
+# ---------------------------------------------------------------- the damping fitness and its success tests
+# (cgpann.fitness: a candidate's fitness is sim.damping's third array; the success test is NEAT 1.2's: the goal
+# from the start, then at least DAMPING_PASS = 200 of the 625 Gruau starts for 1,000 decisions; rule "best" tests
+# each new best at once, rule "species" one champion after each whole generation; the run stops at the first pass.)
+
+
+class DampSim:
+    """Damping fitness, long run and generalization scripted by network name; logs every success-test episode."""
+
+    def __init__(self, fitness: dict[str, float], long_run: dict[str, int], general: dict[str, int]) -> None:
+        self.fitness, self.long_run, self.general = fitness, long_run, general
+        self.task = type("T", (), {"goal": GOAL})()
+        self.tested: list[str] = []
+
+    def damping(self, network, starts):
+        """(balanced, jiggle sums, fitnesses) of one start: three different arrays."""
+        assert starts.shape == (1, 6)
+        return np.array([7]), np.array([-5.0]), np.array([self.fitness[network.name]])
+
+    def evaluate(self, network, starts, max_steps=None):
+        """The success test's episodes: the long run from the start, or the 625 starts (the first n balance)."""
+        if len(starts) == 1:
+            self.tested.append(network.name)
+            return np.array([self.long_run[network.name]])
+        assert len(starts) == 625 and max_steps == 1000
+        return np.where(np.arange(625) < self.general[network.name], 1000, 999)
+
+
+class Species(Batches):
+    """A NEAT stand-in: after each generation the success test's candidate is the generation's fittest."""
+
+    def success_candidate(self, fits) -> int:
+        """The index of the first highest fitness of the last batch (NEAT refuses a partial batch)."""
+        assert len(fits) == len(self.batches[self.generation - 1])
+        return int(np.argmax(fits))
+
+
+DAMP = DampSim(
+    {"a": 0.25, "b": 0.5, "c": 0.375, "d": 0.75, "e": 0.875, "f": 0.125},
+    {"a": 40, "b": GOAL, "c": GOAL, "d": GOAL, "e": GOAL, "f": 0},
+    {"a": 0, "b": 199, "c": 625, "d": 200, "e": 625, "f": 0},
+)
+
+
+def damp(fitness=DAMP) -> DampSim:
+    """A fresh copy of the scripted damping backend."""
+    return DampSim(fitness.fitness, fitness.long_run, fitness.general)
+
+
+def test_damping_rule_best_tests_each_new_best_at_once_and_stops_at_the_first_pass():
+    from cgpann.fitness import SuccessTests
+
+    # a (0.25, a new best: its long run fails), b (0.5: reaches the goal, 199 of 625: fails), c (0.375: not a new
+    # best, not tested, though it would pass). Then g, which carries a known fitness 0.625 (taken as it is, a
+    # float; not simulated): a new best, tested, and its network (c's) passes: the run ends before d and e.
+    sim, tests = damp(), SuccessTests("best")
+    g = Cand("c", known_fitness=0.625)
+    opt = Batches([names("a", "b", "c"), [g, Cand("d"), Cand("e")]])
+    counted, performed, best, cand, history = search(opt, sim, GOAL, 100, ZERO, None, tests=tests)
+    assert sim.tested == ["a", "b", "c"]
+    assert (counted, performed, best, cand) == (4, 3, 0.625, g)
+    assert history == [[1, 0.25], [2, 0.5], [4, 0.625]]
+    assert (tests.tested, tests.episodes, tests.passed.generalization) == (3, 1 + 626 + 626, 625)
+    assert opt.told == [[0.25, 0.5, 0.375]]
+
+
+def test_damping_rule_species_tests_one_champion_after_each_whole_generation():
+    from cgpann.fitness import SuccessTests
+
+    # Generation 1: a, b, c: none tested during it (no test at a new best); after it the fittest, b, fails (199).
+    # Generation 2: d, e, f: after it the fittest, e, passes: the run ends with every candidate of it counted.
+    batches = [names("a", "b", "c"), names("d", "e", "f")]
+    sim, tests = damp(), SuccessTests("species")
+    counted, performed, best, cand, _ = search(Species(batches), sim, GOAL, 100, ZERO, None, tests=tests)
+    assert sim.tested == ["b", "e"]
+    assert (counted, performed, best, cand.name) == (6, 6, 0.875, "e")
+    assert (tests.tested, tests.passed.generalization) == (2, 625)
+    # A budget that ends exactly with generation 2 still tests it; one that ends inside it does not.
+    sim, tests = damp(), SuccessTests("species")
+    out = search(Species(batches), sim, GOAL, 6, ZERO, None, tests=tests)
+    assert sim.tested == ["b", "e"] and out[3].name == "e" and tests.passed is not None
+    sim, tests = damp(), SuccessTests("species")
+    out = search(Species(batches), sim, GOAL, 5, ZERO, None, tests=tests)
+    assert sim.tested == ["b"] and out[:3] == (5, 5, 0.875) and tests.passed is None
