@@ -316,3 +316,51 @@ def test_damping_rule_species_tests_one_champion_after_each_whole_generation():
     sim, tests = damp(), SuccessTests("species")
     out = search(Species(batches), sim, GOAL, 5, ZERO, None, tests=tests)
     assert sim.tested == ["b"] and out[:3] == (5, 5, 0.875) and tests.passed is None
+
+
+def test_progress_is_not_told_at_exactly_half_a_second(monkeypatch):
+    # As above with batch b asked at 0.25 b s (exact in binary): after batch 2 exactly 0.5 s passed, which is not
+    # more than 0.5 s: reports after batches 3 (0.75 s) and 6 (0.75 s after 3), then the final one at batch 7.
+    import cgpann.methods.base as base
+
+    clock = {"t": 0.0}
+
+    class Clock:
+        @staticmethod
+        def perf_counter() -> float:
+            return clock["t"]
+
+    class Timed(Batches):
+        def ask(self):
+            clock["t"] = 0.25 * (self.generation + 1)
+            return super().ask()
+
+    monkeypatch.setattr(base, "time", Clock)
+    calls = []
+    sim = Sim({f"c{b}": b for b in range(1, 7)} | {"c7": GOAL})
+    search(Timed([names(f"c{b}") for b in range(1, 8)]), sim, GOAL, 100, ZERO, None, 3, lambda *a: calls.append(a))
+    assert calls == [(3, 3, 3), (3, 6, 6), (3, 7, GOAL)]
+
+
+class Comma(Batches):
+    """A comma-selection stand-in: the parent is each batch's first fittest, fitter than the last parent or not."""
+
+    def __init__(self, batches) -> None:
+        super().__init__(batches)
+        self.parent, self.parent_fitness = None, -1
+
+    def tell(self, fits) -> bool:
+        """Select; True (the parent always changes)."""
+        super().tell(fits)
+        i = int(np.argmax(fits))
+        self.parent, self.parent_fitness = self.batches[self.generation - 1][i], fits[i]
+        return True
+
+
+def test_parent_history_records_every_change_of_the_parents_fitness_a_fall_too():
+    # history "parent" records [count, parent fitness] at each change of it: 5 after batch 1, 2 after batch 2
+    # (a fall), the goal after batch 3 (told its evaluated prefix).
+    sim = Sim({"a": 5, "b": 3, "c": 2, "d": 1, "e": GOAL})
+    opt = Comma([names("a", "b"), names("c", "d"), names("e", "f")])
+    out = search(opt, sim, GOAL, 100, ZERO, None, history="parent")
+    assert out[4] == [[2, 5], [4, 2], [5, GOAL]]
