@@ -364,3 +364,24 @@ def test_parent_history_records_every_change_of_the_parents_fitness_a_fall_too()
     opt = Comma([names("a", "b"), names("c", "d"), names("e", "f")])
     out = search(opt, sim, GOAL, 100, ZERO, None, history="parent")
     assert out[4] == [[2, 5], [4, 2], [5, GOAL]]
+
+
+def test_run_python_uses_the_optimizer_it_is_given_and_the_tasks_fitness():
+    # run_python's docstring: the optimizer is ``optimizer(rng, seed)`` when given; the task's fitness "damping"
+    # runs the damping fitness with its success tests (the result names the rule and counts the test episodes).
+    from cgpann.methods.base import run_python
+    from cgpann.methods.cgpann import CGPANNConfig
+    from cgpann.task import make_task
+
+    config = CGPANNConfig(task=make_task(goal=50), rows=1, cols=2, max_evals=3)
+    made = []
+
+    def factory(rng, seed):
+        made.append(seed)
+        return config.optimizer(rng, seed)
+
+    r = run_python(config, 4, optimizer=factory)
+    assert made == [4] and r.evaluations == 3 and r.fitness_rule is None
+    damping = CGPANNConfig(task=make_task(goal=50, fitness="damping"), rows=1, cols=2, max_evals=3)
+    d = run_python(damping, 4)
+    assert d.fitness_rule == "damping" and d.test_episodes >= 1 and isinstance(d.best_fitness, float)
