@@ -430,3 +430,19 @@ def test_neat_ask_tell_is_neat_populations_own_run_split_at_the_evaluation():
         assert opt.generation == g + 1
     assert told == reference
     assert [r[1] for r in reference] != [reference[0][1]] * len(LEVELS)  # the best genome does change
+
+
+def test_the_compiled_one_fifth_rule_changes_the_rate_after_each_window_by_its_success_share():
+    # Rechenberg's 1/5 rule (cgpann.mutation.one_fifth_rule): after each window of 2 generations the rate is
+    # divided by 0.817 when more than 1/5 of them succeeded (an offspring strictly fitter than its parent),
+    # multiplied by 0.817 when fewer did. Initial fitnesses 1..5 (parent 5), then generations of 4 children:
+    # 1: 6 (success), 2: 7 (success) -> 2 of 2: rate / 0.817 at evaluation 13; 3, 4: no child above 7 -> 0 of 2:
+    # rate * 0.817 at 21; 5: a 7 (a tie: taken, no success), 6: nothing -> 0 of 2: rate * 0.817 at 29.
+    mutation = Mutation(0.1, "count", rate_adaptation="one-fifth", rate_window=2)
+    script = [1, 2, 3, 4, 5] + [6, 0, 0, 0] + [7, 0, 0, 0] + [0] * 8 + [7, 0, 0, 0] + [0] * 4
+    sim = ScriptedSim(script)
+    rng, start_rng = np.random.default_rng(0), np.random.default_rng(1)
+    out = run_search(Genotypes(SPEC, mutation), sim, GOAL, 29, ZERO, rng, start_rng, False)
+    up = 0.1 / 0.817
+    assert out.evaluations == 29 and out.history == [[5, 5], [9, 6], [13, 7]]  # the parent's changes; the tie is none
+    assert out.rate_history == [[13, up], [21, up * 0.817], [29, up * 0.817 * 0.817]]
