@@ -446,3 +446,14 @@ def test_the_compiled_one_fifth_rule_changes_the_rate_after_each_window_by_its_s
     up = 0.1 / 0.817
     assert out.evaluations == 29 and out.history == [[5, 5], [9, 6], [13, 7]]  # the parent's changes; the tie is none
     assert out.rate_history == [[13, up], [21, up * 0.817], [29, up * 0.817 * 0.817]]
+
+
+def test_the_compiled_loop_refuses_a_damping_task_on_a_backend_without_a_damping_episode():
+    # A damping task needs the damping episode (cgpann.fitness); a backend without one is refused by name
+    # rather than run with the steps fitness. The scripted backend has none.
+    sim = ScriptedSim([1] * 10)
+    sim.task = make_task("paper", goal=GOAL, fitness="damping")
+    rng, start_rng = np.random.default_rng(0), np.random.default_rng(1)
+    with pytest.raises(ValueError, match="the damping fitness needs a compiled damping episode; ScriptPhys has none"):
+        run_search(Genotypes(SPEC, MUTATION), sim, GOAL, 5, ZERO, rng, start_rng, False)
+    assert sim.simulated == 0
