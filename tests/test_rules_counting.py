@@ -457,3 +457,19 @@ def test_the_compiled_loop_refuses_a_damping_task_on_a_backend_without_a_damping
     with pytest.raises(ValueError, match="the damping fitness needs a compiled damping episode; ScriptPhys has none"):
         run_search(Genotypes(SPEC, MUTATION), sim, GOAL, 5, ZERO, rng, start_rng, False)
     assert sim.simulated == 0
+
+
+def test_the_compiled_hybrid_tunes_after_every_kth_generation():
+    # Tuning(when="every:2"): a tuning moment after generations 2, 4, ... (cgpann.tuning.Tuning.due; the initial
+    # generation is 1), each tuning spending its budget of 3 evaluations when nothing improves (every scripted
+    # fitness after the initial 1..5 is 0). 30 evaluations: generation 1 (5), 2 (9), tuning (12), 3 (16),
+    # 4 (20), tuning (23), 5 (27), then generation 6 ends at the budget: two tunings, 6 of the evaluations.
+    pytest.importorskip("cma")
+    from cgpann.tuning import Tuning
+
+    sim = ScriptedSim([1, 2, 3, 4, 5] + [0] * 200)
+    rng, start_rng = np.random.default_rng(0), np.random.default_rng(1)
+    genotypes = Genotypes(SPEC, MUTATION, tuning=Tuning(when="every:2", evals=3))
+    out = run_search(genotypes, sim, GOAL, 30, ZERO, rng, start_rng, False)
+    assert (out.evaluations, out.generations) == (30, 6)
+    assert out.tuning == {"tunings": 2, "evaluations": 6, "improved": 0}
