@@ -473,3 +473,13 @@ def test_the_compiled_hybrid_tunes_after_every_kth_generation():
     out = run_search(genotypes, sim, GOAL, 30, ZERO, rng, start_rng, False)
     assert (out.evaluations, out.generations) == (30, 6)
     assert out.tuning == {"tunings": 2, "evaluations": 6, "improved": 0}
+
+
+def test_the_compiled_adaptive_size_run_is_the_python_loops_seed_for_seed():
+    # run_cgpann_reference is the same run as run_cgpann by the plain-Python loop (its docstring), here with an
+    # adaptive network size: output genes limited to the first 1 of 6 columns, one more after every 2 generations
+    # without improvement (the Python side's limit: cgpann.mutation.limited_table, inputs + rows * cols_used).
+    cfg = CGPANNConfig(task=make_task(goal=200), rows=2, cols=6, outputs=1, max_evals=80, cols_start=1, grow_after=2)
+    compiled_run, python_run = run_cgpann(cfg, 3), run_cgpann_reference(cfg, 3)
+    assert compiled_run.cols_history == python_run.cols_history and len(compiled_run.cols_history) == 5
+    assert (compiled_run.evaluations, compiled_run.history) == (python_run.evaluations, python_run.history)
