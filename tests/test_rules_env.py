@@ -142,6 +142,7 @@ def test_an_episode_after_a_reset_is_a_fresh_envs_even_after_mujoco_warned():
 def test_a_recording_env_logs_each_episode_once_under_its_number(tmp_path):
     # Episodes 0 and 1: the constant push +F and -F from the zero start, 5 decisions each (the fifth fails; -F
     # by mirror symmetry), so 6 states and 5 forces; episode 2: two decisions, then close() logs it too.
+    pytest.importorskip("rerun")  # the recording is an optional extra
     rrd = pytest.importorskip("tests.rrd")
     path = tmp_path / "episodes.rrd"
     env = gym.make("cgpann/DoublePole-v0", goal=1000, rerun=str(path))
