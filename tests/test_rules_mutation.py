@@ -122,3 +122,12 @@ def test_a_weight_sigma_is_accepted_on_the_closed_range_only():
     for sigma in (np.nextafter(SIGMA_MIN, 0), 0.0, -0.5, np.nextafter(SIGMA_MAX, 3), 3.0):
         with pytest.raises(GenomeError, match=r"weight sigma \(--weight-sigma\) must be in \[0.001, 2.0\]"):
             Mutation(0.1, weight_sigma=sigma)
+
+
+def test_bad_mutation_rate_windows_below_one_are_refused():
+    # A window of generations per 1/5-rule step is a count: 1, 2, ... are windows; 0 and below are refused by name.
+    for window in (1, 2, 10):
+        assert Mutation(0.1, rate_adaptation="one-fifth", rate_window=window).window == window
+    for window in (0, -1, -10):
+        with pytest.raises(GenomeError, match=r"rate window \(--rate-window\) must be an integer >= 1"):
+            Mutation(0.1, rate_adaptation="one-fifth", rate_window=window)
