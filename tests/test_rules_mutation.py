@@ -131,3 +131,23 @@ def test_bad_mutation_rate_windows_below_one_are_refused():
     for window in (0, -1, -10):
         with pytest.raises(GenomeError, match=r"rate window \(--rate-window\) must be an integer >= 1"):
             Mutation(0.1, rate_adaptation="one-fifth", rate_window=window)
+
+
+def test_the_one_fifth_rule_at_its_boundary_by_hand():
+    # Rechenberg's 1/5 rule: a success share above 1/5 divides the rate by 0.817, below multiplies it, exactly 1/5
+    # keeps it. 2 of 9 (0.222) is above, 2 of 10 exactly, 2 of 11 below; 1 of 4 (0.25) above.
+    from cgpann.mutation import one_fifth_rule
+
+    assert one_fifth_rule(0.1, 2, 9, 1e-3) == 0.1 / 0.817
+    assert one_fifth_rule(0.1, 1, 4, 1e-3) == 0.1 / 0.817
+    assert one_fifth_rule(0.1, 2, 10, 1e-3) == 0.1
+    assert one_fifth_rule(0.1, 2, 11, 1e-3) == 0.1 * 0.817
+
+
+def test_a_self_adapted_sigmas_learning_rate_by_hand():
+    # tau = 1 / sqrt(number of weight genes) (sigma_tau's rule, the usual 1 / sqrt(N)): 5 x 5 nodes of arity 6: 150.
+    from cgpann.mutation import sigma_tau
+
+    assert GenomeSpec(rows=5, cols=5).arity == 6
+    assert sigma_tau(GenomeSpec(rows=5, cols=5)) == 1.0 / math.sqrt(150)
+    assert sigma_tau(GenomeSpec(rows=1, cols=2)) == 1.0 / math.sqrt(12)
