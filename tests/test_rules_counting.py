@@ -380,3 +380,106 @@ def test_neat_tell_refuses_a_wrong_number_of_fitnesses():
     for k in (n - 1, n + 1):
         with pytest.raises(ValueError, match=f"tell needs {n} fitnesses; got {k}"):
             opt.tell([0.0] * k)
+
+
+# Fitness of genome index i (in the population's order) of generation g: a per-generation level that rises,
+# holds (a tie with an earlier generation's best) and falls, and within a generation ties between odd indices.
+LEVELS = (1.0, 3.0, 3.0, 2.0, 5.0, 5.0, 0.0, 4.0)
+
+
+def neat_state(population) -> tuple:
+    """What a neat.Population carries from one generation to the next, as plain data."""
+    species = tuple(
+        (sid, s.created, s.last_improved, tuple(s.members), tuple(s.fitness_history))
+        for sid, s in sorted(population.species.species.items())
+    )
+    return population.generation, population.best_genome.key, tuple(population.population), species
+
+
+def test_neat_ask_tell_is_neat_populations_own_run_split_at_the_evaluation():
+    # NEAT's docstring: ask/tell is the body of neat.Population.run (neat-python 2.0.0) split at the evaluation.
+    # So from the same configuration and seed, a generation told through tell leaves the population as
+    # Population.run leaves it after evaluating that generation with the same fitnesses: the same generation
+    # number, best genome ever (replaced only by a strictly fitter one), next population and species (their
+    # creation and last-improvement generations, which stagnation reads).
+    neat = pytest.importorskip("neat")
+    from cgpann.methods.neat import NEAT, make_neat_config, neat_config_text
+
+    pop_size, goal, seed = 12, 1000, 5
+
+    def fitness(g: int, i: int) -> float:
+        return LEVELS[g] + 0.5 * (i % 2)
+
+    reference, told = [], []
+
+    def evaluate(genomes, config):
+        g = len(reference)
+        for i, (_, genome) in enumerate(genomes):
+            genome.fitness = fitness(g, i)
+        reference.append(None)  # filled after the generation ends
+
+    population = neat.Population(make_neat_config(neat_config_text(6, pop_size, goal)), seed=seed)
+    for g in range(len(LEVELS)):
+        population.run(evaluate, 1)
+        reference[g] = neat_state(population)
+    opt = NEAT(6, pop_size, goal, seed=seed)
+    for g in range(len(LEVELS)):
+        n = len(opt.ask())
+        opt.tell([fitness(g, i) for i in range(n)])
+        told.append(neat_state(opt.population))
+        assert opt.generation == g + 1
+    assert told == reference
+    assert [r[1] for r in reference] != [reference[0][1]] * len(LEVELS)  # the best genome does change
+
+
+def test_the_compiled_one_fifth_rule_changes_the_rate_after_each_window_by_its_success_share():
+    # Rechenberg's 1/5 rule (cgpann.mutation.one_fifth_rule): after each window of 2 generations the rate is
+    # divided by 0.817 when more than 1/5 of them succeeded (an offspring strictly fitter than its parent),
+    # multiplied by 0.817 when fewer did. Initial fitnesses 1..5 (parent 5), then generations of 4 children:
+    # 1: 6 (success), 2: 7 (success) -> 2 of 2: rate / 0.817 at evaluation 13; 3, 4: no child above 7 -> 0 of 2:
+    # rate * 0.817 at 21; 5: a 7 (a tie: taken, no success), 6: nothing -> 0 of 2: rate * 0.817 at 29.
+    mutation = Mutation(0.1, "count", rate_adaptation="one-fifth", rate_window=2)
+    script = [1, 2, 3, 4, 5] + [6, 0, 0, 0] + [7, 0, 0, 0] + [0] * 8 + [7, 0, 0, 0] + [0] * 4
+    sim = ScriptedSim(script)
+    rng, start_rng = np.random.default_rng(0), np.random.default_rng(1)
+    out = run_search(Genotypes(SPEC, mutation), sim, GOAL, 29, ZERO, rng, start_rng, False)
+    up = 0.1 / 0.817
+    assert out.evaluations == 29 and out.history == [[5, 5], [9, 6], [13, 7]]  # the parent's changes; the tie is none
+    assert out.rate_history == [[13, up], [21, up * 0.817], [29, up * 0.817 * 0.817]]
+
+
+def test_the_compiled_loop_refuses_a_damping_task_on_a_backend_without_a_damping_episode():
+    # A damping task needs the damping episode (cgpann.fitness); a backend without one is refused by name
+    # rather than run with the steps fitness. The scripted backend has none.
+    sim = ScriptedSim([1] * 10)
+    sim.task = make_task("paper", goal=GOAL, fitness="damping")
+    rng, start_rng = np.random.default_rng(0), np.random.default_rng(1)
+    with pytest.raises(ValueError, match="the damping fitness needs a compiled damping episode; ScriptPhys has none"):
+        run_search(Genotypes(SPEC, MUTATION), sim, GOAL, 5, ZERO, rng, start_rng, False)
+    assert sim.simulated == 0
+
+
+def test_the_compiled_hybrid_tunes_after_every_kth_generation():
+    # Tuning(when="every:2"): a tuning moment after generations 2, 4, ... (cgpann.tuning.Tuning.due; the initial
+    # generation is 1), each tuning spending its budget of 3 evaluations when nothing improves (every scripted
+    # fitness after the initial 1..5 is 0). 30 evaluations: generation 1 (5), 2 (9), tuning (12), 3 (16),
+    # 4 (20), tuning (23), 5 (27), then generation 6 ends at the budget: two tunings, 6 of the evaluations.
+    pytest.importorskip("cma")
+    from cgpann.tuning import Tuning
+
+    sim = ScriptedSim([1, 2, 3, 4, 5] + [0] * 200)
+    rng, start_rng = np.random.default_rng(0), np.random.default_rng(1)
+    genotypes = Genotypes(SPEC, MUTATION, tuning=Tuning(when="every:2", evals=3))
+    out = run_search(genotypes, sim, GOAL, 30, ZERO, rng, start_rng, False)
+    assert (out.evaluations, out.generations) == (30, 6)
+    assert out.tuning == {"tunings": 2, "evaluations": 6, "improved": 0}
+
+
+def test_the_compiled_adaptive_size_run_is_the_python_loops_seed_for_seed():
+    # run_cgpann_reference is the same run as run_cgpann by the plain-Python loop (its docstring), here with an
+    # adaptive network size: output genes limited to the first 1 of 6 columns, one more after every 2 generations
+    # without improvement (the Python side's limit: cgpann.mutation.limited_table, inputs + rows * cols_used).
+    cfg = CGPANNConfig(task=make_task(goal=200), rows=2, cols=6, outputs=1, max_evals=80, cols_start=1, grow_after=2)
+    compiled_run, python_run = run_cgpann(cfg, 3), run_cgpann_reference(cfg, 3)
+    assert compiled_run.cols_history == python_run.cols_history and len(compiled_run.cols_history) == 5
+    assert (compiled_run.evaluations, compiled_run.history) == (python_run.evaluations, python_run.history)

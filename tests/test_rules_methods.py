@@ -230,3 +230,158 @@ def test_a_runs_streams_are_spawned_from_the_seed_evolution_first(seed):
             assert np.array_equal(s, fixed) and per_eval is False
             assert start_rng.random() == np.random.default_rng(start).random()
             assert rng.random() == np.random.default_rng(evo).random()
+
+
+# ---------------------------------------------------------------- the damping fitness and its success tests
+# (cgpann.fitness: a candidate's fitness is sim.damping's third array; the success test is NEAT 1.2's: the goal
+# from the start, then at least DAMPING_PASS = 200 of the 625 Gruau starts for 1,000 decisions; rule "best" tests
+# each new best at once, rule "species" one champion after each whole generation; the run stops at the first pass.)
+
+
+class DampSim:
+    """Damping fitness, long run and generalization scripted by network name; logs every success-test episode."""
+
+    def __init__(self, fitness: dict[str, float], long_run: dict[str, int], general: dict[str, int]) -> None:
+        self.fitness, self.long_run, self.general = fitness, long_run, general
+        self.task = type("T", (), {"goal": GOAL})()
+        self.tested: list[str] = []
+
+    def damping(self, network, starts):
+        """(balanced, jiggle sums, fitnesses) of one start: three different arrays."""
+        assert starts.shape == (1, 6)
+        return np.array([7]), np.array([-5.0]), np.array([self.fitness[network.name]])
+
+    def evaluate(self, network, starts, max_steps=None):
+        """The success test's episodes: the long run from the start, or the 625 starts (the first n balance)."""
+        if len(starts) == 1:
+            self.tested.append(network.name)
+            return np.array([self.long_run[network.name]])
+        assert len(starts) == 625 and max_steps == 1000
+        return np.where(np.arange(625) < self.general[network.name], 1000, 999)
+
+
+class Species(Batches):
+    """A NEAT stand-in: after each generation the success test's candidate is the generation's fittest."""
+
+    def success_candidate(self, fits) -> int:
+        """The index of the first highest fitness of the last batch (NEAT refuses a partial batch)."""
+        assert len(fits) == len(self.batches[self.generation - 1])
+        return int(np.argmax(fits))
+
+
+DAMP = DampSim(
+    {"a": 0.25, "b": 0.5, "c": 0.375, "d": 0.75, "e": 0.875, "f": 0.125},
+    {"a": 40, "b": GOAL, "c": GOAL, "d": GOAL, "e": GOAL, "f": 0},
+    {"a": 0, "b": 199, "c": 625, "d": 200, "e": 625, "f": 0},
+)
+
+
+def damp(fitness=DAMP) -> DampSim:
+    """A fresh copy of the scripted damping backend."""
+    return DampSim(fitness.fitness, fitness.long_run, fitness.general)
+
+
+def test_damping_rule_best_tests_each_new_best_at_once_and_stops_at_the_first_pass():
+    from cgpann.fitness import SuccessTests
+
+    # a (0.25, a new best: its long run fails), b (0.5: reaches the goal, 199 of 625: fails), c (0.375: not a new
+    # best, not tested, though it would pass). Then g, which carries a known fitness 0.625 (taken as it is, a
+    # float; not simulated): a new best, tested, and its network (c's) passes: the run ends before d and e.
+    sim, tests = damp(), SuccessTests("best")
+    g = Cand("c", known_fitness=0.625)
+    opt = Batches([names("a", "b", "c"), [g, Cand("d"), Cand("e")]])
+    counted, performed, best, cand, history = search(opt, sim, GOAL, 100, ZERO, None, tests=tests)
+    assert sim.tested == ["a", "b", "c"]
+    assert (counted, performed, best, cand) == (4, 3, 0.625, g)
+    assert history == [[1, 0.25], [2, 0.5], [4, 0.625]]
+    assert (tests.tested, tests.episodes, tests.passed.generalization) == (3, 1 + 626 + 626, 625)
+    assert opt.told == [[0.25, 0.5, 0.375]]
+
+
+def test_damping_rule_species_tests_one_champion_after_each_whole_generation():
+    from cgpann.fitness import SuccessTests
+
+    # Generation 1: a, b, c: none tested during it (no test at a new best); after it the fittest, b, fails (199).
+    # Generation 2: d, e, f: after it the fittest, e, passes: the run ends with every candidate of it counted.
+    batches = [names("a", "b", "c"), names("d", "e", "f")]
+    sim, tests = damp(), SuccessTests("species")
+    counted, performed, best, cand, _ = search(Species(batches), sim, GOAL, 100, ZERO, None, tests=tests)
+    assert sim.tested == ["b", "e"]
+    assert (counted, performed, best, cand.name) == (6, 6, 0.875, "e")
+    assert (tests.tested, tests.passed.generalization) == (2, 625)
+    # A budget that ends exactly with generation 2 still tests it; one that ends inside it does not.
+    sim, tests = damp(), SuccessTests("species")
+    out = search(Species(batches), sim, GOAL, 6, ZERO, None, tests=tests)
+    assert sim.tested == ["b", "e"] and out[3].name == "e" and tests.passed is not None
+    sim, tests = damp(), SuccessTests("species")
+    out = search(Species(batches), sim, GOAL, 5, ZERO, None, tests=tests)
+    assert sim.tested == ["b"] and out[:3] == (5, 5, 0.875) and tests.passed is None
+
+
+def test_progress_is_not_told_at_exactly_half_a_second(monkeypatch):
+    # As above with batch b asked at 0.25 b s (exact in binary): after batch 2 exactly 0.5 s passed, which is not
+    # more than 0.5 s: reports after batches 3 (0.75 s) and 6 (0.75 s after 3), then the final one at batch 7.
+    import cgpann.methods.base as base
+
+    clock = {"t": 0.0}
+
+    class Clock:
+        @staticmethod
+        def perf_counter() -> float:
+            return clock["t"]
+
+    class Timed(Batches):
+        def ask(self):
+            clock["t"] = 0.25 * (self.generation + 1)
+            return super().ask()
+
+    monkeypatch.setattr(base, "time", Clock)
+    calls = []
+    sim = Sim({f"c{b}": b for b in range(1, 7)} | {"c7": GOAL})
+    search(Timed([names(f"c{b}") for b in range(1, 8)]), sim, GOAL, 100, ZERO, None, 3, lambda *a: calls.append(a))
+    assert calls == [(3, 3, 3), (3, 6, 6), (3, 7, GOAL)]
+
+
+class Comma(Batches):
+    """A comma-selection stand-in: the parent is each batch's first fittest, fitter than the last parent or not."""
+
+    def __init__(self, batches) -> None:
+        super().__init__(batches)
+        self.parent, self.parent_fitness = None, -1
+
+    def tell(self, fits) -> bool:
+        """Select; True (the parent always changes)."""
+        super().tell(fits)
+        i = int(np.argmax(fits))
+        self.parent, self.parent_fitness = self.batches[self.generation - 1][i], fits[i]
+        return True
+
+
+def test_parent_history_records_every_change_of_the_parents_fitness_a_fall_too():
+    # history "parent" records [count, parent fitness] at each change of it: 5 after batch 1, 2 after batch 2
+    # (a fall), the goal after batch 3 (told its evaluated prefix).
+    sim = Sim({"a": 5, "b": 3, "c": 2, "d": 1, "e": GOAL})
+    opt = Comma([names("a", "b"), names("c", "d"), names("e", "f")])
+    out = search(opt, sim, GOAL, 100, ZERO, None, history="parent")
+    assert out[4] == [[2, 5], [4, 2], [5, GOAL]]
+
+
+def test_run_python_uses_the_optimizer_it_is_given_and_the_tasks_fitness():
+    # run_python's docstring: the optimizer is ``optimizer(rng, seed)`` when given; the task's fitness "damping"
+    # runs the damping fitness with its success tests (the result names the rule and counts the test episodes).
+    from cgpann.methods.base import run_python
+    from cgpann.methods.cgpann import CGPANNConfig
+    from cgpann.task import make_task
+
+    config = CGPANNConfig(task=make_task(goal=50), rows=1, cols=2, max_evals=3)
+    made = []
+
+    def factory(rng, seed):
+        made.append(seed)
+        return config.optimizer(rng, seed)
+
+    r = run_python(config, 4, optimizer=factory)
+    assert made == [4] and r.evaluations == 3 and r.fitness_rule is None
+    damping = CGPANNConfig(task=make_task(goal=50, fitness="damping"), rows=1, cols=2, max_evals=3)
+    d = run_python(damping, 4)
+    assert d.fitness_rule == "damping" and d.test_episodes >= 1 and isinstance(d.best_fitness, float)
