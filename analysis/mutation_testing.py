@@ -131,7 +131,8 @@ TARGETS = {
             (),
             ("tests/test_rules_mutation.py", "tests/test_mutation_es.py", "tests/test_operators.py"),
             "off",
-            "(by_hand or quantile or cannot_change or exactly_one_active or count_mode or parent_is_not"
+            "(test_rules_mutation or by_hand or quantile or cannot_change or exactly_one_active or count_mode"
+            " or parent_is_not"
             " or probability_mode or each_gene_kind or bad_mutation or genome_length) and not es_adapts"
             " and not es_grows",
         ),
