@@ -151,3 +151,206 @@ def test_a_self_adapted_sigmas_learning_rate_by_hand():
     assert GenomeSpec(rows=5, cols=5).arity == 6
     assert sigma_tau(GenomeSpec(rows=5, cols=5)) == 1.0 / math.sqrt(150)
     assert sigma_tau(GenomeSpec(rows=1, cols=2)) == 1.0 / math.sqrt(12)
+
+
+# --- Node-level recurrence (Turner and Miller's recurrent CGP, cgpann.genome's docstring) ---------------------------
+#
+# A connection gene of node k (0-based; n nodes, n_in genome inputs) mutated by its uniform u under recurrence
+# p > 0: u < p takes the recurrent class, the node ids n_in + k .. n_in + n - 1 (nodes at or after k), by v = u / p;
+# otherwise the feedforward class, the gene's legal sources without recurrence (the genome's inputs and the nodes of
+# the levels-back previous columns), by v = (u - p) / (1 - p). Within the class the gene takes another value than its
+# own, uniformly by v (any value of the class if its own is in the other class), and keeps its own value if that is
+# the class's only one. On the grid v = (j + 1/2) / m, j < m, of the m values it may take, a uniform choice takes
+# each exactly once.
+
+
+def legal_classes(spec: GenomeSpec, k: int) -> tuple[list[int], list[int]]:
+    """(feedforward, recurrent) source ids of node k, from the genotype's definition, not from gene_table."""
+    n_in, rows = spec.n_genome_inputs, spec.rows
+    col = k // rows
+    back = spec.cols if spec.levels_back is None else spec.levels_back
+    earlier = [c * rows + r for c in range(max(0, col - back), col) for r in range(rows)]
+    return list(range(n_in)) + [n_in + j for j in earlier], [n_in + j for j in range(k, spec.n_nodes)]
+
+
+def change_recurrent(child: Genome, gene: int, u: float, path: str) -> bool | None:
+    """Change one gene of child by u with its spec's recurrence: change_genes (count/probability) or change_gene (single)."""
+    s = child.spec
+    if path == "genes":
+        mutate_genes(child, np.array([gene]), Draws([u]))
+        return None
+    c = child
+    table = gene_table(s)
+    return change_gene(
+        c.connections,
+        c.weights,
+        c.switches,
+        c.functions,
+        c.outputs,
+        table,
+        gene,
+        u,
+        s.n_genome_inputs,
+        0.0,
+        s.recurrence,
+    )
+
+
+@pytest.mark.parametrize("path", ["genes", "single"])
+@pytest.mark.parametrize(
+    "spec",
+    [
+        GenomeSpec(rows=2, cols=3, arity=2, outputs=1, recurrence=0.25),
+        GenomeSpec(rows=2, cols=3, arity=2, outputs=2, levels_back=1, recurrence=0.75, feedback=True),
+    ],
+    ids=["p0.25", "p0.75-levels-back-1-feedback"],
+)
+def test_a_recurrent_connection_is_redrawn_in_the_class_its_uniform_picks(spec, path):
+    p, per = spec.recurrence, spec.genes_per_node
+    parent = Genome.random(spec, np.random.default_rng(0))
+    checked = 0
+    for k in (0, 3, spec.n_nodes - 1):  # column 0, a middle column, the last node (its recurrent class: itself)
+        forward, recurrent = legal_classes(spec, k)
+        assert max(forward) < min(recurrent)  # the classes are disjoint: every recurrent id is at or after node k
+        for current in (forward[0], forward[-1], recurrent[0], recurrent[-1]):
+            parent.connections[k, 1] = current
+            gene = k * per + 1
+            for chosen, lo, width in ((recurrent, 0.0, p), (forward, p, 1.0 - p)):
+                others = [v for v in chosen if v != current]
+                if not others:  # the class holds only the gene's own value: kept, and nothing changed
+                    child = parent.copy()
+                    assert change_recurrent(child, gene, lo + 0.5 * width, path) in (None, False)
+                    assert child.connections[k, 1] == current
+                    continue
+                got = []
+                for j in range(len(others)):
+                    child = parent.copy()
+                    changed = change_recurrent(child, gene, lo + width * (j + 0.5) / len(others), path)
+                    assert changed in (None, True)
+                    got.append(int(child.connections[k, 1]))
+                assert sorted(got) == others, (k, current, lo)
+                checked += 1
+            child = parent.copy()  # u = p exactly is not below p: the feedforward class, at its first value
+            change_recurrent(child, gene, p, path)
+            assert int(child.connections[k, 1]) == [v for v in forward if v != current][0], (k, current)
+    assert checked == 3 * 4 * 2 - 2  # the last node's class {itself} is checked as kept, twice
+
+
+class Script:
+    """An rng stand-in whose random() returns the given uniforms one at a time, in order (and counts them)."""
+
+    def __init__(self, u) -> None:
+        self.u, self.used = list(u), 0
+
+    def random(self, n: int | None = None) -> float:
+        """The next uniform (single mode draws one at a time)."""
+        assert n is None
+        self.used += 1
+        return self.u[self.used - 1]
+
+
+@pytest.mark.parametrize("recurrence", [0.0, 0.5])
+def test_a_connection_with_one_legal_value_is_kept_and_does_not_end_single_mutation(recurrence):
+    # One program input, 1 x 2 nodes of arity 1: genes 0-3 node 0 (connection, weight, switch, function), 4-7 node 1,
+    # 8 the output. Node 0 is in column 0, so its only feedforward source is input 0: a connection gene in that class
+    # keeps it (u >= p picks that class). Single active mutation: "a gene that cannot change does not end the search",
+    # and change_gene says True only if the value changed.
+    spec = GenomeSpec(rows=1, cols=2, arity=1, outputs=1, n_inputs=1, functions=("tanh",), recurrence=recurrence)
+    g = Genome(
+        spec,
+        np.array([[0], [1]]),
+        np.array([[0.5], [0.5]]),
+        np.array([[True], [True]]),
+        np.zeros(2, np.int64),
+        np.array([1]),
+    )
+    for u in (0.5, 0.9, 0.999):
+        for path in ("genes", "single"):
+            child = g.copy()
+            assert change_recurrent(child, 0, u, path) in (None, False)
+            assert child.connections[0, 0] == 0
+        child = g.copy()  # the function gene of a one-function set cannot change either
+        assert change_recurrent(child, 3, u, "single") is False and child.functions[0] == 0
+    rng = Script([0.5 / 9, 0.9, 3.5 / 9, 0.3, 8.5 / 9, 0.3])  # gene 0 (active: the output reads node 0), gene 3, 8
+    child = Mutation(mode="single")(g, rng)
+    assert rng.used == 6 and child.connections[0, 0] == 0 and child.functions[0] == 0
+    assert child.outputs[0] != 1  # the search ended at the output gene, the first active gene that changed
+
+
+def test_single_mutation_takes_two_uniforms_per_gene_tried_and_stops_when_they_run_out():
+    # The compiled loop's single mode: from u[pos], one uniform picks the gene (varying[floor(u m)]), the next its
+    # value; it returns the index after the pair of the first active gene that changed, -1 if fewer than two uniforms
+    # are left before one did. Hand-worked: 1 x 2 nodes of arity 1, one input, the output reading input 0, so only the
+    # output gene (8) is active; 3.5 / 9 picks the function gene 3 (two functions: it changes, but is inactive).
+    from cgpann.mutation import active_genes, single_mutation
+
+    spec = GenomeSpec(rows=1, cols=2, arity=1, outputs=1, n_inputs=1)
+    table = gene_table(spec)
+    g = Genome(
+        spec,
+        np.array([[0], [1]]),
+        np.array([[0.5], [0.5]]),
+        np.array([[True], [True]]),
+        np.zeros(2, np.int64),
+        np.array([0]),
+    )
+    mask = np.zeros(spec.length, np.bool_)
+    active_genes(g.connections, g.switches, g.outputs, table, 1, np.zeros(2, np.bool_), mask)
+    assert mask.tolist() == [False] * 8 + [True]
+    inactive, output = [3.5 / 9, 0.5], [8.5 / 9, 0.75]  # output: another of its 3 values, 2 (floor(0.75 * 2) = 1)
+
+    def run(u, pos):
+        c = g.copy()
+        at = single_mutation(
+            c.connections,
+            c.weights,
+            c.switches,
+            c.functions,
+            c.outputs,
+            table,
+            np.arange(spec.length),
+            mask,
+            np.array(u),
+            pos,
+            1,
+            0.0,
+        )
+        return at, int(c.outputs[0]), int(c.functions[0])
+
+    assert run(inactive * 4 + output, 0) == (10, 2, 0)  # the 5th gene tried ends it; function flipped 4 times
+    assert run([0.1] + inactive * 4 + output, 1) == (11, 2, 0)  # the same from u[1]
+    assert run(inactive * 4 + output[:1], 0) == (-1, 0, 0)  # one uniform left after 4 tries: ran out
+    assert run(inactive * 3 + output, 2) == (8, 2, 0)  # from u[2]: 2 tries, then the output's pair, the last two
+
+
+@pytest.mark.parametrize("path", ["genes", "single"])
+def test_an_output_gene_is_resampled_uniformly_among_the_other_nodes_and_inputs(path):
+    # 2 x 2 nodes, 4 inputs, 2 outputs: an output gene points at any of the 8 ids; on the grid u = (j + 1/2) / 7 a
+    # uniform choice among the 7 others takes each once.
+    spec = GenomeSpec(rows=2, cols=2, arity=2, outputs=2, n_inputs=4)
+    parent = Genome.random(spec, np.random.default_rng(3))
+    gene = spec.length - 1  # output 1
+    for current in (0, 3, 4, 7):
+        parent.outputs[1] = current
+        got = []
+        for j in range(7):
+            child = parent.copy()
+            change_one(child, gene, (j + 0.5) / 7, path)
+            got.append(int(child.outputs[1]))
+            assert child.outputs[0] == parent.outputs[0]
+        assert sorted(got) == [v for v in range(8) if v != current], current
+
+
+def test_the_normal_quantile_inverts_phi_in_the_tail_band_of_as241():
+    # Wichura's AS241 uses its second polynomial for r = sqrt(-log(min(p, 1 - p))) <= 5, the third beyond; the band
+    # 4 < r <= 5 (p from 1.4e-11 to 1.1e-7) is held here to Phi(x) = erfc(-x / sqrt 2) / 2 from the standard library,
+    # not AS241. Tolerance: erfc's relative error at z = |x| / sqrt 2 (3 to 3.4) grows as 2 z^2 times the argument's
+    # rounding, about 1e-14; measured at most 2.8e-14 over 2001 points of the band. A quantile off by 1e-13 relative
+    # moves Phi by |x|^2 1e-13, about 3e-12.
+    from cgpann.mutation import normal_quantile
+
+    for p in (1e-7, 5e-8, 1e-8, 1e-9):
+        assert 4.0 < math.sqrt(-math.log(p)) <= 5.0
+        assert 0.5 * math.erfc(-normal_quantile(p) / math.sqrt(2)) == pytest.approx(p, rel=1e-13, abs=0)
+        q = 1.0 - p
+        assert 0.5 * math.erfc(normal_quantile(q) / math.sqrt(2)) == pytest.approx(1.0 - q, rel=1e-13, abs=0)
