@@ -628,3 +628,14 @@ def nonmarkov_cells(s: Settings) -> list[Cell]:
                 on_mujoco = dataclasses.replace(cfg, backend="mujoco", model=s.model)
                 mujoco.append(Cell(f"NV-{tname}-{suffix}-mujoco", NONMARKOV_GROUP, on_mujoco, f"{label}; MuJoCo RK4"))
     return cells + mujoco
+
+
+# How every report names a context (the sweep, the ablation and its section).
+CONTEXT_TEXT = {
+    "paper-zero": "paper task, zero start (Table II)",
+    "paper-random": "paper task, random start drawn once per run (Table III)",
+    "canonical": "canonical task (NEAT 1.2), canonical start (Table IV)",
+    "paper-t4": "paper task, canonical start (Table IV's paper column)",
+    "canonical-nv": "canonical task without velocities, steps fitness, canonical start",
+    "gruau": "canonical task without velocities, Gruau's damping fitness (success: 100,000 decisions, 200 of 625)",
+}

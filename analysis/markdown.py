@@ -7,6 +7,7 @@ and figures with these, so a number reads the same in every report.
 
 from __future__ import annotations
 
+import math
 import re
 
 import numpy as np
@@ -122,3 +123,20 @@ def eval_cells(st: dict, planned: int) -> list[str]:
 def blank_after_tables(text: str) -> str:
     """The Markdown with a blank line wherever a table's last row runs straight into other text."""
     return re.sub(r"^(\|.*\|)\n(?=[^|\n])", r"\1\n\n", text, flags=re.M)
+
+
+def dash_num(v: float | None, digits: int = 0) -> str:
+    """A number with thousands separators, or a dash (None, NaN): the sweep's tables."""
+    if v is None or (isinstance(v, float) and math.isnan(v)):
+        return "-"
+    return f"{v:,.{digits}f}"
+
+
+def stats_cells(st: dict) -> str:
+    """successes | mean [CI] | median | mean of successful | generalization, as table cells."""
+    ci = st.get("ci95")
+    ci_t = f" [{dash_num(ci[0])}, {dash_num(ci[1])}]" if ci else ""
+    return (
+        f"{st['successes']}/{st['runs']} | {dash_num(st['mean'])}{ci_t} | {dash_num(st['median'])} | "
+        f"{dash_num(st.get('mean_successful'))} | {dash_num(st.get('generalization_mean'))}"
+    )

@@ -26,7 +26,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from analysis.cells import ABLATION_CONTEXTS, OPERATOR_COMBOS, SENSITIVITY, Cell
+from analysis.cells import ABLATION_CONTEXTS, CONTEXT_TEXT, OPERATOR_COMBOS, SENSITIVITY
+from analysis.markdown import stats_cells
+from cgpann.stats import fisher_exact, permutation_test_means
 
 if TYPE_CHECKING:  # matplotlib is imported only when a figure is drawn
     from matplotlib.figure import Figure
@@ -289,8 +291,6 @@ def closest_text(c: dict) -> str:
 
 def answer(rows_by_set: dict[str, dict[str, list[dict]]], checks: list[dict]) -> str:
     """The one-paragraph answer, generated from the rows (each claim one the table above shows)."""
-    from analysis.sweep import tests_vs_tuned
-
     by_ctx = {c["context"]: c for c in checks}
     parts = []
     for ctx in ABLATION_CONTEXTS:
@@ -341,8 +341,6 @@ def needs_section(
     rows_by_set: dict[str, dict[str, list[dict]]], figures: dict[str, tuple[str, list[str]]] | None
 ) -> list[str]:
     """The section's Markdown lines; ``figures``: per operator, (file name, missing cells) drawn; None: not drawn."""
-    from analysis.sweep import CONTEXT_TEXT, ablation_table
-
     checks = targets_check(rows_by_set)
     held = any(complete(rs) for rs in rows_by_set.get("heldout", {}).values())
     L = ["## What CGPANN needs", ""]
@@ -412,13 +410,73 @@ def needs_section(
     return [*L, ""]
 
 
-def needs_report(out: Path, cells: list[Cell], figures: bool = True) -> list[Path]:
-    """Write report.md / report.json (the section) and the sensitivity figures from the folder's run files."""
+ABLATION_FORMAT = "cgpann-ablation/1"
+
+
+def p_text(p: float | None) -> str:
+    """A p-value as a table cell."""
+    return "-" if p is None else f"{p:.2g}"
+
+
+def tests_vs_tuned(ctx: str, rs: list[dict]) -> dict[str, tuple[float | None, float | None]]:
+    """Per cell id, (Fisher p of the successes, permutation p of the mean) against the context's complete tuned row."""
+    ref = next((r for r in rs if r["cell"].id == f"AB-{ctx}-tuned" and r["stats"]), None)
+    out: dict[str, tuple[float | None, float | None]] = {}
+    for r in rs:
+        st = r["stats"]
+        if ref is None or r is ref or st is None:
+            out[r["cell"].id] = (None, None)
+        else:
+            fisher = fisher_exact(st["successes"], st["runs"], ref["stats"]["successes"], ref["stats"]["runs"])
+            out[r["cell"].id] = (fisher, permutation_test_means(r["evals"], ref["evals"]))
+    return out
+
+
+ABLATION_TABLE_HEADER = [
+    "| cell | setting | successes | mean [95% CI] | median | mean of successful | generalization (of 625) "
+    "| Fisher p | permutation p |",
+    "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+]
+
+
+def ablation_table(ctx: str, rs: list[dict]) -> tuple[list[str], list[dict]]:
+    """A context's ablation table (Markdown lines: every row tested against tuned) and its rows as JSON."""
+    L, doc_rows = list(ABLATION_TABLE_HEADER), []
+    tests = tests_vs_tuned(ctx, rs)
+    for r in rs:
+        cell, st = r["cell"], r["stats"]
+        fisher, perm = tests[cell.id]
+        if st is None:
+            L.append(f"| {cell.id} | {cell.label} | {r['done']}/{len(r['seeds'])} runs done | | | | | | |")
+        else:
+            L.append(f"| {cell.id} | {cell.label} | {stats_cells(st)} | {p_text(fisher)} | {p_text(perm)} |")
+        doc_rows.append(
+            {
+                "cell": cell.id,
+                "context": ctx,
+                "label": cell.label,
+                "config": cell.config.as_dict(),
+                "seeds": list(r["seeds"]),
+                "runs_done": r["done"],
+                "stats": st,
+                "fisher_p_vs_tuned": fisher,
+                "permutation_p_vs_tuned": perm,
+            }
+        )
+    return L, doc_rows
+
+
+def needs_report(out: Path, rows_by_set: dict[str, dict[str, list[dict]]], figures: bool = True) -> list[Path]:
+    """Write report.md / report.json (the section) and the sensitivity figures into out.
+
+    ``rows_by_set``: per seed set ("tuning", "heldout"), per context, the rows analysis.sweep's
+    ``ablation_rows`` reads from the folder's run files (this module reads no run file itself).
+    """
     import time
 
-    from analysis.sweep import ABLATION_FORMAT, ABLATION_SEEDS, CellGroup, ablation_rows, versions, write_json
+    from cgpann.jsonio import write_json
+    from cgpann.provenance import versions
 
-    rows_by_set = {s: ablation_rows(out, [CellGroup(c, ABLATION_SEEDS[s]) for c in cells]) for s in SEED_SETS}
     written, drawn = [], {}
     for op in SENSITIVITY:
         series = sensitivity_series(rows_by_set, op)

@@ -89,12 +89,15 @@ import numpy as np
 
 from analysis.cells import (
     ABLATION_CONTEXTS,
+    CONTEXT_TEXT,
     NONMARKOV_RECURRENCE,
     OPERATOR_COMBOS,
     Cell,
     ablation_cells,
     sensitivity_cells,
 )
+from analysis.markdown import dash_num, stats_cells
+from analysis.report_ablation import ABLATION_FORMAT, SEED_SETS, ablation_table, needs_report
 from analysis.study import (
     ConfigMismatch,
     CorruptRun,
@@ -313,14 +316,6 @@ NV_QUICK = NonMarkovGrid(
     feedbacks=(False, True),
 )
 
-CONTEXT_TEXT = {
-    "paper-zero": "paper task, zero start (Table II)",
-    "paper-random": "paper task, random start drawn once per run (Table III)",
-    "canonical": "canonical task (NEAT 1.2), canonical start (Table IV)",
-    "paper-t4": "paper task, canonical start (Table IV's paper column)",
-    "canonical-nv": "canonical task without velocities, steps fitness, canonical start",
-    "gruau": "canonical task without velocities, Gruau's damping fitness (success: 100,000 decisions, 200 of 625)",
-}
 TUNED_CONTEXTS = ("paper-zero", "paper-random", "canonical")
 HELDOUT_CONTEXTS = ("paper-zero", "paper-random", "paper-t4", "canonical")
 TUNED_FROM = {"paper-t4": "paper-zero"}  # held out with another context's tuned setting
@@ -690,13 +685,6 @@ def resolve(out: Path, grid: Grid, upto: str = "rates", plan: Plan = MARKOV) -> 
 # ---------------------------------------------------------------------------------------
 
 
-def fmt(v: float | None, digits: int = 0) -> str:
-    """A number with thousands separators, or a dash."""
-    if v is None or (isinstance(v, float) and math.isnan(v)):
-        return "-"
-    return f"{v:,.{digits}f}"
-
-
 def stage_stats(sw: Sweep, stage: str, ctx: str) -> list[tuple[Group, dict]]:
     """(group, stats) of a stage's complete groups on a context, best first."""
     rows = [
@@ -843,16 +831,6 @@ def table4_rows(sw: Sweep, heldout: list[dict]) -> list[dict]:
     return out
 
 
-def stats_cells(st: dict) -> str:
-    """successes | mean [CI] | median | mean of successful | generalization, as table cells."""
-    ci = st.get("ci95")
-    ci_t = f" [{fmt(ci[0])}, {fmt(ci[1])}]" if ci else ""
-    return (
-        f"{st['successes']}/{st['runs']} | {fmt(st['mean'])}{ci_t} | {fmt(st['median'])} | "
-        f"{fmt(st.get('mean_successful'))} | {fmt(st.get('generalization_mean'))}"
-    )
-
-
 def markov_head(sw: Sweep, heldout: list[dict], t4: list[dict]) -> list[str]:
     """The markov report's title, method, held-out comparison and Table IV."""
     g = sw.grid
@@ -992,7 +970,7 @@ def write_report(out: Path, sw: Sweep, figures: bool = True) -> list[Path]:
             ]
             for r in g.rates:
                 cells = [
-                    f"{by[(m, r)]['successes']}/{by[(m, r)]['runs']}, {fmt(by[(m, r)]['mean'])}"
+                    f"{by[(m, r)]['successes']}/{by[(m, r)]['runs']}, {dash_num(by[(m, r)]['mean'])}"
                     if (m, r) in by
                     else "-"
                     for m in g.modes
@@ -1009,7 +987,7 @@ def write_report(out: Path, sw: Sweep, figures: bool = True) -> list[Path]:
                 "| --- | --- | --- | --- | --- |",
             ]
             L += [
-                f"| {r['option']} | {r['value']} | {fmt(r['best_mean'])} | {r['best_successes']}/{r['runs']} | "
+                f"| {r['option']} | {r['value']} | {dash_num(r['best_mean'])} | {r['best_successes']}/{r['runs']} | "
                 f"{r['x_best']:.2f} |"
                 for r in sens
             ]
@@ -1028,8 +1006,8 @@ def write_report(out: Path, sw: Sweep, figures: bool = True) -> list[Path]:
                 "| --- | --- | --- | --- | --- | --- | --- |",
             ]
             L += [
-                f"| {gr.setting.text()} | {st['successes']}/{st['runs']} | {fmt(st['mean'])} | {fmt(st['median'])} | "
-                f"{fmt(st['best_fitness_median'], 3 if damping else 0)} | {st['progress']:.{3 if damping else 2}f} | "
+                f"| {gr.setting.text()} | {st['successes']}/{st['runs']} | {dash_num(st['mean'])} | {dash_num(st['median'])} | "
+                f"{dash_num(st['best_fitness_median'], 3 if damping else 0)} | {st['progress']:.{3 if damping else 2}f} | "
                 f"{st['mean'] / best:.2f} |"
                 for gr, st in rows
             ]
@@ -1215,7 +1193,6 @@ def plot_figures(out: Path, sw: Sweep) -> list[Path]:
 # The operator ablation (issue 26): the cells of analysis/cells.py on tuning or held-out seeds
 # ---------------------------------------------------------------------------------------
 
-ABLATION_FORMAT = "cgpann-ablation/1"
 ABLATION_SEEDS = {"tuning": tuple(range(50)), "heldout": tuple(range(1000, 1050))}
 
 
@@ -1277,11 +1254,6 @@ def ablation_groups(cells: list[Cell], seeds: tuple[int, ...], generalize: bool)
     return [CellGroup(c, seeds, generalize) for c in cells]
 
 
-def p_text(p: float | None) -> str:
-    """A p-value as a table cell."""
-    return "-" if p is None else f"{p:.2g}"
-
-
 def ablation_rows(out: Path, groups: list[CellGroup]) -> dict[str, list[dict]]:
     """Per context, a row per group: its cell, seeds, finished runs, statistics (None unless every seed is done)."""
     rows: dict[str, list[dict]] = {}
@@ -1294,54 +1266,6 @@ def ablation_rows(out: Path, groups: list[CellGroup]) -> dict[str, list[dict]]:
             {"cell": g.cell, "context": g.context, "seeds": g.seeds, "stats": st, "evals": ev, "done": len(done)}
         )
     return rows
-
-
-def tests_vs_tuned(ctx: str, rs: list[dict]) -> dict[str, tuple[float | None, float | None]]:
-    """Per cell id, (Fisher p of the successes, permutation p of the mean) against the context's complete tuned row."""
-    ref = next((r for r in rs if r["cell"].id == f"AB-{ctx}-tuned" and r["stats"]), None)
-    out: dict[str, tuple[float | None, float | None]] = {}
-    for r in rs:
-        st = r["stats"]
-        if ref is None or r is ref or st is None:
-            out[r["cell"].id] = (None, None)
-        else:
-            fisher = fisher_exact(st["successes"], st["runs"], ref["stats"]["successes"], ref["stats"]["runs"])
-            out[r["cell"].id] = (fisher, permutation_test_means(r["evals"], ref["evals"]))
-    return out
-
-
-ABLATION_TABLE_HEADER = [
-    "| cell | setting | successes | mean [95% CI] | median | mean of successful | generalization (of 625) "
-    "| Fisher p | permutation p |",
-    "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
-]
-
-
-def ablation_table(ctx: str, rs: list[dict]) -> tuple[list[str], list[dict]]:
-    """A context's ablation table (Markdown lines: every row tested against tuned) and its rows as JSON."""
-    L, doc_rows = list(ABLATION_TABLE_HEADER), []
-    tests = tests_vs_tuned(ctx, rs)
-    for r in rs:
-        cell, st = r["cell"], r["stats"]
-        fisher, perm = tests[cell.id]
-        if st is None:
-            L.append(f"| {cell.id} | {cell.label} | {r['done']}/{len(r['seeds'])} runs done | | | | | | |")
-        else:
-            L.append(f"| {cell.id} | {cell.label} | {stats_cells(st)} | {p_text(fisher)} | {p_text(perm)} |")
-        doc_rows.append(
-            {
-                "cell": cell.id,
-                "context": ctx,
-                "label": cell.label,
-                "config": cell.config.as_dict(),
-                "seeds": list(r["seeds"]),
-                "runs_done": r["done"],
-                "stats": st,
-                "fisher_p_vs_tuned": fisher,
-                "permutation_p_vs_tuned": perm,
-            }
-        )
-    return L, doc_rows
 
 
 def ablation_report(out: Path, groups: list[CellGroup], seed_set: str) -> list[Path]:
@@ -1434,9 +1358,8 @@ def ablation_main(args: argparse.Namespace, ap: argparse.ArgumentParser) -> int:
             print(f"ablation: {len(groups)} cells x {len(seeds)} seeds ({args.seeds})", file=sys.stderr, flush=True)
             written += run_groups(out, groups, FULL, args.workers)
         written += [str(p) for p in ablation_report(out, groups, args.seeds)]
-        from analysis.report_ablation import needs_report  # here: report_ablation reads run files through this module
-
-        written += [str(p) for p in needs_report(out, every, figures=not args.no_figures)]
+        rows_by_set = {s: ablation_rows(out, [CellGroup(c, ABLATION_SEEDS[s]) for c in every]) for s in SEED_SETS}
+        written += [str(p) for p in needs_report(out, rows_by_set, figures=not args.no_figures)]
     except SweepError as err:
         print(f"{ap.prog}: error: {err}", file=sys.stderr)
         return 1
