@@ -40,6 +40,7 @@ from cgpann.methods import MethodConfig
 from cgpann.params import TASK
 from cgpann.physics import backend_for
 from cgpann.provenance import versions
+from cgpann.reporters import fitness_text
 
 RUN_FORMAT = "cgpann-study-run/1"
 ERROR_FORMAT = "cgpann-study-error/1"  # a run that raised: seed-<S>.error.json, listed in the report, retried
@@ -926,7 +927,7 @@ def _run_study(
         r = docs["run"]["result"]
         elapsed = time.perf_counter() - t0
         eta = elapsed / session["done"] * (len(tasks) - session["done"] - session["errors"])
-        status = "success" if r["success"] else f"FAILED at budget (best {r['best_fitness']})"
+        status = "success" if r["success"] else f"FAILED at budget (best {fitness_text(r['best_fitness'])})"
         gen = docs["run"]["generalization"]
         gtxt = f", {gen['successes']}/625 general" if gen else ""
         print(

@@ -265,7 +265,10 @@ def network_force(state, buf, net, ctrl):
 
 @numba.njit(cache=True, inline="always")
 def failed(state, ctrl):
-    """True when the cart left the track, a pole fell past the task's angle limit, or the state is not finite."""
+    """True when the cart left the track or a pole fell past the angle limit (a NaN x or angle fails too).
+
+    Velocities are not looked at, except with no angle limit: then a non-finite angle or cart velocity fails.
+    """
     x_limit, angle_limit = ctrl.track_limit, ctrl.angle_limit
     ok = abs(state[0]) <= x_limit and abs(state[2]) <= angle_limit and abs(state[4]) <= angle_limit
     if angle_limit == np.inf:  # no angle failure: still fail on a non-finite state
