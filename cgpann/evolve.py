@@ -149,9 +149,8 @@ def build_parser() -> argparse.ArgumentParser:
     opt(
         "--output-feedback",
         "output feedback (Khan, Khan and Miller's RCGPANN): the output genes' values at the previous decision "
-        "are extra genome inputs (0 at an episode start)",
-        action="store_const",
-        const=True,
+        "are extra genome inputs (0 at an episode start); --no-output-feedback turns off a preset's",
+        action=argparse.BooleanOptionalAction,
     )
     opt(
         "--tune-weights",
@@ -173,9 +172,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--recurrent",
         "recurrent networks: neat-python's recurrent genomes (feed_forward = False; every node reads the others' "
         "previous values); cma-es, cosyne: the fully recurrent network of H + 1 tanh neurons (--hidden H, default 3 "
-        "with --recurrent)",
-        action="store_const",
-        const=True,
+        "with --recurrent); --no-recurrent: feedforward, the default",
+        action=argparse.BooleanOptionalAction,
     )
     opt("--sigma0", "CMA-ES initial step size", type=positive_float)
     opt("--popsize", "CMA-ES population size (default: pycma's 4 + floor(3 ln n))", type=positive_int)

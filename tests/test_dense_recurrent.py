@@ -122,6 +122,12 @@ def test_options_defaults_and_records():
             cls(task=NV, recurrent="yes")
         with pytest.raises(ValueError, match=f"{name} hidden must be an integer >= 0"):
             cls(task=NV, recurrent=True, hidden=-1)
+    # the command line: --recurrent and its off form; neither leaves the method's default
+    for flags, want in ((["--recurrent"], True), (["--no-recurrent"], False), ([], None)):
+        args = evolve.build_parser().parse_args(["--method", "cosyne", *flags])
+        assert getattr(args, "recurrent", None) is want
+    c = make_config("cosyne", task=NV, recurrent=False)
+    assert c.recurrent is False and c.hidden == CoSyNEConfig().hidden
     opt = CoSyNE(4, 3, np.random.default_rng(0), pop_size=8, recurrent=True)
     cands = opt.ask()
     assert opt.P.shape == (8, 32) and all(c.network().recurrent for c in cands)

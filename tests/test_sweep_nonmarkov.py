@@ -176,6 +176,10 @@ def test_a_tuned_entry_with_memory_is_applied_and_explicit_options_win(tmp_path,
     assert evolve_main([*args, "--out", str(out)]) == 0
     cfg = json.loads((out / "summary.json").read_text())["config"]
     assert (cfg["rows"], cfg["recurrence"], cfg["output_feedback"], cfg["functions"]) == (3, 0.1, True, ["tanh"])
+    # the preset's output feedback turned off from the command line
+    assert evolve_main([*args, "--no-output-feedback", "--out", str(tmp_path / "off")]) == 0
+    cfg = json.loads((tmp_path / "off" / "summary.json").read_text())["config"]
+    assert (cfg["rows"], cfg["recurrence"], cfg.get("output_feedback", False)) == (3, 0.1, False)  # off: not recorded
 
 
 TINY = dataclasses.replace(
