@@ -263,8 +263,10 @@ def test_a_second_evolve_on_the_same_out_is_refused(tmp_path, capsys):
             sys.executable,
             "-m",
             "cgpann.evolve",
+            "--task",  # the paper settings solve no canonical run (results/ablation: 0/50 at this budget), so
+            "canonical",  # every run takes its whole budget and the first evolve holds its lock for minutes
             "--runs",
-            "2",
+            "50",
             "--workers",
             "1",
             "--max-evals",
@@ -283,6 +285,7 @@ def test_a_second_evolve_on_the_same_out_is_refused(tmp_path, capsys):
         while time.time() < deadline and not (out / "evolve.lock").exists():
             time.sleep(0.1)
         assert (out / "evolve.lock").exists()
+        assert first.poll() is None, "the first evolve ended before the second could meet its lock"
         assert evolve.main([*EVOLVE, "--runs", "1", "--seed", "9", "--out", str(out)]) == 2
         err = capsys.readouterr().err
         assert f"pid {first.pid}" in err and "would mix" in err
