@@ -9,10 +9,10 @@ drawn once per run, and from the canonical start (the zero start's setting: only
 start differs), and for the canonical task; other tasks have none.
 
 The tasks without velocities (``canonical-nv``, ``gruau``) are served by contexts of the
-same names, tuned by their own sweep (``NONMARKOV_SWEEP``, into results/sweep-nonmarkov).
-Their TUNED entries are added only once that sweep's held-out stage has run; until then
-``--preset tuned`` on them says so and names the command. Their entries may hold the memory
-options ``recurrence`` and ``output_feedback`` beside the others.
+same names, tuned by their own sweep (``NONMARKOV_SWEEP``, into results/sweep-nonmarkov;
+tests/test_sweep_nonmarkov.py checks their entries against its report). Their entries hold the
+memory options ``recurrence`` and ``output_feedback`` beside the others. A context of that
+sweep without a TUNED entry (none today) makes ``--preset tuned`` say so and name the command.
 """
 
 from __future__ import annotations
@@ -64,6 +64,31 @@ TUNED: dict[str, dict] = {
         "functions": ["tanh"],
         "mutation_mode": "probability",
         "mutation_rate": 0.1,
+    },
+    # Without velocities (results/sweep-nonmarkov/report.json, "tuned"; held out on seeds 1000-1049, budget
+    # 100,000: canonical-nv 9/50, mean 91,475, against the study's feedforward setting's 0/50 (Fisher p 0.0026)
+    # and its recurrent p 0.3 setting's 8/50 (p 1); gruau 2/50 against 0/50 (p 0.49) and 1/50 (p 1)).
+    "canonical-nv": {
+        "rows": 1,
+        "cols": 100,
+        "levels_back": 25,
+        "arity": 6,
+        "outputs": 1,
+        "functions": ["tanh"],
+        "mutation_mode": "probability",
+        "mutation_rate": 0.1,
+        "output_feedback": True,
+    },
+    "gruau": {
+        "rows": 5,
+        "cols": 5,
+        "levels_back": None,
+        "arity": 6,
+        "outputs": 1,
+        "functions": ["tanh"],
+        "mutation_mode": "probability",
+        "mutation_rate": 0.1,
+        "recurrence": 0.5,
     },
 }
 

@@ -142,9 +142,9 @@ def test_steps_progress_stays_orders_of_magnitude(tmp_path):
     assert best_screened(tmp_path, "canonical-nv", runs).recurrence == 0.0
 
 
-def test_no_tuned_setting_yet_for_the_tasks_without_velocities_says_how_to_make_one(tmp_path, capsys):
+def test_no_tuned_setting_yet_for_the_tasks_without_velocities_says_how_to_make_one(tmp_path, capsys, monkeypatch):
     for name in ("canonical-nv", "gruau"):
-        assert name not in presets.TUNED  # added only once the held-out stage has run
+        monkeypatch.delitem(presets.TUNED, name, raising=False)  # as before the sweep's held-out stage had run
         with pytest.raises(presets.PresetError, match="no tuned CGPANN setting exists yet") as err:
             presets.preset_options("tuned", make_task(name))
         assert presets.NONMARKOV_SWEEP in str(err.value) and f"--task {name}" in str(err.value)
