@@ -385,14 +385,24 @@ def check_folder(out: Path, readings: bool, nonmarkov: bool = False) -> None:
 # ---------------------------------------------------------------------------------------
 
 ABLATION_GROUP = "ablation"
-# The contexts of the ablation (analysis.sweep's names): the canonical task and the paper task from the zero
-# and the canonical start; each uses its issue-13 tuned setting (cgpann/presets.py; paper-t4 the paper-zero one).
+# The contexts of the ablation: the canonical task and the paper task from the zero and the canonical start, each
+# on its issue-13 tuned setting (cgpann/presets.py; paper-t4 the paper-zero one), and the two tasks without
+# velocities on theirs (issue 22's sweep). The first three are analysis.sweep's context names; the last two are
+# "nv" and "gruau" rather than "canonical-nv", so that a cell glob like 'AB-canonical-*' still means one context.
 ABLATION_CONTEXTS = {
     "canonical": ("canonical", "canonical"),
     "paper-zero": ("paper", "zero"),
     "paper-t4": ("paper", "canonical"),
+    "nv": ("canonical-nv", "canonical"),
+    "gruau": ("gruau", "canonical"),
 }
-ABLATION_TUNED_FROM = {"canonical": "canonical", "paper-zero": "paper-zero", "paper-t4": "paper-zero"}
+ABLATION_TUNED_FROM = {
+    "canonical": "canonical",
+    "paper-zero": "paper-zero",
+    "paper-t4": "paper-zero",
+    "nv": "canonical-nv",
+    "gruau": "gruau",
+}
 # Named operator combinations: the CGPANNConfig fields each sets on top of the tuned setting (the pilot's values,
 # results/ablation-pilot). "tuned" (no operator) is the reference row the others are tested against.
 OPERATOR_COMBOS: dict[str, dict] = {
@@ -422,6 +432,16 @@ OPERATOR_COMBOS: dict[str, dict] = {
 }
 # The fields an operator combination may set (mutation_mode only to "single": the other modes are the setting's).
 OPERATOR_FIELDS = ("mutation_mode", *OPERATOR_OPTIONS)
+# Why a context's task cannot run a combination (the report names the combinations left out): the Lamarckian
+# hybrid (cgpann.tuning) tunes on decisions survived, so it has no form for Gruau's damping fitness.
+NO_DAMPING_FORM = "the CMA-ES weight tuning counts decisions survived; it has no form for the damping fitness"
+
+
+def combo_excluded(task: Task, ops: dict) -> str | None:
+    """Why the combination cannot run on the task (then the ablation has no cell of it there), or None."""
+    if task.fitness == "damping" and ops.get("tune_weights", "none") != "none":
+        return NO_DAMPING_FORM
+    return None
 
 
 def operator_text(ops: dict) -> str:
@@ -482,6 +502,8 @@ def ablation_cells(budget: int = 100_000, goal: int = TASK.goal, combos: dict[st
             )
         )
         for name, ops in combos.items():
+            if combo_excluded(task, ops):
+                continue  # the report lists it (excluded_combos)
             try:
                 cfg = operator_config(tuned, ops)
             except ValueError as err:
@@ -489,6 +511,14 @@ def ablation_cells(budget: int = 100_000, goal: int = TASK.goal, combos: dict[st
             label = "tuned" if not ops else f"tuned + {operator_text(ops)}"
             cells.append(Cell(f"AB-{ctx}-{name}", ABLATION_GROUP, cfg, label))
     return cells
+
+
+def excluded_combos(ctx: str, combos: dict[str, dict] | None = None) -> dict[str, str]:
+    """The context's combinations the ablation leaves out, name -> why (combo_excluded)."""
+    tname, init = ABLATION_CONTEXTS[ctx]
+    task = make_task(tname, init=init)
+    combos = OPERATOR_COMBOS if combos is None else combos
+    return {n: why for n, ops in combos.items() if (why := combo_excluded(task, ops))}
 
 
 # Per-operator sensitivity (issue 26): each operator's main parameter at three values around the ablation's, on the
@@ -639,3 +669,4 @@ CONTEXT_TEXT = {
     "canonical-nv": "canonical task without velocities, steps fitness, canonical start",
     "gruau": "canonical task without velocities, Gruau's damping fitness (success: 100,000 decisions, 200 of 625)",
 }
+CONTEXT_TEXT["nv"] = CONTEXT_TEXT["canonical-nv"]  # the ablation's name of that context

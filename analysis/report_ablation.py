@@ -26,7 +26,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from analysis.cells import ABLATION_CONTEXTS, CONTEXT_TEXT, OPERATOR_COMBOS, SENSITIVITY
+from analysis.cells import ABLATION_CONTEXTS, CONTEXT_TEXT, OPERATOR_COMBOS, SENSITIVITY, excluded_combos
 from analysis.markdown import stats_cells
 from cgpann.stats import fisher_exact, permutation_test_means
 
@@ -358,6 +358,10 @@ def needs_section(
     for ctx in ABLATION_CONTEXTS:
         seed_set = figures_set(rows_by_set, ctx)
         L += [f"### {CONTEXT_TEXT[ctx]}", ""]
+        if left := excluded_combos(ctx):
+            for why in dict.fromkeys(left.values()):
+                names = ", ".join(n for n, w in left.items() if w == why)
+                L += [f"Not run on this task: {names} ({why}).", ""]
         if seed_set is None:
             L += [f"No complete cells yet (`python -m analysis.sweep --ablation --cells 'AB-{ctx}-*'`).", ""]
             continue

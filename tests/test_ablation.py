@@ -8,14 +8,16 @@ sigmoid+tanh, count mode, rate 0.1), not read from the code under test.
 
 from __future__ import annotations
 
+import dataclasses
+import fnmatch
 import json
 from pathlib import Path
 
 import pytest
 
 from analysis import sweep
-from analysis.cells import Settings, ablation_cells, define_cells
-from cgpann.methods.cgpann import CGPANNConfig
+from analysis.cells import NO_DAMPING_FORM, Settings, ablation_cells, define_cells, excluded_combos
+from cgpann.methods.cgpann import CGPANNConfig, run_cgpann, run_cgpann_reference
 from cgpann.task import make_task
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -62,9 +64,43 @@ def test_the_cells_of_every_context_exist():
         "cma300",
         "cma200-every25",
     ]
-    expected = {f"AB-{ctx}-{c}" for ctx in ("canonical", "paper-zero", "paper-t4") for c in combos}
+    expected = {f"AB-{ctx}-{c}" for ctx in ("canonical", "paper-zero", "paper-t4", "nv") for c in combos}
+    # Gruau's damping fitness: every combination but the CMA-ES hybrid, which tunes on decisions survived
+    expected |= {f"AB-gruau-{c}" for c in combos if not c.startswith("cma")}
     assert set(cells) == expected
     assert all(c.group == "ablation" and c.config.max_evals == 100_000 for c in cells.values())
+    # a context's cell glob selects that context only ("nv", not "canonical-nv", for the canonical task without
+    # velocities)
+    assert {cid for cid in cells if fnmatch.fnmatch(cid, "AB-canonical-*")} == {f"AB-canonical-{c}" for c in combos}
+
+
+def test_the_contexts_without_velocities_are_their_tuned_presets_plus_the_operators_by_hand():
+    cells = by_id()
+    nv = make_task("canonical-nv", init="canonical")
+    memory = {"rows": 1, "cols": 100, "levels_back": 25, "output_feedback": True}
+    hand = CGPANNConfig(task=nv, max_evals=100_000, **{**CANONICAL_TUNED, **memory, "weight_sigma": 0.3})
+    assert cells["AB-nv-sigma0.3"].config == hand
+    assert (nv.observe, nv.fitness) == ("positions", "steps")
+    gruau = make_task("gruau", init="canonical")
+    hand = CGPANNConfig(
+        task=gruau, max_evals=100_000, **{**CANONICAL_TUNED, "recurrence": 0.5, "mutation_mode": "single"}
+    )
+    assert cells["AB-gruau-single"].config == hand and gruau.fitness == "damping"
+    assert sweep.CellGroup(cells["AB-gruau-single"], (0,)).context == "gruau"
+    assert sweep.CellGroup(cells["AB-nv-tuned"], (0,)).context == "nv"
+    assert excluded_combos("gruau") == {n: NO_DAMPING_FORM for n in ("cma300", "cma200-every25")}
+    assert excluded_combos("nv") == {} and excluded_combos("canonical") == {}
+
+
+@pytest.mark.parametrize("ctx", ["nv", "gruau"])
+def test_every_operator_cell_without_velocities_runs_the_same_compiled_and_in_the_reference_es(ctx):
+    """The compiled loop and the plain-Python reference ES give the same run for every combination with memory."""
+    for cid, cell in by_id().items():
+        if cid.startswith(f"AB-{ctx}-") and not cid.endswith("-paper"):
+            cfg = dataclasses.replace(cell.config, max_evals=300)
+            a, b = run_cgpann(cfg, 3).as_dict(), run_cgpann_reference(cfg, 3).as_dict()
+            a.pop("wall_time"), b.pop("wall_time")
+            assert a == b, cid
 
 
 def test_sigma_lognormal_cell_is_the_tuned_config_plus_exactly_two_fields():

@@ -11,7 +11,7 @@ import pytest
 
 from analysis import report_ablation as ra
 from analysis import sweep
-from analysis.cells import ablation_cells, sensitivity_cells
+from analysis.cells import NO_DAMPING_FORM, ablation_cells, sensitivity_cells
 from cgpann.methods.cgpann import CGPANNConfig
 from cgpann.task import make_task
 
@@ -187,6 +187,8 @@ def test_the_report_file_from_an_empty_folder_and_the_sensitivity_cells_only_by_
     assert "SENS-" not in (out / "report-tuning.md").read_text()  # a plain --ablation lists no sensitivity cell
     text = (out / "report.md").read_text()
     assert "No held-out runs yet" in text and "(no context has complete tuning runs)" in text
+    gruau = text[text.index("### canonical task without velocities, Gruau's") :]
+    assert gruau.split("\n\n")[1] == f"Not run on this task: cma300, cma200-every25 ({NO_DAMPING_FORM})."
     assert not list(out.glob("fig-*.png"))
     assert sweep.main(["--ablation", "--report-only", "--cells", "AB-canonical-*", "--out", str(out)]) == 0
     assert "SENS-" not in (out / "report-tuning.md").read_text()
@@ -225,6 +227,7 @@ def test_no_sensitivity_cell_repeats_an_ablation_cell_and_each_context_has_ten()
     ab = [c for c in ablation_cells()]
     sens = sensitivity_cells()
     assert not {c.config for c in sens} & {c.config for c in ab}  # no duplicate runs
-    assert len({c.config for c in sens}) == len(sens) == 30
-    for ctx in ("canonical", "paper-zero", "paper-t4"):
+    assert len({c.config for c in sens}) == len(sens) == 48
+    for ctx in ("canonical", "paper-zero", "paper-t4", "nv"):
         assert len([c for c in sens if c.id.startswith(f"SENS-{ctx}-")]) == 10
+    assert len([c for c in sens if c.id.startswith("SENS-gruau-")]) == 8  # no CMA-ES tuning under damping
