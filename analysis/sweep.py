@@ -786,6 +786,43 @@ def sensitivity(sw: Sweep, ctx: str) -> list[dict]:
     return out
 
 
+def study_cell_rows(sw: Sweep, cells: dict, prefix: str, task: str, seeds: str) -> list[dict]:
+    """The complete cells of a committed study report whose id starts with ``prefix``, on the sweep's budget and goal.
+
+    Only analytic cells: the sweep's runs are analytic, so a MuJoCo cell is not on the same terms.
+    """
+    out = []
+    for cid, c in cells.items():
+        cfg = c.get("config", {})
+        same_terms = cfg.get("max_evals") == sw.grid.budget and cfg.get("task", {}).get("goal") == sw.grid.goal
+        analytic = cfg.get("backend", "analytic") == "analytic"
+        if cid.startswith(prefix) and c.get("stats", {}).get("runs") and same_terms and analytic:
+            s = c["stats"]
+            gen = (s.get("generalization") or {}).get("all", {}).get("mean")
+            out.append({"task": task, "method": c["label"], "seeds": seeds, "stats": {**s, "generalization_mean": gen}})
+    return out
+
+
+def nonmarkov_study_rows(sw: Sweep, heldout: list[dict]) -> list[dict]:
+    """Tuned CGPANN (held out) beside every method of the study without velocities (results/study-nonmarkov)."""
+    path = Path(__file__).resolve().parent.parent / "results" / "study-nonmarkov" / "report.json"
+    if not path.exists():
+        return []
+    cells = json.loads(path.read_text()).get("cells", {})
+    out = []
+    for r in heldout:
+        ctx, held = r["context"], "held-out " + "-".join(map(str, r["seeds"]))
+        out.append(
+            {"task": ctx, "method": f"CGPANN tuned ({r['tuned_text']})", "stats": r["tuned_stats"], "seeds": held}
+        )
+        for ref in r["references"]:
+            out.append(
+                {"task": ctx, "method": f"CGPANN {ref['name']} ({ref['text']})", "stats": ref["stats"], "seeds": held}
+            )
+        out += study_cell_rows(sw, cells, f"NV-{ctx}-", ctx, "0-49 (results/study-nonmarkov)")
+    return out
+
+
 def table4_rows(sw: Sweep, heldout: list[dict]) -> list[dict]:
     """Tuned CGPANN beside the Table IV methods (results/table4-analytic) on the same task and budget."""
     path = Path(__file__).resolve().parent.parent / "results" / "table4-analytic" / "report.json"
@@ -814,20 +851,7 @@ def table4_rows(sw: Sweep, heldout: list[dict]) -> list[dict]:
                 "seeds": "held-out " + "-".join(map(str, r["seeds"])),
             }
         )
-        for cid, c in cells.items():
-            cfg = c.get("config", {})
-            same_terms = cfg.get("max_evals") == sw.grid.budget and cfg.get("task", {}).get("goal") == sw.grid.goal
-            if cid.startswith(f"T4-{tname}-") and c.get("stats", {}).get("runs") and same_terms:
-                s = c["stats"]
-                gen = (s.get("generalization") or {}).get("all", {}).get("mean")
-                out.append(
-                    {
-                        "task": tname,
-                        "method": c["label"],
-                        "seeds": "0-49 (results/table4-analytic)",
-                        "stats": {**s, "generalization_mean": gen},
-                    }
-                )
+        out += study_cell_rows(sw, cells, f"T4-{tname}-", tname, "0-49 (results/table4-analytic)")
     return out
 
 
@@ -888,8 +912,8 @@ def markov_head(sw: Sweep, heldout: list[dict], t4: list[dict]) -> list[str]:
     return L
 
 
-def nonmarkov_head(sw: Sweep, heldout: list[dict]) -> list[str]:
-    """The report of the tasks without velocities: title, method, held-out comparison against the NV cells' rows."""
+def nonmarkov_head(sw: Sweep, heldout: list[dict], rows: list[dict]) -> list[str]:
+    """The report of the tasks without velocities: title, method, held-out comparison, the study's methods beside."""
     g = sw.grid
     refs = "; ".join(f"{name}: {st.text()}" for name, st in sw.plan.references)
     L = [
@@ -934,6 +958,18 @@ def nonmarkov_head(sw: Sweep, heldout: list[dict]) -> list[str]:
     if not heldout:
         L.append("| (held-out stage not complete) | | | | | | |")
     L.append("")
+    if rows:
+        L += [
+            "## Where a tuned CGPANN stands among the methods without velocities (same task, start, goal and budget)",
+            "",
+            "The other methods are the complete analytic cells of the study without velocities (seeds 0-49, "
+            "results/study-nonmarkov/report.md); CGPANN's tuned and reference rows are the held-out seeds.",
+            "",
+            "| task | method | seeds | successes | mean [95% CI] | median | mean of successful | generalization |",
+            "| --- | --- | --- | --- | --- | --- | --- | --- |",
+        ]
+        L += [f"| {r['task']} | {r['method']} | {r['seeds']} | {stats_cells(r['stats'])} |" for r in rows]
+        L.append("")
     return L
 
 
@@ -941,8 +977,10 @@ def write_report(out: Path, sw: Sweep, figures: bool = True) -> list[Path]:
     """report.md, report.json and the figures from the run files; returns the files written."""
     g = sw.grid
     heldout = heldout_comparison(out, sw)
-    t4 = table4_rows(sw, heldout)
-    L = nonmarkov_head(sw, heldout) if sw.plan.kind == "nonmarkov" else markov_head(sw, heldout, t4)
+    nonmarkov = sw.plan.kind == "nonmarkov"
+    t4 = [] if nonmarkov else table4_rows(sw, heldout)
+    beside = nonmarkov_study_rows(sw, heldout) if nonmarkov else []
+    L = nonmarkov_head(sw, heldout, beside) if nonmarkov else markov_head(sw, heldout, t4)
     for ctx in sw.plan.tuned:
         L += [f"## {CONTEXT_TEXT[ctx]}", ""]
         damping = context_task(ctx, g.goal).fitness == "damping"  # a score near 0.1-1, not decisions: 3 decimals
@@ -1029,6 +1067,7 @@ def write_report(out: Path, sw: Sweep, figures: bool = True) -> list[Path]:
         "tuned": {k: v.options() for k, v in sw.tuned.items()},
         "heldout": heldout,
         "table4": t4,
+        **({"nonmarkov_study": beside} if nonmarkov else {}),
         "groups": [
             {
                 "stage": gr.stage,

@@ -9,6 +9,7 @@ import dataclasses
 import json
 import math
 from pathlib import Path
+from types import SimpleNamespace
 
 import pytest
 
@@ -213,6 +214,35 @@ def test_a_quick_nonmarkov_sweep_runs_end_to_end_and_keeps_its_folder_kind(tmp_p
         assert r["tuned_stats"]["runs"] == 1 and "paper_stats" not in r
     text = (out / "report.md").read_text()
     assert "tuned vs feedforward" in text and "tuned vs recurrent" in text and "recurrence | 0.3 |" in text
+    # beside the study's methods: CGPANN's held-out rows; no study cell, whose budget (100,000) is not this one's
+    beside = [r for r in doc["nonmarkov_study"] if r["task"] == "gruau"]
+    assert [r["method"].split(" (")[0] for r in beside] == ["CGPANN tuned", "CGPANN feedforward", "CGPANN recurrent"]
+    assert "## Where a tuned CGPANN stands among the methods without velocities" in text
     with pytest.raises(SystemExit):  # the markov sweep refuses the folder: a folder keeps its kind
         sweep.main(["--quick", "--out", str(out), "--report-only", "--no-figures"])
     assert "a folder keeps its kind" in capsys.readouterr().err
+
+
+def test_beside_the_study_only_complete_analytic_cells_of_that_task_on_the_sweeps_terms():
+    sw = SimpleNamespace(grid=SimpleNamespace(budget=100_000, goal=100_000))
+    st = {"runs": 50, "successes": 3, "generalization": {"all": {"mean": 12.5}}}
+
+    def cell(label, evals=100_000, goal=100_000, backend="analytic", stats=st):
+        return {
+            "label": label,
+            "config": {"max_evals": evals, "task": {"goal": goal}, "backend": backend},
+            "stats": stats,
+        }
+
+    cells = {
+        "NV-gruau-cma-es": cell("kept"),
+        "NV-gruau-neat-150-mujoco": cell("MuJoCo: not the sweep's physics", backend="mujoco"),
+        "NV-gruau-cosyne": cell("another budget", evals=20_000),
+        "NV-gruau-neat-150": cell("another goal", goal=1_000),
+        "NV-gruau-neat-1000": cell("incomplete", stats={"runs": 0}),
+        "NV-canonical-nv-cma-es": cell("another task"),
+    }
+    rows = sweep.study_cell_rows(sw, cells, "NV-gruau-", "gruau", "0-49")
+    assert [(r["method"], r["task"], r["seeds"], r["stats"]["generalization_mean"]) for r in rows] == [
+        ("kept", "gruau", "0-49", 12.5)
+    ]
