@@ -19,6 +19,7 @@ import numpy as np
 from analysis.cells import NONMARKOV_GROUP, NONMARKOV_TASKS
 from analysis.markdown import method_row, num, table
 from analysis.paper import NONMARKOV_METHODS, published_for
+from cgpann.stats import fisher_exact, permutation_test_means
 
 TASK_TEXT = {
     "canonical-nv": "the canonical benchmark without velocities (NEAT 1.2's `pole2_test(gens, 0)`): inputs x/4.8, "
@@ -100,6 +101,31 @@ def nonmarkov_section(
     return md
 
 
+def backend_effect(cs: list, stats: dict, runs: dict, planned: int) -> list[str]:
+    """Each complete MuJoCo cell against its complete analytic twin on the same seeds: Fisher and permutation p."""
+    by_id = {c.id: c for c in cs}
+    md = []
+    for c in cs:
+        twin = by_id.get(c.id.removesuffix("-mujoco"))
+        if c.config.backend != "mujoco" or twin is None:
+            continue
+        a, m = stats.get(twin.id, {}), stats.get(c.id, {})
+        if a.get("runs") != planned or m.get("runs") != planned:
+            md.append(f"Backend effect ({c.id} against {twin.id}): not yet, both cells need all {planned} runs.\n")
+            continue
+        ev = {
+            k: [d["result"]["evaluations"] for d in sorted(runs[k], key=lambda d: d["seed"])] for k in (twin.id, c.id)
+        }
+        fisher = fisher_exact(m["successes"], m["runs"], a["successes"], a["runs"])
+        perm = permutation_test_means(ev[c.id], ev[twin.id])
+        md.append(
+            f"Backend effect ({c.label.split(';')[0]}, the same seeds): MuJoCo RK4 {m['successes']}/{m['runs']} solved, "
+            f"mean {num(m['mean'])} evaluations; analytic RK4 {a['successes']}/{a['runs']}, mean {num(a['mean'])}; "
+            f"successes Fisher p = {fisher:.2g}, means permutation p = {perm:.2g}.\n"
+        )
+    return md
+
+
 def _comparable(cell) -> bool:
     """True when the published figures of the cell's method stand beside it (NEAT: the published population 1,000)."""
     cfg = cell.config
@@ -140,6 +166,7 @@ def task_table(tname: str, cs: list, stats: dict, runs: dict, owners: dict, plan
     header += ["generalization (of 625)", "network size", "published (mean evals)"]
     md.append(table(header, rows))
     md.append("")
+    md += backend_effect(cs, stats, runs, planned)
     pub = published_for(tname)
     if pub:
         md.append("Published mean evaluations on this task (facts.md section 8):\n")

@@ -17,7 +17,7 @@ from analysis.cells import (
     study_kind,
 )
 from analysis.paper import PUBLISHED_NONMARKOV, published_for
-from analysis.report_nonmarkov import network_size, nonmarkov_section, success_tests_txt
+from analysis.report_nonmarkov import backend_effect, network_size, nonmarkov_section, success_tests_txt
 from cgpann.champion import NetworkChampion, load_champion
 from cgpann.methods.weights_es import FixedNetwork
 from cgpann.network import Network
@@ -154,3 +154,32 @@ def test_the_report_title_names_the_study_it_reports(tmp_path):
     assert "without velocities" in title(Settings(nonmarkov=True))
     assert "paper's experiments" not in title(Settings(nonmarkov=True))
     assert "paper's experiments" in title(Settings())
+
+
+def test_the_backend_effect_compares_the_mujoco_cell_with_its_analytic_twin_on_the_same_seeds():
+    cells = [c for c in nonmarkov_cells(Settings(nonmarkov=True)) if c.id.startswith("NV-canonical-nv-neat-150")]
+    assert sorted(c.config.backend for c in cells) == ["analytic", "mujoco"]
+    ana, muj = sorted(cells, key=lambda c: c.config.backend)
+
+    def docs(evals):  # a failed run counts at the budget
+        return [{"seed": s, "result": {"evaluations": e, "success": e < 100_000}} for s, e in enumerate(evals)]
+
+    # hand-worked: 4 runs each; MuJoCo 2/4 solved (mean 50,750), analytic 4/4 (mean 1,750). Fisher: with 6 successes
+    # in 8 runs, P(2 of MuJoCo's 4) = C(4,2) C(4,4) / C(8,6) = 6/28, as likely as P(4) = 6/28, the rest larger:
+    # p = 12/28 = 0.43. Permutation: a split of the 8 into 4 + 4 is as extreme (|difference| >= 49,000) only with
+    # both 100,000s on one side and two of the six others summing to >= 3,000 (12 of the 15 pairs): 2 x 12 = 24 of
+    # the C(8,4) = 70 splits, p = 0.343 (sampled with 20,000 permutations: sd 0.0034)
+    runs = {muj.id: docs([1_000, 2_000, 100_000, 100_000]), ana.id: docs([1_000, 1_500, 2_000, 2_500])}
+    stats = {
+        muj.id: {"runs": 4, "successes": 2, "mean": 50_750.0},
+        ana.id: {"runs": 4, "successes": 4, "mean": 1_750.0},
+    }
+    (line,) = backend_effect([ana, muj], stats, runs, 4)
+    assert "MuJoCo RK4 2/4 solved, mean 50,750 evaluations; analytic RK4 4/4, mean 1,750" in line
+    assert "successes Fisher p = 0.43," in line
+    p = float(line.split("permutation p = ")[1].rstrip(".\n"))
+    assert abs(p - 24 / 70) < 0.02
+    # incomplete: said, not computed
+    (line,) = backend_effect([ana, muj], {**stats, muj.id: {"runs": 3, "successes": 2, "mean": 1.0}}, runs, 4)
+    assert "not yet, both cells need all 4 runs" in line
+    assert backend_effect([ana], stats, runs, 4) == []  # no MuJoCo cell, no line
