@@ -167,7 +167,15 @@ class Tuner:
         if n < len(self._asked):  # cut by the budget or the run's end
             self.done = True
             return
-        self.es.tell(self._asked, [-float(f) for f in fitnesses])
+        try:
+            self.es.tell(self._asked, [-float(f) for f in fitnesses])
+        except ValueError as err:
+            if self.es.N != 1:
+                raise
+            # pycma (4.6.0) cannot rescale a one-weight search whose step size reaches its limit (CMA-ES/pycma#302,
+            # "not yet initialized (dimension needed)"): that tuning ends here, its evaluations counted, its best kept
+            self.done, self.stop = True, {"pycma_1d_error": str(err)}
+            return
         self.stop = dict(self.es.stop())
         self.done = self.remaining <= 0 or bool(self.stop)
 

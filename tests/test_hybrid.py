@@ -23,7 +23,7 @@ from cgpann.methods.cgpann import CGPANNConfig
 from cgpann.mutation import Mutation
 from cgpann.starts import ZERO
 from cgpann.task import make_task
-from cgpann.tuning import TunedES, Tuning, active_weights, parse_when, with_weights
+from cgpann.tuning import TunedES, Tuner, Tuning, active_weights, parse_when, with_weights
 
 SPEC = GenomeSpec(rows=1, cols=3, arity=2, outputs=1)
 # Gene order per node: conn0, conn1, w0, w1, sw0, sw1, function (7 genes); the weight genes are 2, 3, 9, 10, 16, 17.
@@ -168,6 +168,20 @@ def test_a_tie_keeps_the_parent():
     assert es.tune_improved == 0 and np.array_equal(es.parent.weights[0, 1:], hand().weights[0, 1:])
     out, _ = compiled_hand(script, Tuning(evals=3), max_evals=16)
     assert out.tuning["improved"] == 0 and out.history == [[5, 5]]
+
+
+def test_a_one_weight_tuning_that_pycma_cannot_rescale_ends_with_its_evaluations_counted():
+    """pycma 4.6.0 raises "not yet initialized (dimension needed)" in a 1-D search whose step size hits its limit
+    (CMA-ES/pycma#302): the run of issue 26's AB-paper-zero-cma300, seed 11, stopped on it. The tuning ends there."""
+    t = Tuner(np.array([0.5]), 0.5, 1, 300, -1.0)  # seed 1, sigma 0.5: a case that raised before the fix
+    told = 0
+    while not t.done:
+        xs = t.ask()
+        t.tell([-abs(x[0] - 0.95) for x in xs])
+        told += len(xs)
+    assert "pycma_1d_error" in t.stop and "dimension needed" in t.stop["pycma_1d_error"]
+    assert t.evaluations == told < 300 and t.remaining == 300 - told  # every evaluation counted, budget left unused
+    assert t.best_fitness > -1.0 and t.best_fitness == -abs(t.best_x[0] - 0.95)  # the best candidate kept
 
 
 def test_every_k_generations_by_hand():
