@@ -803,12 +803,17 @@ def study_cell_rows(sw: Sweep, cells: dict, prefix: str, task: str, seeds: str) 
     return out
 
 
+def committed_cells(folder: str) -> dict | None:
+    """The cells of a committed study report (results/<folder>/report.json), or None if there is none."""
+    path = Path(__file__).resolve().parent.parent / "results" / folder / "report.json"
+    return json.loads(path.read_text()).get("cells", {}) if path.exists() else None
+
+
 def nonmarkov_study_rows(sw: Sweep, heldout: list[dict]) -> list[dict]:
     """Tuned CGPANN (held out) beside every method of the study without velocities (results/study-nonmarkov)."""
-    path = Path(__file__).resolve().parent.parent / "results" / "study-nonmarkov" / "report.json"
-    if not path.exists():
+    cells = committed_cells("study-nonmarkov")
+    if cells is None:
         return []
-    cells = json.loads(path.read_text()).get("cells", {})
     out = []
     for r in heldout:
         ctx, held = r["context"], "held-out " + "-".join(map(str, r["seeds"]))
@@ -825,10 +830,9 @@ def nonmarkov_study_rows(sw: Sweep, heldout: list[dict]) -> list[dict]:
 
 def table4_rows(sw: Sweep, heldout: list[dict]) -> list[dict]:
     """Tuned CGPANN beside the Table IV methods (results/table4-analytic) on the same task and budget."""
-    path = Path(__file__).resolve().parent.parent / "results" / "table4-analytic" / "report.json"
-    if not path.exists():
+    cells = committed_cells("table4-analytic")
+    if cells is None:
         return []
-    cells = json.loads(path.read_text()).get("cells", {})
     by_ctx = {r["context"]: r for r in heldout}
     out = []
     for tname, ctx in (("paper", "paper-t4"), ("canonical", "canonical")):
