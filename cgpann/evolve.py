@@ -79,8 +79,8 @@ def build_parser() -> argparse.ArgumentParser:
         choices=PRESETS,
         default="paper",
         help="CGPANN settings: paper (the paper's headline cell, the defaults) or tuned (chosen by "
-        "analysis.sweep for the task and start; results/sweep/report.md, and results/sweep-nonmarkov once the "
-        "sweep without velocities has run); explicit options override it",
+        "analysis.sweep for the task and start; results/sweep/report.md, and results/sweep-nonmarkov for the "
+        "tasks without velocities); explicit options override it",
     )
     ap.add_argument(
         "--method",

@@ -6,7 +6,8 @@ chose on tuning seeds for a task and start, and reported on held-out seeds in
 ``results/sweep/report.md`` (tests/test_sweep.py checks this table against that report).
 A tuned setting exists for the paper task from the zero start, from a random start
 drawn once per run, and from the canonical start (the zero start's setting: only the
-start differs), and for the canonical task; other tasks have none.
+start differs), for the canonical task, and for the two tasks without velocities (below);
+other tasks have none.
 
 The tasks without velocities (``canonical-nv``, ``gruau``) are served by contexts of the
 same names, tuned by their own sweep (``NONMARKOV_SWEEP``, into results/sweep-nonmarkov;
