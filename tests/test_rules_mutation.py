@@ -249,6 +249,18 @@ class Script:
         return self.u[self.used - 1]
 
 
+def two_nodes(spec: GenomeSpec, output: int) -> Genome:
+    """The hand-worked 1 x 2 genome of arity 1 on one input: node 0 reads input 0, node 1 reads node 0 (ids 0-2)."""
+    return Genome(
+        spec,
+        np.array([[0], [1]]),
+        np.array([[0.5], [0.5]]),
+        np.array([[True], [True]]),
+        np.zeros(2, np.int64),
+        np.array([output]),
+    )
+
+
 @pytest.mark.parametrize("recurrence", [0.0, 0.5])
 def test_a_connection_with_one_legal_value_is_kept_and_does_not_end_single_mutation(recurrence):
     # One program input, 1 x 2 nodes of arity 1: genes 0-3 node 0 (connection, weight, switch, function), 4-7 node 1,
@@ -256,14 +268,7 @@ def test_a_connection_with_one_legal_value_is_kept_and_does_not_end_single_mutat
     # keeps it (u >= p picks that class). Single active mutation: "a gene that cannot change does not end the search",
     # and change_gene says True only if the value changed.
     spec = GenomeSpec(rows=1, cols=2, arity=1, outputs=1, n_inputs=1, functions=("tanh",), recurrence=recurrence)
-    g = Genome(
-        spec,
-        np.array([[0], [1]]),
-        np.array([[0.5], [0.5]]),
-        np.array([[True], [True]]),
-        np.zeros(2, np.int64),
-        np.array([1]),
-    )
+    g = two_nodes(spec, output=1)
     for u in (0.5, 0.9, 0.999):
         for path in ("genes", "single"):
             child = g.copy()
@@ -286,14 +291,7 @@ def test_single_mutation_takes_two_uniforms_per_gene_tried_and_stops_when_they_r
 
     spec = GenomeSpec(rows=1, cols=2, arity=1, outputs=1, n_inputs=1)
     table = gene_table(spec)
-    g = Genome(
-        spec,
-        np.array([[0], [1]]),
-        np.array([[0.5], [0.5]]),
-        np.array([[True], [True]]),
-        np.zeros(2, np.int64),
-        np.array([0]),
-    )
+    g = two_nodes(spec, output=0)
     mask = np.zeros(spec.length, np.bool_)
     active_genes(g.connections, g.switches, g.outputs, table, 1, np.zeros(2, np.bool_), mask)
     assert mask.tolist() == [False] * 8 + [True]
