@@ -31,6 +31,17 @@ TASK_TEXT = {
     "goal from the start and then 1,000 decisions from at least 200 of Gruau's 625 starts",
 }
 
+# Why our NEAT rows are not a reproduction of the published NEAT runs without velocities (read in f3270/NEAT).
+NEAT_SETTINGS_NOTE = (
+    "Our NEAT rows use one settings block on every task (cgpann/methods/neat.py: Stanley and Miikkulainen's "
+    "double pole with velocities, where neat-python has the knob). NEAT 1.2's parameter file for this task "
+    "(`p2nv.ne`, f3270/NEAT; population 1,000) differs: add-link probability 0.3 (ours 0.05), add-node 0.01 "
+    "(0.03), weight perturbation power 1.8 (2.5), compatibility threshold 4.0 with weight-difference "
+    "coefficient 3.0 (3.0 and 0.4), the best 40% of a species reproduce (20%), 25% of children by mutation "
+    "only (none) and 20% of link additions recurrent-only (no such knob). So these rows measure neat-python "
+    "with our settings, not the published runs; how much of a gap the settings explain is not measured here."
+)
+
 
 def network_size(champion_path: Path) -> tuple[int, int, int] | None:
     """(neurons, connections, recurrent connections) of a champion file's network; None if it cannot be read."""
@@ -126,6 +137,30 @@ def backend_effect(cs: list, stats: dict, runs: dict, planned: int) -> list[str]
     return md
 
 
+def against_verified(tname: str, cs: list, stats: dict, planned: int) -> list[str]:
+    """Each complete comparable cell beside the verified published figure of its method: solved and the mean ratio."""
+    md = []
+    for p in published_for(tname):
+        if p.status != "verified":
+            continue
+        for c in cs:
+            st = stats.get(c.id, {})
+            if NONMARKOV_METHODS.get(p.method) != c.config.method or not _comparable(c) or st.get("runs") != planned:
+                continue
+            bound = st["successes"] < st["runs"]
+            md.append(
+                f"{c.id} beside the verified {p.method} figure ({p.evaluations:,} mean evaluations"
+                + (f", {p.runs} runs" if p.runs else "")
+                + f"): {st['successes']}/{st['runs']} solved within {c.config.max_evals:,}, mean "
+                + ("at least " if bound else "")
+                + f"{num(st['mean'])} ({'a lower bound: failures counted at the budget; ' if bound else ''}"
+                f"{st['mean'] / p.evaluations:.1f}x the published mean).\n"
+            )
+            if c.config.method == "neat":
+                md.append(NEAT_SETTINGS_NOTE + "\n")
+    return md
+
+
 def _comparable(cell) -> bool:
     """True when the published figures of the cell's method stand beside it (NEAT: the published population 1,000)."""
     cfg = cell.config
@@ -167,6 +202,7 @@ def task_table(tname: str, cs: list, stats: dict, runs: dict, owners: dict, plan
     md.append(table(header, rows))
     md.append("")
     md += backend_effect(cs, stats, runs, planned)
+    md += against_verified(tname, cs, stats, planned)
     pub = published_for(tname)
     if pub:
         md.append("Published mean evaluations on this task (facts.md section 8):\n")

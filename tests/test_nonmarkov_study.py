@@ -17,7 +17,14 @@ from analysis.cells import (
     study_kind,
 )
 from analysis.paper import PUBLISHED_NONMARKOV, published_for
-from analysis.report_nonmarkov import backend_effect, network_size, nonmarkov_section, success_tests_txt
+from analysis.report_nonmarkov import (
+    NEAT_SETTINGS_NOTE,
+    against_verified,
+    backend_effect,
+    network_size,
+    nonmarkov_section,
+    success_tests_txt,
+)
 from cgpann.champion import NetworkChampion, load_champion
 from cgpann.methods.weights_es import FixedNetwork
 from cgpann.network import Network
@@ -183,3 +190,23 @@ def test_the_backend_effect_compares_the_mujoco_cell_with_its_analytic_twin_on_t
     (line,) = backend_effect([ana, muj], {**stats, muj.id: {"runs": 3, "successes": 2, "mean": 1.0}}, runs, 4)
     assert "not yet, both cells need all 4 runs" in line
     assert backend_effect([ana], stats, runs, 4) == []  # no MuJoCo cell, no line
+
+
+def test_the_population_1000_neat_cell_stands_beside_the_verified_neat_figure_with_its_settings_note():
+    cells = [c for c in nonmarkov_cells(Settings(nonmarkov=True)) if c.id.startswith("NV-gruau-neat")]
+    by = {c.id: c for c in cells}
+    big, small, muj = by["NV-gruau-neat-1000"], by["NV-gruau-neat-150"], by["NV-gruau-neat-150-mujoco"]
+    (neat,) = [p for p in published_for("gruau") if p.method == "NEAT"]
+    assert (neat.evaluations, neat.status, neat.population) == (33_184, "verified", 1_000)
+    # hand-worked: 1 of 4 runs failed, so the mean 27,500 is a lower bound, 27,500 / 33,184 = 0.83x
+    stats = {c.id: {"runs": 4, "successes": 3, "mean": 27_500.0} for c in cells}
+    line, note = against_verified("gruau", cells, stats, 4)
+    assert line.startswith("NV-gruau-neat-1000 beside the verified NEAT figure (33,184 mean evaluations, 20 runs)")
+    assert "3/4 solved within 100,000, mean at least 27,500 (a lower bound" in line and "0.8x the published" in line
+    assert note.strip() == NEAT_SETTINGS_NOTE and "p2nv.ne" in note
+    # every run solved: no bound; population 150 and MuJoCo cells are not the published runs' kind; incomplete: nothing
+    (line, _) = against_verified("gruau", [big], {big.id: {"runs": 4, "successes": 4, "mean": 66_368.0}}, 4)
+    assert "mean 66,368 (2.0x the published mean)" in line
+    assert against_verified("gruau", [small, muj], stats, 4) == []
+    assert against_verified("gruau", [big], {big.id: {"runs": 3, "successes": 3, "mean": 1.0}}, 4) == []
+    assert against_verified("canonical-nv", cells, stats, 4) == []  # no verified figure on that task
