@@ -177,16 +177,21 @@ def missing_cells(series: list[dict]) -> list[str]:
     return [f"{p['cell']} ({s['seed_set']})" for s in series for p in s["points"] if p["stats"] is None]
 
 
+def dodge(i: int, n: int) -> float:
+    """The factor that moves series i of n sideways on the log axis, so points at one value do not hide each other."""
+    return 10 ** (0.025 * (i - (n - 1) / 2))
+
+
 def sensitivity_plot(op: str, series: list[dict]) -> tuple[Figure, list[str]]:
     """The figure of one operator: mean evaluations [95% CI] against the parameter, successes annotated."""
     from analysis.figures import plt_module
 
     plt = plt_module()
     field, text, _, _ = SENSITIVITY[op]
-    fig, ax = plt.subplots(figsize=(7, 4.5))
-    for s in series:
+    fig, ax = plt.subplots(figsize=(10, 4.8))
+    for i, s in enumerate(series):
         pts = [p for p in s["points"] if p["stats"]]
-        x = [p["value"] for p in pts]
+        x = [p["value"] * dodge(i, len(series)) for p in pts]
         y = [p["stats"]["mean"] for p in pts]
         ci = [p["stats"].get("ci95") or (p["stats"]["mean"], p["stats"]["mean"]) for p in pts]
         err = [[m - lo for m, (lo, _) in zip(y, ci, strict=True)], [hi - m for m, (_, hi) in zip(y, ci, strict=True)]]
@@ -218,11 +223,12 @@ def sensitivity_plot(op: str, series: list[dict]) -> tuple[Figure, list[str]]:
     ax.set_ylabel("mean evaluations (failures at the budget)")
     ax.yaxis.set_major_formatter(plt.FuncFormatter(lambda v, _: f"{v:,.0f}"))
     ax.set_title(f"Sensitivity: {text}; labels: runs solved")
-    ax.legend(fontsize=7, loc="best", framealpha=0.6)
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
+    fig.subplots_adjust(left=0.09, right=0.66, top=0.9)
     missing = missing_cells(series)
     if missing:
         fig.text(0.01, 0.01, "missing (no complete runs): " + ", ".join(missing), fontsize=7, wrap=True)
-        fig.subplots_adjust(bottom=0.22)
+        fig.subplots_adjust(bottom=0.25)
     return fig, missing
 
 

@@ -139,6 +139,24 @@ def test_the_figure_is_written_and_names_the_missing_cells(tmp_path):
         ra.write_sensitivity_figure(tmp_path / "none.png", "grow", ra.sensitivity_series({}, "grow"))
 
 
+def test_two_contexts_at_one_value_are_drawn_apart_and_the_legend_stays_off_the_data():
+    rows = {
+        "canonical": [row("AB-canonical-tuned", fifty(30_000, 40)), row("AB-canonical-sigma0.3", fifty(20_000, 45))],
+        "paper-zero": [row("AB-paper-zero-tuned", fifty(9_000, 48)), row("AB-paper-zero-sigma0.3", fifty(8_000, 48))],
+    }
+    series = ra.sensitivity_series({"tuning": rows}, "sigma")
+    fig, _ = ra.sensitivity_plot("sigma", series)
+    ax = fig.axes[0]
+    xs = sorted({float(line.get_xdata()[0]) for line in ax.lines if len(line.get_xdata()) == 1})  # marks and caps
+    assert len(xs) == 2 and xs[0] < 0.3 < xs[1]  # one point each at sigma 0.3, moved symmetrically apart
+    assert xs[0] * xs[1] == pytest.approx(0.3**2)
+    assert 1.02 < xs[1] / 0.3 < 1.2  # apart, and still read at 0.3 on the log axis
+    assert [float(t) for t in ax.get_xticks()] == [0.1, 0.3, 1.0]  # ticks at the values themselves
+    assert ra.dodge(0, 1) == 1.0
+    legend = ax.get_legend().get_window_extent(fig.canvas.get_renderer())
+    assert legend.x0 >= ax.get_window_extent(fig.canvas.get_renderer()).x1  # beside the axes, not over them
+
+
 # --- the section ---------------------------------------------------------------------------
 
 
