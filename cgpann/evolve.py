@@ -368,9 +368,26 @@ def main(argv: list[str] | None = None) -> int:
             print(
                 f"note: took over the lock of a process that is gone ({describe_holder(lock.stale)})", file=sys.stderr
             )
+        if (note := memory_note(config)) is not None:
+            print(note, file=sys.stderr)
         return evolve(ap, args, config, task, out)
     finally:
         lock.release()
+
+
+def memory_note(config) -> str | None:
+    """A note when the task shows only positions and the method's networks have no memory; else None."""
+    if config.task.observe != "positions" or config.memory:
+        return None
+    fix = (
+        f"{config.MEMORY_OPTIONS} gives them memory"
+        if config.MEMORY_OPTIONS
+        else f"{config.method} has no recurrent form (it is the memoryless reference)"
+    )
+    return (
+        f"note: this task shows the network only x, theta1 and theta2 (no velocities), and {config.method}'s "
+        f"networks here have no memory to infer the velocities from; {fix}"
+    )
 
 
 def evolve(ap: argparse.ArgumentParser, args: argparse.Namespace, config, task, out: Path) -> int:

@@ -157,3 +157,47 @@ def test_env_without_velocities(backend):
             break
     sim = make_backend(backend, task=make_task("canonical-nv"))
     assert n == sim.evaluate(pos, sim_start(sim), 3001)[0]
+
+
+@pytest.mark.parametrize(
+    ("method", "memory_options"),
+    [
+        ("cgpann", {"recurrence": 0.3}),
+        ("cgpann", {"output_feedback": True}),
+        ("random-search", {"recurrence": 0.3}),
+        ("neat", {"recurrent": True}),
+        ("cma-es", {"recurrent": True}),
+        ("cosyne", {"recurrent": True}),
+        ("weights-es", None),
+    ],
+)
+def test_a_memoryless_network_on_the_positions_task_gets_a_note_naming_the_options_that_give_memory(
+    method, memory_options
+):
+    from cgpann.methods import make_config
+
+    nv, full = make_task("canonical-nv"), make_task("canonical")
+    plain = make_config(method, task=nv)
+    assert plain.memory is False
+    note = evolve.memory_note(plain)
+    assert note.startswith("note: this task shows the network only x, theta1 and theta2 (no velocities)")
+    assert f"{method}'s networks here have no memory" in note
+    assert evolve.memory_note(make_config(method, task=full)) is None  # velocities shown: nothing to say
+    if memory_options is None:
+        assert "has no recurrent form" in note
+        return
+    if method in ("cgpann", "random-search"):
+        assert "--recurrence P (node-level) or --output-feedback gives them memory" in note
+    else:
+        assert "; --recurrent gives them memory" in note
+    remembering = make_config(method, task=nv, **memory_options)
+    assert remembering.memory is True and evolve.memory_note(remembering) is None
+
+
+def test_evolve_says_it_before_the_work_starts(tmp_path, capsys):
+    args = ["--task", "canonical-nv", "--method", "neat", "--runs", "1", "--pop-size", "10", "--max-evals", "20"]
+    assert evolve.main([*args, "--out", str(tmp_path / "ff")]) == 0
+    err = capsys.readouterr().err
+    assert err.index("note: this task shows the network only") < err.index("evolving 1 runs")
+    assert evolve.main([*args, "--recurrent", "--out", str(tmp_path / "rec")]) == 0
+    assert "no memory" not in capsys.readouterr().err

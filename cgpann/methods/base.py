@@ -137,6 +137,14 @@ class MethodConfig:
     def check(self) -> None:
         """Method-specific checks (ValueError naming the bad field)."""
 
+    # The options that give this method's networks memory (empty: it has no recurrent form).
+    MEMORY_OPTIONS: ClassVar[str] = ""
+
+    @property
+    def memory(self) -> bool:
+        """True when the evolved networks keep values from one decision to the next (recurrent)."""
+        return False
+
     @property
     def goal(self) -> int:
         """Decisions to balance for success (the task's)."""

@@ -119,6 +119,13 @@ class CGPANNConfig(MethodConfig):
             object.__setattr__(self, "functions", tuple(self.functions))
         super().__post_init__()
 
+    MEMORY_OPTIONS: ClassVar[str] = "--recurrence P (node-level) or --output-feedback"
+
+    @property
+    def memory(self) -> bool:
+        """True when the evolved networks keep values from one decision to the next (recurrent)."""
+        return self.recurrence > 0 or self.output_feedback
+
     def check(self) -> None:
         """The genotype shape and the mutation operator are valid (ValueError naming the problem)."""
         p = self.recurrence

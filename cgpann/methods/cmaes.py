@@ -47,6 +47,13 @@ class CMAESConfig(MethodConfig):
         "cma-es": "CMA-ES (pycma) on the weights of a fixed 6-H-1 tanh network (or a fully recurrent one)"
     }
 
+    MEMORY_OPTIONS: ClassVar[str] = "--recurrent"
+
+    @property
+    def memory(self) -> bool:
+        """True when the evolved networks keep values from one decision to the next (recurrent)."""
+        return self.recurrent
+
     def check(self) -> None:
         """ValueError naming a bad field."""
         check_shape(self)

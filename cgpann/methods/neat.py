@@ -110,6 +110,13 @@ class NEATConfig(MethodConfig):
     )
     SUMMARY: ClassVar[dict[str, str]] = {"neat": "NEAT through neat-python 2.0.0, the published double-pole settings"}
 
+    MEMORY_OPTIONS: ClassVar[str] = "--recurrent"
+
+    @property
+    def memory(self) -> bool:
+        """True when the evolved networks keep values from one decision to the next (recurrent)."""
+        return not self.feed_forward
+
     def check(self) -> None:
         """ValueError naming a bad field."""
         check_positive(self, "pop_size")
