@@ -313,10 +313,15 @@ def answer(rows_by_set: dict[str, dict[str, list[dict]]], checks: list[dict]) ->
             continue
         tests = tests_vs_tuned(ctx, rs)
         ops = [r for r in rs if combo_of(r) not in REFERENCE_COMBOS]
+        defined = [r for r in rows_by_set[seed_set][ctx] if r["cell"].id.startswith("AB-")]
+        done = [r for r in defined if r["stats"] is not None]
+        so_far = (
+            f", {len(done)} of its {len(defined)} ablation cells complete so far" if len(done) < len(defined) else ""
+        )
         better = [r for r in ops if tests[r["cell"].id][1] < ALPHA and r["stats"]["mean"] < ref["stats"]["mean"]]
         worse = [r for r in ops if tests[r["cell"].id][1] < ALPHA and r["stats"]["mean"] > ref["stats"]["mean"]]
         s = (
-            f"On {ctx} ({where}; {len(ops)} operator rows against tuned's {mean_ci(ref['stats'])} evaluations, "
+            f"On {ctx} ({where}{so_far}; {len(ops)} operator row{'s' * (len(ops) != 1)} against tuned's {mean_ci(ref['stats'])} evaluations, "
             f"{ref['stats']['successes']}/{ref['stats']['runs']} solved; permutation tests at p < {ALPHA}, "
             f"not corrected for the {len(ops)} comparisons): "
         )

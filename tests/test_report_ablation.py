@@ -197,6 +197,16 @@ def test_the_section_with_held_out_runs_reports_them_and_says_what_chose():
     assert "| met |" in line  # generalization 200 >= 194
     assert "lower mean with sigma0.3 (2,000, p = " in text
     assert "| AB-canonical-single |" not in text  # held-out table: only the held-out rows
+    # two complete held-out cells of two defined: nothing to add; one more defined but not run: it says so
+    assert "complete so far" not in text
+    pending = {**held[1], "cell": CELLS["AB-canonical-single"], "stats": None}
+    text = "\n".join(
+        ra.needs_section({"tuning": {"canonical": canonical_tuning()}, "heldout": {"canonical": [*held, pending]}}, {})
+    )
+    assert (
+        "On canonical (held-out seeds 1000-1049, 2 of its 3 ablation cells complete so far; 1 operator row against"
+        in text
+    )
 
 
 def test_the_report_file_from_an_empty_folder_and_the_sensitivity_cells_only_by_name(tmp_path):
