@@ -17,7 +17,11 @@ The rules:
   marked "provisional (tuning seeds)";
 - the *closest operator* is, on the same seed set, the complete row with an operator (not ``tuned``,
   not ``paper``) with the lowest mean evaluations, then most successes, then the cell id: the mean is
-  the targets' quantity, and it already counts every failure at the budget.
+  the targets' quantity, and it already counts every failure at the budget;
+- the *preset* (``--preset tuned``, issue 26's "update where a combination wins on held-out seeds") changes in a
+  context only when the chosen row is an operator row and, on the held-out seeds, its mean is lower than
+  ``tuned``'s with a permutation p < ALPHA and it solves at least as many runs. That is one comparison per
+  context, fixed by the tuning seeds before the held-out runs exist, so it needs no correction; ``preset_verdicts``.
 """
 
 from __future__ import annotations
@@ -139,6 +143,37 @@ def targets_check(rows_by_set: dict[str, dict[str, list[dict]]]) -> list[dict]:
         c = out[-1]
         if target and c["closest"] is not None:
             c["closest_check"] = check_target(target, c["closest"]["stats"])
+    return out
+
+
+def preset_verdicts(rows_by_set: dict[str, dict[str, list[dict]]]) -> list[dict]:
+    """Per context with a tuning choice: does the chosen combination replace the tuned preset (the module's rule)."""
+    out = []
+    for ctx in ABLATION_CONTEXTS:
+        chosen = chosen_row(rows_by_set.get("tuning", {}).get(ctx, []))
+        if chosen is None:
+            continue
+        combo = combo_of(chosen)
+        v = {"context": ctx, "chosen": chosen["cell"].id, "combo": combo, "p": None, "stats": None, "tuned": None}
+        held = {combo_of(r): r for r in complete(rows_by_set.get("heldout", {}).get(ctx, []))}
+        if combo in REFERENCE_COMBOS:
+            v.update(verdict="stays", why=f"the tuning seeds chose {combo} itself")
+        elif combo not in held or "tuned" not in held:
+            missing = [c for c in (combo, "tuned") if c not in held]
+            v.update(verdict="waiting", why="no complete held-out runs of " + " and ".join(missing))
+        else:
+            st, ref = held[combo]["stats"], held["tuned"]["stats"]
+            p = permutation_test_means(held[combo]["evals"], held["tuned"]["evals"])
+            v.update(p=p, stats=st, tuned=ref)
+            lower = st["mean"] < ref["mean"] and p < ALPHA
+            enough = st["successes"] >= ref["successes"]
+            v["verdict"] = "changes" if lower and enough else "stays"
+            v["why"] = (
+                f"held-out mean {fmt(st['mean'])} against tuned's {fmt(ref['mean'])}, permutation p = {p:.2g}"
+                f"{' <' if p < ALPHA else ' >='} {ALPHA}; {st['successes']}/{st['runs']} solved against "
+                f"{ref['successes']}/{ref['runs']}"
+            )
+        out.append(v)
     return out
 
 
@@ -404,6 +439,18 @@ def needs_section(
         L.append("| (no context has complete tuning runs) | | | | | | | | |")
     L += ["", *[f"- {ctx}: {t.source}." for ctx, t in TARGETS.items()], ""]
     L += [
+        "### The tuned preset",
+        "",
+        "`--preset tuned` changes in a context only when the row the tuning seeds chose is an operator row and, on "
+        f"the held-out seeds, it has a lower mean than tuned (permutation p < {ALPHA}: one comparison per context, "
+        "fixed before the held-out runs) and solves at least as many runs.",
+        "",
+        "| context | chosen on tuning seeds | verdict | why |",
+        "| --- | --- | --- | --- |",
+        *[f"| {v['context']} | {v['chosen']} | {v['verdict']} | {v['why']} |" for v in preset_verdicts(rows_by_set)],
+        "",
+    ]
+    L += [
         "### Per-operator sensitivity",
         "",
         "Each operator's main parameter at three values on the context's tuned setting (analysis/cells.py "
@@ -530,6 +577,9 @@ def needs_report(out: Path, rows_by_set: dict[str, dict[str, list[dict]]], figur
                     "closest": None if c["closest"] is None else c["closest"]["cell"].id,
                 }
                 for c in checks
+            ],
+            "preset": [
+                {k: v[k] for k in ("context", "chosen", "verdict", "why", "p")} for v in preset_verdicts(rows_by_set)
             ],
             "figures": {op: {"file": f, "missing": m} for op, (f, m) in drawn.items()},
         },

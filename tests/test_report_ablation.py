@@ -259,3 +259,53 @@ def test_no_sensitivity_cell_repeats_an_ablation_cell_and_each_context_has_ten()
     for ctx in ("canonical", "paper-zero", "paper-t4", "nv"):
         assert len([c for c in sens if c.id.startswith(f"SENS-{ctx}-")]) == 10
     assert len([c for c in sens if c.id.startswith("SENS-gruau-")]) == 8  # no CMA-ES tuning under damping
+
+
+# --- the preset rule ---------------------------------------------------------------------
+
+
+def verdicts(tuning: list[dict], held: list[dict]) -> dict:
+    """The canonical context's preset verdict on hand-made rows."""
+    (v,) = ra.preset_verdicts({"tuning": {"canonical": tuning}, "heldout": {"canonical": held}})
+    return v
+
+
+TUNING_CHOOSES_CMA = [row("AB-canonical-tuned", fifty(30_000, 40)), row("AB-canonical-cma300", fifty(5_000, 48))]
+
+
+def test_the_preset_changes_only_for_a_held_out_win_of_the_row_tuning_chose():
+    # held-out: cma300 solves 50/50 at 1,000 against tuned's 25/50 at 50,000 (mean 75,000): it wins
+    held = [row("AB-canonical-tuned", fifty(50_000, 25)), row("AB-canonical-cma300", [1_000] * 50)]
+    v = verdicts(TUNING_CHOOSES_CMA, held)
+    assert v["verdict"] == "changes" and v["chosen"] == "AB-canonical-cma300" and v["p"] < ra.ALPHA
+    # the same means but only one run apart: not detectable (permutation p far above 0.05): stays
+    close = [row("AB-canonical-tuned", fifty(50_000, 30)), row("AB-canonical-cma300", fifty(48_000, 30))]
+    assert verdicts(TUNING_CHOOSES_CMA, close)["verdict"] == "stays"
+    # a much lower mean (40 at 1,000: 10,800) but fewer solved than tuned's 45 at 60,000 (64,000): stays
+    fewer = [row("AB-canonical-tuned", fifty(60_000, 45)), row("AB-canonical-cma300", fifty(1_000, 40))]
+    v = verdicts(TUNING_CHOOSES_CMA, fewer)
+    assert v["p"] < ra.ALPHA and v["verdict"] == "stays"
+
+
+def test_the_preset_is_not_chosen_anew_on_held_out_seeds_and_waits_for_its_runs():
+    # on held-out seeds sigma0.3 wins by far, but tuning chose cma300, whose held-out runs are worse: stays
+    held = [
+        row("AB-canonical-tuned", fifty(50_000, 25)),
+        row("AB-canonical-cma300", fifty(50_000, 25)),
+        row("AB-canonical-sigma0.3", [1_000] * 50),
+    ]
+    tuning = [*TUNING_CHOOSES_CMA, row("AB-canonical-sigma0.3", fifty(30_000, 40))]
+    assert verdicts(tuning, held)["verdict"] == "stays"
+    assert verdicts(tuning, held[:1] + held[2:])["verdict"] == "waiting"  # cma300's held-out runs not complete
+    # tuning chose tuned itself: the preset stays without any held-out run
+    v = verdicts([row("AB-canonical-tuned", fifty(1_000, 50)), row("AB-canonical-cma300", fifty(5_000, 48))], [])
+    assert v["verdict"] == "stays" and "tuned itself" in v["why"]
+
+
+def test_the_section_states_the_rule_and_each_verdict():
+    held = [row("AB-canonical-tuned", fifty(50_000, 25)), row("AB-canonical-cma300", [1_000] * 50)]
+    text = "\n".join(
+        ra.needs_section({"tuning": {"canonical": TUNING_CHOOSES_CMA}, "heldout": {"canonical": held}}, {})
+    )
+    assert "### The tuned preset" in text
+    assert "| canonical | AB-canonical-cma300 | changes | held-out mean 1,000 against tuned's 75,000" in text
