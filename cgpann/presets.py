@@ -3,7 +3,9 @@
 ``paper`` is the paper's headline cell and today's defaults (15x15 grid, arity 6, 4
 outputs, sigmoid and tanh, count mode, rate 0.1). ``tuned`` is the setting the sweep
 chose on tuning seeds for a task and start, and reported on held-out seeds in
-``results/sweep/report.md`` (tests/test_sweep.py checks this table against that report).
+``results/sweep/report.md`` (tests/test_sweep.py checks this table against that report),
+plus, where issue 26's operator ablation found a combination that wins on held-out seeds,
+that combination's operator fields (``ABLATION_WINS``, results/ablation/report.md).
 A tuned setting exists for the paper task from the zero start, from a random start
 drawn once per run, and from the canonical start (the zero start's setting: only the
 start differs), for the canonical task, and for the two tasks without velocities (below);
@@ -102,6 +104,12 @@ CONTEXT_OF = {
     ("canonical-nv", "canonical", "run"): "canonical-nv",
     ("gruau", "canonical", "run"): "gruau",
 }
+# Issue 26's operator ablation (results/ablation/report.md, "The tuned preset"): per task and start (CONTEXT_OF's
+# keys), the operator fields ``--preset tuned`` adds to the tuned setting where the combination the tuning seeds
+# chose beat that setting on the held-out seeds (analysis/report_ablation.py ``preset_verdicts``; tests/
+# test_report_ablation.py checks this table against results/ablation/report.json). TUNED itself stays the sweep's
+# setting: it is the ablation's reference row. Where the verdict is "stays" there is no entry.
+ABLATION_WINS: dict[tuple[str, str, str], dict] = {}
 # The command that makes the tuned settings of the tasks without velocities (analysis/sweep.py's nonmarkov plan).
 NONMARKOV_SWEEP = "python -m analysis.sweep --contexts canonical-nv gruau --workers 2"
 SWEEP_OF = {"canonical-nv": NONMARKOV_SWEEP, "gruau": NONMARKOV_SWEEP}
@@ -111,13 +119,20 @@ class PresetError(ValueError):
     """A preset that does not exist, or has no setting for the chosen task."""
 
 
-def task_context(task: Task) -> str | None:
-    """The tuned context that serves this task and start, or None (any goal is accepted)."""
-    for (name, init, draw), ctx in CONTEXT_OF.items():
+def task_key(task: Task) -> tuple[str, str, str] | None:
+    """The (task preset, init, init_draw) key of CONTEXT_OF that this task and start is, or None (any goal)."""
+    for key in CONTEXT_OF:
+        name, init, draw = key
         if task.init == init and task.init_draw == draw:
             if task.replace(goal=make_task(name).goal) == make_task(name, init=init, init_draw=draw):
-                return ctx
+                return key
     return None
+
+
+def task_context(task: Task) -> str | None:
+    """The tuned context that serves this task and start, or None (any goal is accepted)."""
+    key = task_key(task)
+    return None if key is None else CONTEXT_OF[key]
 
 
 def preset_options(preset: str, task: Task) -> dict:
@@ -139,4 +154,4 @@ def preset_options(preset: str, task: Task) -> dict:
             f"no tuned CGPANN setting for this task and start ({task.describe()}, {task.init} start); "
             f"tuned settings exist for: {served}"
         )
-    return dict(TUNED[ctx])
+    return {**TUNED[ctx], **ABLATION_WINS.get(task_key(task), {})}

@@ -309,3 +309,31 @@ def test_the_section_states_the_rule_and_each_verdict():
     )
     assert "### The tuned preset" in text
     assert "| canonical | AB-canonical-cma300 | changes | held-out mean 1,000 against tuned's 75,000" in text
+
+
+def test_the_presets_ablation_wins_are_the_committed_reports_changes():
+    import json
+    from pathlib import Path
+
+    from analysis.cells import ABLATION_CONTEXTS, OPERATOR_COMBOS
+    from cgpann import presets
+
+    doc = json.loads((Path(__file__).parent.parent / "results/ablation/report.json").read_text())
+    want = {}
+    for v in doc["preset"]:
+        name, init = ABLATION_CONTEXTS[v["context"]]
+        if v["verdict"] == "changes":
+            want[(name, init, "run")] = OPERATOR_COMBOS[v["chosen"].removeprefix(f"AB-{v['context']}-")]
+    assert presets.ABLATION_WINS == want
+    assert set(want) <= set(presets.CONTEXT_OF)  # every win is a task and start --preset tuned serves
+
+
+def test_preset_tuned_adds_an_ablation_win_to_the_sweeps_setting_for_that_task_and_start_only(monkeypatch):
+    from cgpann import presets
+
+    win = {"tune_weights": "cma", "tune_evals": 300, "tune_sigma": 0.3}
+    monkeypatch.setitem(presets.ABLATION_WINS, ("paper", "canonical", "run"), win)
+    canon = presets.preset_options("tuned", make_task("paper", init="canonical"))
+    assert canon == {**presets.TUNED["paper-zero"], **win}  # the zero start shares the setting, not the win
+    assert presets.preset_options("tuned", make_task("paper", init="zero")) == presets.TUNED["paper-zero"]
+    assert presets.preset_options("tuned", make_task("canonical")) == presets.TUNED["canonical"]
