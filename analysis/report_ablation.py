@@ -383,10 +383,50 @@ def answer(rows_by_set: dict[str, dict[str, list[dict]]], checks: list[dict]) ->
     return " ".join(parts) if parts else "No ablation cell has complete runs yet: nothing to answer."
 
 
+def beside_lines(rows_by_set: dict[str, dict[str, list[dict]]], beside: dict[str, list[dict]]) -> list[str]:
+    """The held-out CGPANN rows of each context beside the other methods' committed cells on the same terms."""
+    verdicts = {v["context"]: v for v in preset_verdicts(rows_by_set)}
+    L = [
+        "### Beside the other methods",
+        "",
+        "CGPANN on the held-out seeds (the tuned reference, the row the tuning seeds chose, the closest operator), "
+        "and the other methods' committed cells on the same task, start, budget and goal (seeds 0-49; analytic "
+        "cells only). A context appears once its held-out tuned row is complete.",
+        "",
+        "| context | method | seeds | successes | mean [95% CI] | median | mean of successful | generalization |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    n = len(L)
+    for ctx in ABLATION_CONTEXTS:
+        held = {combo_of(r): r for r in complete(rows_by_set.get("heldout", {}).get(ctx, []))}
+        if "tuned" not in held or ctx not in beside:
+            continue
+        v = verdicts.get(ctx)
+        closest = closest_operator(list(held.values()))
+        changes = v is not None and v["verdict"] == "changes"
+        picks = {"tuned": "the sweep's setting" + ("" if changes else ", the preset")}
+        if v is not None and v["combo"] in held and v["combo"] != "tuned":
+            picks[v["combo"]] = "chosen on tuning seeds" + (", the preset" if changes else "")
+        if closest is not None and combo_of(closest) not in picks:
+            picks[combo_of(closest)] = "closest operator on these seeds"
+        for combo, why in picks.items():
+            r = held[combo]
+            L.append(f"| {ctx} | CGPANN {combo} ({why}) | {SEED_TEXT['heldout']} | {stats_cells(r['stats'])} |")
+        L += [f"| {ctx} | {b['method']} | {b['seeds']} | {stats_cells(b['stats'])} |" for b in beside[ctx]]
+    if len(L) == n:
+        L.append("| (no context has a complete held-out tuned row yet) | | | | | | | |")
+    return [*L, ""]
+
+
 def needs_section(
-    rows_by_set: dict[str, dict[str, list[dict]]], figures: dict[str, tuple[str, list[str]]] | None
+    rows_by_set: dict[str, dict[str, list[dict]]],
+    figures: dict[str, tuple[str, list[str]]] | None,
+    beside: dict[str, list[dict]] | None = None,
 ) -> list[str]:
-    """The section's Markdown lines; ``figures``: per operator, (file name, missing cells) drawn; None: not drawn."""
+    """The section's Markdown lines; ``figures``: per operator, (file name, missing cells) drawn; None: not drawn.
+
+    ``beside``: per context, the other methods' committed rows on the same terms (analysis.sweep.ablation_beside).
+    """
     checks = targets_check(rows_by_set)
     held = any(complete(rs) for rs in rows_by_set.get("heldout", {}).values())
     L = ["## What CGPANN needs", ""]
@@ -450,6 +490,8 @@ def needs_section(
         *[f"| {v['context']} | {v['chosen']} | {v['verdict']} | {v['why']} |" for v in preset_verdicts(rows_by_set)],
         "",
     ]
+    if beside is not None:
+        L += beside_lines(rows_by_set, beside)
     L += [
         "### Per-operator sensitivity",
         "",
@@ -528,11 +570,17 @@ def ablation_table(ctx: str, rs: list[dict]) -> tuple[list[str], list[dict]]:
     return L, doc_rows
 
 
-def needs_report(out: Path, rows_by_set: dict[str, dict[str, list[dict]]], figures: bool = True) -> list[Path]:
+def needs_report(
+    out: Path,
+    rows_by_set: dict[str, dict[str, list[dict]]],
+    figures: bool = True,
+    beside: dict[str, list[dict]] | None = None,
+) -> list[Path]:
     """Write report.md / report.json (the section) and the sensitivity figures into out.
 
     ``rows_by_set``: per seed set ("tuning", "heldout"), per context, the rows analysis.sweep's
-    ``ablation_rows`` reads from the folder's run files (this module reads no run file itself).
+    ``ablation_rows`` reads from the folder's run files (this module reads no run file itself); ``beside``: the
+    other methods' committed rows per context (analysis.sweep.ablation_beside).
     """
     import time
 
@@ -554,7 +602,7 @@ def needs_report(out: Path, rows_by_set: dict[str, dict[str, list[dict]]], figur
         "failed run at its budget; CIs are 95% bootstrap intervals; p-values against the context's `tuned` row "
         "on the same seeds (Fisher's exact test of the successes, permutation test of the means).",
         "",
-        *needs_section(rows_by_set, drawn if figures else None),
+        *needs_section(rows_by_set, drawn if figures else None, beside),
     ]
     md = out / "report.md"
     md.write_text("\n".join(L))

@@ -791,10 +791,15 @@ def study_cell_rows(sw: Sweep, cells: dict, prefix: str, task: str, seeds: str) 
 
     Only analytic cells: the sweep's runs are analytic, so a MuJoCo cell is not on the same terms.
     """
+    return committed_rows(cells, prefix, task, seeds, sw.grid.budget, sw.grid.goal)
+
+
+def committed_rows(cells: dict, prefix: str, task: str, seeds: str, budget: int, goal: int) -> list[dict]:
+    """The complete analytic cells of a committed study report whose id starts with ``prefix``, on this budget and goal."""
     out = []
     for cid, c in cells.items():
         cfg = c.get("config", {})
-        same_terms = cfg.get("max_evals") == sw.grid.budget and cfg.get("task", {}).get("goal") == sw.grid.goal
+        same_terms = cfg.get("max_evals") == budget and cfg.get("task", {}).get("goal") == goal
         analytic = cfg.get("backend", "analytic") == "analytic"
         if cid.startswith(prefix) and c.get("stats", {}).get("runs") and same_terms and analytic:
             s = c["stats"]
@@ -1311,6 +1316,25 @@ def ablation_rows(out: Path, groups: list[CellGroup]) -> dict[str, list[dict]]:
     return rows
 
 
+# The committed cells each ablation context stands beside: (results folder, cell id prefix, label of the seeds).
+ABLATION_BESIDE = {
+    "canonical": ("table4-analytic", "T4-canonical-"),
+    "paper-t4": ("table4-analytic", "T4-paper-"),
+    "nv": ("study-nonmarkov", "NV-canonical-nv-"),
+    "gruau": ("study-nonmarkov", "NV-gruau-"),
+}
+
+
+def ablation_beside(budget: int, goal: int) -> dict[str, list[dict]]:
+    """Per ablation context, the other methods' committed cells on the same task, start, budget and goal."""
+    out = {}
+    for ctx, (folder, prefix) in ABLATION_BESIDE.items():
+        cells = committed_cells(folder)
+        if cells:
+            out[ctx] = committed_rows(cells, prefix, ctx, f"0-49 (results/{folder})", budget, goal)
+    return out
+
+
 def ablation_report(out: Path, groups: list[CellGroup], seed_set: str) -> list[Path]:
     """report-<seed set>.md and .json: per context, every cell's figures and its tests against the tuned row."""
     rows = ablation_rows(out, groups)
@@ -1321,8 +1345,8 @@ def ablation_report(out: Path, groups: list[CellGroup], seed_set: str) -> list[P
         "from the run files in this folder. Analytic backend, RK4. Every mean counts a failed run at its budget; "
         "CIs are 95% bootstrap intervals of the mean; p-values against the row `tuned` of the same context on "
         "the same seeds: successes by Fisher's exact test, mean evaluations by a two-sided permutation test "
-        "(cgpann/stats.py). Each cell's configuration is its context's `--preset tuned` setting plus exactly "
-        "the operator fields named in its label (analysis/cells.py, `OPERATOR_COMBOS`).",
+        "(cgpann/stats.py). Each cell's configuration is its context's tuned setting from the sweep (cgpann/presets.py "
+        "`TUNED`) plus exactly the operator fields named in its label (analysis/cells.py, `OPERATOR_COMBOS`).",
         "",
     ]
     doc_rows = []
@@ -1402,7 +1426,8 @@ def ablation_main(args: argparse.Namespace, ap: argparse.ArgumentParser) -> int:
             written += run_groups(out, groups, FULL, args.workers)
         written += [str(p) for p in ablation_report(out, groups, args.seeds)]
         rows_by_set = {s: ablation_rows(out, [CellGroup(c, ABLATION_SEEDS[s]) for c in every]) for s in SEED_SETS}
-        written += [str(p) for p in needs_report(out, rows_by_set, figures=not args.no_figures)]
+        beside = ablation_beside(every[0].config.max_evals, every[0].config.task.goal) if every else {}
+        written += [str(p) for p in needs_report(out, rows_by_set, figures=not args.no_figures, beside=beside)]
     except SweepError as err:
         print(f"{ap.prog}: error: {err}", file=sys.stderr)
         return 1

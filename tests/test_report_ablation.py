@@ -337,3 +337,27 @@ def test_preset_tuned_adds_an_ablation_win_to_the_sweeps_setting_for_that_task_a
     assert canon == {**presets.TUNED["paper-zero"], **win}  # the zero start shares the setting, not the win
     assert presets.preset_options("tuned", make_task("paper", init="zero")) == presets.TUNED["paper-zero"]
     assert presets.preset_options("tuned", make_task("canonical")) == presets.TUNED["canonical"]
+
+
+def test_held_out_rows_stand_beside_the_other_methods_once_the_tuned_row_is_complete():
+    other = {"method": "CMA-ES (pycma)", "seeds": "0-49", "stats": sweep.group_stats([run_doc(800, True, 350)] * 50)}
+    held = [
+        row("AB-canonical-tuned", fifty(50_000, 25)),
+        row("AB-canonical-cma300", [1_000] * 50),
+        row("AB-canonical-sigma0.3", [500] * 50),  # lower mean than cma300 here: the closest operator
+    ]
+    text = "\n".join(
+        ra.beside_lines(
+            {"tuning": {"canonical": TUNING_CHOOSES_CMA}, "heldout": {"canonical": held}}, {"canonical": [other]}
+        )
+    )
+    assert "| canonical | CGPANN tuned (the sweep's setting) | held-out seeds 1000-1049 | 25/50 | 75,000" in text
+    assert (
+        "| canonical | CGPANN cma300 (chosen on tuning seeds, the preset) | held-out seeds 1000-1049 | 50/50 | 1,000"
+        in text
+    )
+    assert "| canonical | CGPANN sigma0.3 (closest operator on these seeds) |" in text
+    assert "| canonical | CMA-ES (pycma) | 0-49 | 50/50 | 800" in text
+    # without a complete held-out tuned row the context is left out
+    pending = {"tuning": {"canonical": TUNING_CHOOSES_CMA}, "heldout": {"canonical": held[1:]}}
+    assert "CMA-ES" not in "\n".join(ra.beside_lines(pending, {"canonical": [other]}))
