@@ -333,6 +333,7 @@ def closest_text(c: dict) -> str:
 def answer(rows_by_set: dict[str, dict[str, list[dict]]], checks: list[dict]) -> str:
     """The one-paragraph answer, generated from the rows (each claim one the table above shows)."""
     by_ctx = {c["context"]: c for c in checks}
+    verdicts = {v["context"]: v for v in preset_verdicts(rows_by_set)}
     parts = []
     for ctx in ABLATION_CONTEXTS:
         seed_set = figures_set(rows_by_set, ctx)
@@ -379,6 +380,11 @@ def answer(rows_by_set: dict[str, dict[str, list[dict]]], checks: list[dict]) ->
         if c is not None and c["check"] is not None:
             s += f". Target ({c['target'].text()}): {check_text(c)}"
             s += " (provisional, tuning seeds)" if c["provisional"] else f" ({SEED_TEXT[c['seed_set']]})"
+        v = verdicts.get(ctx)
+        if v is not None and v["verdict"] == "changes":
+            s += f". `--preset tuned` now adds {v['combo']}"
+        elif v is not None and v["verdict"] == "stays":
+            s += f". `--preset tuned` stays ({v['why']})"
         parts.append(s + ".")
     return " ".join(parts) if parts else "No ablation cell has complete runs yet: nothing to answer."
 

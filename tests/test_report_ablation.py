@@ -308,7 +308,13 @@ def test_the_section_states_the_rule_and_each_verdict():
         ra.needs_section({"tuning": {"canonical": TUNING_CHOOSES_CMA}, "heldout": {"canonical": held}}, {})
     )
     assert "### The tuned preset" in text
+    assert "`--preset tuned` now adds cma300." in text  # the answer paragraph says it too
     assert "| canonical | AB-canonical-cma300 | changes | held-out mean 1,000 against tuned's 75,000" in text
+    stays = [row("AB-canonical-tuned", fifty(50_000, 25)), row("AB-canonical-cma300", fifty(50_000, 25))]
+    text = "\n".join(
+        ra.needs_section({"tuning": {"canonical": TUNING_CHOOSES_CMA}, "heldout": {"canonical": stays}}, {})
+    )
+    assert "`--preset tuned` stays (held-out mean 75,000 against tuned's 75,000" in text
 
 
 def test_the_presets_ablation_wins_are_the_committed_reports_changes():
