@@ -187,11 +187,17 @@ def sensitivity_id(ctx: str, name: str) -> str:
     return f"AB-{ctx}-{name}" if name in OPERATOR_COMBOS else f"SENS-{ctx}-{name}"
 
 
+# The seed sets the sensitivity is drawn on: the tuning seeds, where the SENS-* cells run. Sensitivity describes
+# the search around the chosen values; it chooses nothing and reports no target, so it needs no held-out runs
+# (and a held-out series would be the ablation's middle value alone).
+SENSITIVITY_SEEDS = ("tuning",)
+
+
 def sensitivity_series(rows_by_set: dict[str, dict[str, list[dict]]], op: str) -> list[dict]:
-    """The operator's series (a context on a seed set) that have at least one complete point, points by value."""
+    """The operator's series (a context on the tuning seeds) with at least one complete point, points by value."""
     _, _, _, points = SENSITIVITY[op]
     series = []
-    for seed_set in SEED_SETS:
+    for seed_set in SENSITIVITY_SEEDS:
         for ctx in ABLATION_CONTEXTS:
             by_id = {r["cell"].id: r for r in rows_by_set.get(seed_set, {}).get(ctx, [])}
             pts = []
@@ -503,8 +509,9 @@ def needs_section(
         "",
         "Each operator's main parameter at three values on the context's tuned setting (analysis/cells.py "
         "`SENSITIVITY`; the middle value is the ablation's own cell, the others are `SENS-*` cells, run by "
-        "`python -m analysis.sweep --ablation --cells 'SENS-<context>-*'`). Single active mutation has no "
-        "parameter. Mean evaluations [95% CI] per value; p against tuned in the tables above.",
+        "`python -m analysis.sweep --ablation --seeds tuning --cells 'SENS-<context>-*'`), on the tuning seeds "
+        "0-49: sensitivity describes the search, it chooses nothing, so it has no held-out runs. Single active "
+        "mutation has no parameter. Mean evaluations [95% CI] per value; p against tuned in report-tuning.md.",
         "",
     ]
     for op, (field, text, _, points) in SENSITIVITY.items():

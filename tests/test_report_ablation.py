@@ -367,3 +367,11 @@ def test_held_out_rows_stand_beside_the_other_methods_once_the_tuned_row_is_comp
     # without a complete held-out tuned row the context is left out
     pending = {"tuning": {"canonical": TUNING_CHOOSES_CMA}, "heldout": {"canonical": held[1:]}}
     assert "CMA-ES" not in "\n".join(ra.beside_lines(pending, {"canonical": [other]}))
+
+
+def test_the_sensitivity_is_drawn_on_the_tuning_seeds_only():
+    tuning = [row("AB-canonical-tuned", fifty(30_000, 40)), row("AB-canonical-sigma0.3", fifty(20_000, 45))]
+    held = [row("AB-canonical-tuned", fifty(30_000, 40)), row("AB-canonical-sigma0.3", fifty(20_000, 45))]
+    series = ra.sensitivity_series({"tuning": {"canonical": tuning}, "heldout": {"canonical": held}}, "sigma")
+    assert [(s["context"], s["seed_set"]) for s in series] == [("canonical", "tuning")]
+    assert ra.missing_cells(series) == ["SENS-canonical-sigma0.1 (tuning)", "SENS-canonical-sigma1.0 (tuning)"]
