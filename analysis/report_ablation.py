@@ -6,6 +6,10 @@ per-seed-set listings ``report-<seeds>.md`` (analysis/sweep.py). It reads every 
 (``AB-*``) and of the sensitivity (``SENS-*``, analysis/cells.py ``SENSITIVITY``) on both seed sets, using
 only cells whose runs are complete on a seed set, so it fills in as contexts and held-out seeds are added.
 
+The hybrid's rows are also split into solved and failed runs (``hybrid_split``: median evaluations, share of the
+evaluations spent in weight tunings, tunings per run), which says whether a failed run stalled without tunings or
+was tuned again and again.
+
 Read top to bottom: the targets, the rules (which row tuning chose, the targets check, the closest
 operator), the sensitivity figures, the section's text, the file. The rules work on run summaries
 (rows: a cell, its statistics from analysis.sweep.group_stats, its evaluations), not on run files.
@@ -430,6 +434,60 @@ def beside_lines(rows_by_set: dict[str, dict[str, list[dict]]], beside: dict[str
     return [*L, ""]
 
 
+def hybrid_split(row: dict) -> dict:
+    """Where a hybrid row's evaluations went, solved and failed runs apart: median, tuning share, tunings."""
+    import statistics
+
+    out = {"cell": row["cell"].id, "runs": len(row["evals"])}
+    for part, want in (("solved", True), ("failed", False)):
+        rs = [(e, r["tuning"] or {}) for e, r in zip(row["evals"], row["runs"], strict=True) if r["success"] == want]
+        out[part] = {
+            "runs": len(rs),
+            "median_evaluations": statistics.median(e for e, _ in rs) if rs else None,
+            "tuning_share": statistics.fmean(t.get("evaluations", 0) / e for e, t in rs) if rs else None,
+            "tunings": statistics.fmean(t.get("tunings", 0) for _, t in rs) if rs else None,
+        }
+    return out
+
+
+def hybrid_lines(rows_by_set: dict[str, dict[str, list[dict]]]) -> list[str]:
+    """Per complete hybrid row (CMA-ES weight tuning) and its context's tuned row: solved and failed runs apart."""
+    L = [
+        "### Where the hybrid's evaluations go",
+        "",
+        "Solved and failed runs apart (every complete row with CMA-ES weight tuning, and the tuned row beside it): "
+        "runs, median evaluations, the mean share of a run's evaluations spent in weight tunings, tunings per run. "
+        "A failed run that spends little in tunings stalled with a parent that stopped improving (tuning on "
+        "improvement then never runs); one that spends much had its weights tuned again and again and still failed: "
+        "weight search did not rescue that topology.",
+        "",
+        "| seeds | cell | solved: runs, median | solved: tuning share, tunings | failed: runs | failed: tuning share, "
+        "tunings |",
+        "| --- | --- | --- | --- | --- | --- |",
+    ]
+    n = len(L)
+
+    def share(x: dict, tuned: bool) -> str:
+        return "no tuning" if tuned else "-" if x["runs"] == 0 else f"{x['tuning_share']:.0%}, {x['tunings']:.1f}"
+
+    for seed_set in SEED_SETS:
+        for ctx in ABLATION_CONTEXTS:
+            rs = [r for r in complete(rows_by_set.get(seed_set, {}).get(ctx, [])) if r.get("runs")]
+            hyb = [r for r in rs if getattr(r["cell"].config, "tune_weights", "none") != "none"]
+            ref = [r for r in rs if combo_of(r) == "tuned"]
+            for r in (ref + hyb) if hyb else []:
+                h = hybrid_split(r)
+                ok, bad = h["solved"], h["failed"]
+                med = "-" if ok["runs"] == 0 else f"{ok['runs']}, {fmt(ok['median_evaluations'])}"
+                L.append(
+                    f"| {SEED_TEXT[seed_set]} | {r['cell'].id} | {med} | {share(ok, r in ref)} | {bad['runs']} "
+                    f"| {share(bad, r in ref)} |"
+                )
+    if len(L) == n:
+        L.append("| (no complete hybrid row yet) | | | | | |")
+    return [*L, ""]
+
+
 def needs_section(
     rows_by_set: dict[str, dict[str, list[dict]]],
     figures: dict[str, tuple[str, list[str]]] | None,
@@ -504,6 +562,7 @@ def needs_section(
     ]
     if beside is not None:
         L += beside_lines(rows_by_set, beside)
+    L += hybrid_lines(rows_by_set)
     L += [
         "### Per-operator sensitivity",
         "",

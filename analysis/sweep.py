@@ -1310,8 +1310,17 @@ def ablation_rows(out: Path, groups: list[CellGroup]) -> dict[str, list[dict]]:
         done = [docs[s] for s in g.seeds if s in docs]
         st = group_stats(done) if len(done) == len(g.seeds) else None
         ev = [int(d["result"]["evaluations"]) for d in done]
+        runs = [{"success": bool(d["result"]["success"]), "tuning": d["result"].get("tuning")} for d in done]
         rows.setdefault(g.context, []).append(
-            {"cell": g.cell, "context": g.context, "seeds": g.seeds, "stats": st, "evals": ev, "done": len(done)}
+            {
+                "cell": g.cell,
+                "context": g.context,
+                "seeds": g.seeds,
+                "stats": st,
+                "evals": ev,
+                "runs": runs,
+                "done": len(done),
+            }
         )
     return rows
 

@@ -375,3 +375,22 @@ def test_the_sensitivity_is_drawn_on_the_tuning_seeds_only():
     series = ra.sensitivity_series({"tuning": {"canonical": tuning}, "heldout": {"canonical": held}}, "sigma")
     assert [(s["context"], s["seed_set"]) for s in series] == [("canonical", "tuning")]
     assert ra.missing_cells(series) == ["SENS-canonical-sigma0.1 (tuning)", "SENS-canonical-sigma1.0 (tuning)"]
+
+
+def test_the_hybrid_split_counts_solved_and_failed_runs_apart():
+    runs = [
+        {"success": True, "tuning": {"tunings": 1, "evaluations": 300, "improved": 1}},
+        {"success": True, "tuning": {"tunings": 2, "evaluations": 600, "improved": 0}},
+        {"success": False, "tuning": {"tunings": 10, "evaluations": 2_000, "improved": 3}},
+    ]
+    hyb = {**row("AB-canonical-cma300", [1_000, 3_000, 100_000]), "runs": runs}
+    h = ra.hybrid_split(hyb)
+    assert h["solved"] == {"runs": 2, "median_evaluations": 2_000, "tuning_share": pytest.approx(0.25), "tunings": 1.5}
+    assert h["failed"] == {"runs": 1, "median_evaluations": 100_000, "tuning_share": pytest.approx(0.02), "tunings": 10}
+    plain = [{"success": e < 100_000, "tuning": None} for e in fifty(30_000, 40)]
+    tuned = {**row("AB-canonical-tuned", fifty(30_000, 40)), "runs": plain}
+    text = "\n".join(ra.hybrid_lines({"tuning": {"canonical": [tuned, hyb]}}))
+    assert "| tuning seeds 0-49 | AB-canonical-tuned | 40, 30,000 | no tuning | 10 | no tuning |" in text
+    assert "| tuning seeds 0-49 | AB-canonical-cma300 | 2, 2,000 | 25%, 1.5 | 1 | 2%, 10.0 |" in text
+    # without a hybrid row the context has no lines, the tuned row included
+    assert "AB-canonical-tuned" not in "\n".join(ra.hybrid_lines({"tuning": {"canonical": [tuned]}}))
