@@ -369,7 +369,7 @@ def answer(rows_by_set: dict[str, dict[str, list[dict]]], checks: list[dict]) ->
         s = (
             f"On {ctx} ({where}{so_far}; {len(ops)} operator row{'s' * (len(ops) != 1)} against tuned's {mean_ci(ref['stats'])} evaluations, "
             f"{ref['stats']['successes']}/{ref['stats']['runs']} solved; permutation tests at p < {ALPHA}, "
-            f"not corrected for the {len(ops)} comparisons): "
+            f"not corrected for the {len(ops)} comparison{'s' * (len(ops) != 1)}): "
         )
         if better:
             s += "lower mean with " + ", ".join(

@@ -207,6 +207,7 @@ def test_the_section_with_held_out_runs_reports_them_and_says_what_chose():
         "On canonical (held-out seeds 1000-1049, 2 of its 3 ablation cells complete so far; 1 operator row against"
         in text
     )
+    assert "not corrected for the 1 comparison)" in text
 
 
 def test_the_report_file_from_an_empty_folder_and_the_sensitivity_cells_only_by_name(tmp_path):
