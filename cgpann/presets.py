@@ -108,8 +108,18 @@ CONTEXT_OF = {
 # keys), the operator fields ``--preset tuned`` adds to the tuned setting where the combination the tuning seeds
 # chose beat that setting on the held-out seeds (analysis/report_ablation.py ``preset_verdicts``; tests/
 # test_report_ablation.py checks this table against results/ablation/report.json). TUNED itself stays the sweep's
-# setting: it is the ablation's reference row. Where the verdict is "stays" there is no entry.
-ABLATION_WINS: dict[tuple[str, str, str], dict] = {}
+# setting: it is the ablation's reference row. Where the verdict is "stays" there is no entry (canonical, both
+# paper starts and gruau today).
+ABLATION_WINS: dict[tuple[str, str, str], dict] = {
+    # nv: held out on seeds 1000-1049, budget 100,000: 37/50 solved, mean 43,532, against the sweep's setting's 9/50,
+    # 91,475 (permutation p 5e-05); the combination the tuning seeds chose (41/50, 37,551 against 21/50, 71,153).
+    ("canonical-nv", "canonical", "run"): {
+        "tune_weights": "cma",
+        "tune_when": "every:25",
+        "tune_evals": 200,
+        "tune_sigma": 0.3,
+    },
+}
 # The command that makes the tuned settings of the tasks without velocities (analysis/sweep.py's nonmarkov plan).
 NONMARKOV_SWEEP = "python -m analysis.sweep --contexts canonical-nv gruau --workers 2"
 SWEEP_OF = {"canonical-nv": NONMARKOV_SWEEP, "gruau": NONMARKOV_SWEEP}
