@@ -15,8 +15,8 @@ operator), the sensitivity figures, the section's text, the file. The rules work
 (rows: a cell, its statistics from analysis.sweep.group_stats, its evaluations), not on run files.
 
 The rules:
-- tuning seeds choose, held-out seeds report: per context the *chosen* row is the complete tuning row
-  with the lowest mean evaluations (failures at the budget), then most successes, then the cell id;
+- tuning seeds choose, held-out seeds report: per context the *chosen* row is the complete tuning row of the
+  ablation (``AB-*``; the sensitivity's ``SENS-*`` rows describe and are not candidates) with the lowest mean evaluations (failures at the budget), then most successes, then the cell id;
   the targets check uses that row's held-out runs when they are complete, otherwise its tuning runs,
   marked "provisional (tuning seeds)";
 - the *closest operator* is, on the same seed set, the complete row with an operator (not ``tuned``,
@@ -73,6 +73,11 @@ TARGETS = {
 }
 
 
+def ablation_of(rows_by_set: dict[str, dict[str, list[dict]]], seed_set: str, ctx: str) -> list[dict]:
+    """A context's ablation rows (``AB-*``) on a seed set: the candidates; the SENS-* rows only describe."""
+    return [r for r in rows_by_set.get(seed_set, {}).get(ctx, []) if r["cell"].id.startswith("AB-")]
+
+
 def combo_of(row: dict) -> str:
     """The combination name of a row's cell (``AB-<context>-<name>`` or ``SENS-<context>-<name>``)."""
     return row["cell"].id.partition("-")[2].removeprefix(f"{row['context']}-")
@@ -121,11 +126,11 @@ def targets_check(rows_by_set: dict[str, dict[str, list[dict]]]) -> list[dict]:
     """Per context with complete tuning rows: the chosen row, the seed set that reports it, the check, the closest."""
     out = []
     for ctx in ABLATION_CONTEXTS:
-        tuning = rows_by_set.get("tuning", {}).get(ctx, [])
+        tuning = ablation_of(rows_by_set, "tuning", ctx)
         chosen = chosen_row(tuning)
         if chosen is None:
             continue
-        held = {r["cell"].id: r for r in complete(rows_by_set.get("heldout", {}).get(ctx, []))}
+        held = {r["cell"].id: r for r in complete(ablation_of(rows_by_set, "heldout", ctx))}
         seed_set = "heldout" if chosen["cell"].id in held else "tuning"
         row = held.get(chosen["cell"].id, chosen)
         pool = list(held.values()) if seed_set == "heldout" else tuning
@@ -154,12 +159,12 @@ def preset_verdicts(rows_by_set: dict[str, dict[str, list[dict]]]) -> list[dict]
     """Per context with a tuning choice: does the chosen combination replace the tuned preset (the module's rule)."""
     out = []
     for ctx in ABLATION_CONTEXTS:
-        chosen = chosen_row(rows_by_set.get("tuning", {}).get(ctx, []))
+        chosen = chosen_row(ablation_of(rows_by_set, "tuning", ctx))
         if chosen is None:
             continue
         combo = combo_of(chosen)
         v = {"context": ctx, "chosen": chosen["cell"].id, "combo": combo, "p": None, "stats": None, "tuned": None}
-        held = {combo_of(r): r for r in complete(rows_by_set.get("heldout", {}).get(ctx, []))}
+        held = {combo_of(r): r for r in complete(ablation_of(rows_by_set, "heldout", ctx))}
         if combo in REFERENCE_COMBOS:
             v.update(verdict="stays", why=f"the tuning seeds chose {combo} itself")
         elif combo not in held or "tuned" not in held:
@@ -308,7 +313,7 @@ def mean_ci(st: dict) -> str:
 def figures_set(rows_by_set: dict[str, dict[str, list[dict]]], ctx: str) -> str | None:
     """The seed set a context's figures come from: held-out if any row is complete there, else tuning, else None."""
     for seed_set in ("heldout", "tuning"):
-        if complete(rows_by_set.get(seed_set, {}).get(ctx, [])):
+        if complete(ablation_of(rows_by_set, seed_set, ctx)):
             return seed_set
     return None
 
@@ -349,7 +354,7 @@ def answer(rows_by_set: dict[str, dict[str, list[dict]]], checks: list[dict]) ->
         seed_set = figures_set(rows_by_set, ctx)
         if seed_set is None:
             continue
-        rs = complete(rows_by_set[seed_set][ctx])
+        rs = complete(ablation_of(rows_by_set, seed_set, ctx))
         ref = next((r for r in rs if combo_of(r) == "tuned"), None)
         where = SEED_TEXT[seed_set] + (
             ", provisional: tuning seeds choose, they do not report" * (seed_set == "tuning")
@@ -414,7 +419,7 @@ def beside_lines(rows_by_set: dict[str, dict[str, list[dict]]], beside: dict[str
     ]
     n = len(L)
     for ctx in ABLATION_CONTEXTS:
-        held = {combo_of(r): r for r in complete(rows_by_set.get("heldout", {}).get(ctx, []))}
+        held = {combo_of(r): r for r in complete(ablation_of(rows_by_set, "heldout", ctx))}
         if "tuned" not in held or ctx not in beside:
             continue
         v = verdicts.get(ctx)
@@ -521,7 +526,7 @@ def needs_section(
         if seed_set is None:
             L += [f"No complete cells yet (`python -m analysis.sweep --ablation --cells 'AB-{ctx}-*'`).", ""]
             continue
-        rs = complete(rows_by_set[seed_set][ctx])
+        rs = complete(ablation_of(rows_by_set, seed_set, ctx))
         lines, _ = ablation_table(ctx, rs)
         L += [f"{SEED_TEXT[seed_set]}, complete cells only (all cells: report-{seed_set}.md).", "", *lines, ""]
     L += [

@@ -395,3 +395,16 @@ def test_the_hybrid_split_counts_solved_and_failed_runs_apart():
     assert "| tuning seeds 0-49 | AB-canonical-cma300 | 2, 2,000 | 25%, 1.5 | 1 | 2%, 10.0 |" in text
     # without a hybrid row the context has no lines, the tuned row included
     assert "AB-canonical-tuned" not in "\n".join(ra.hybrid_lines({"tuning": {"canonical": [tuned]}}))
+
+
+def test_a_sensitivity_row_describes_and_is_never_the_chosen_row():
+    # SENS-canonical-sigma1.0 has the lowest tuning mean of all, but only the ablation's AB-* rows are candidates
+    tuning = [*TUNING_CHOOSES_CMA, row("SENS-canonical-sigma1.0", [500] * 50)]
+    held = [row("AB-canonical-tuned", fifty(50_000, 25)), row("AB-canonical-cma300", [1_000] * 50)]
+    rows = {"tuning": {"canonical": tuning}, "heldout": {"canonical": held}}
+    (c,) = ra.targets_check(rows)
+    assert c["chosen"] == "AB-canonical-cma300"
+    assert verdicts(tuning, held)["chosen"] == "AB-canonical-cma300"
+    (p,) = ra.targets_check({"tuning": {"canonical": tuning}})  # provisional: the closest operator is an AB row too
+    assert p["closest"]["cell"].id == "AB-canonical-cma300"
+    assert "| SENS-canonical-sigma1.0 |" not in "\n".join(ra.needs_section({"tuning": {"canonical": tuning}}, None))
