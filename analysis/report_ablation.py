@@ -16,7 +16,8 @@ operator), the sensitivity figures, the section's text, the file. The rules work
 
 The rules:
 - tuning seeds choose, held-out seeds report: per context the *chosen* row is the complete tuning row of the
-  ablation (``AB-*``; the sensitivity's ``SENS-*`` rows describe and are not candidates) with the lowest mean evaluations (failures at the budget), then most successes, then the cell id;
+  ablation (``AB-*``; the sensitivity's ``SENS-*`` rows describe and are not candidates) with the lowest mean
+  evaluations (failures at the budget), then most successes, then the cell id;
   the targets check uses that row's held-out runs when they are complete, otherwise its tuning runs,
   marked "provisional (tuning seeds)";
 - the *closest operator* is, on the same seed set, the complete row with an operator (not ``tuned``,
@@ -30,6 +31,7 @@ The rules:
 
 from __future__ import annotations
 
+import statistics
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -345,10 +347,13 @@ def closest_text(c: dict) -> str:
     return f"{r['cell'].id} ({r['cell'].label}): {mean_ci(st)}, {st['successes']}/{st['runs']}{tail}"
 
 
-def answer(rows_by_set: dict[str, dict[str, list[dict]]], checks: list[dict]) -> str:
-    """The one-paragraph answer, generated from the rows (each claim one the table above shows)."""
+def answer(rows_by_set: dict[str, dict[str, list[dict]]], checks: list[dict], verdicts: list[dict]) -> str:
+    """The one-paragraph answer, generated from the rows (each claim one the table above shows).
+
+    ``checks``: targets_check's; ``verdicts``: preset_verdicts' (both of these rows).
+    """
     by_ctx = {c["context"]: c for c in checks}
-    verdicts = {v["context"]: v for v in preset_verdicts(rows_by_set)}
+    verdicts = {v["context"]: v for v in verdicts}
     parts = []
     for ctx in ABLATION_CONTEXTS:
         seed_set = figures_set(rows_by_set, ctx)
@@ -364,7 +369,7 @@ def answer(rows_by_set: dict[str, dict[str, list[dict]]], checks: list[dict]) ->
             continue
         tests = tests_vs_tuned(ctx, rs)
         ops = [r for r in rs if combo_of(r) not in REFERENCE_COMBOS]
-        defined = [r for r in rows_by_set[seed_set][ctx] if r["cell"].id.startswith("AB-")]
+        defined = ablation_of(rows_by_set, seed_set, ctx)
         done = [r for r in defined if r["stats"] is not None]
         so_far = (
             f", {len(done)} of its {len(defined)} ablation cells complete so far" if len(done) < len(defined) else ""
@@ -404,9 +409,11 @@ def answer(rows_by_set: dict[str, dict[str, list[dict]]], checks: list[dict]) ->
     return " ".join(parts) if parts else "No ablation cell has complete runs yet: nothing to answer."
 
 
-def beside_lines(rows_by_set: dict[str, dict[str, list[dict]]], beside: dict[str, list[dict]]) -> list[str]:
+def beside_lines(
+    rows_by_set: dict[str, dict[str, list[dict]]], beside: dict[str, list[dict]], verdicts: list[dict]
+) -> list[str]:
     """The held-out CGPANN rows of each context beside the other methods' committed cells on the same terms."""
-    verdicts = {v["context"]: v for v in preset_verdicts(rows_by_set)}
+    verdicts = {v["context"]: v for v in verdicts}
     L = [
         "### Beside the other methods",
         "",
@@ -441,8 +448,6 @@ def beside_lines(rows_by_set: dict[str, dict[str, list[dict]]], beside: dict[str
 
 def hybrid_split(row: dict) -> dict:
     """Where a hybrid row's evaluations went, solved and failed runs apart: median, tuning share, tunings."""
-    import statistics
-
     out = {"cell": row["cell"].id, "runs": len(row["evals"])}
     for part, want in (("solved", True), ("failed", False)):
         rs = [(e, r["tuning"] or {}) for e, r in zip(row["evals"], row["runs"], strict=True) if r["success"] == want]
@@ -480,7 +485,9 @@ def hybrid_lines(rows_by_set: dict[str, dict[str, list[dict]]]) -> list[str]:
             rs = [r for r in complete(rows_by_set.get(seed_set, {}).get(ctx, [])) if r.get("runs")]
             hyb = [r for r in rs if getattr(r["cell"].config, "tune_weights", "none") != "none"]
             ref = [r for r in rs if combo_of(r) == "tuned"]
-            for r in (ref + hyb) if hyb else []:
+            if not hyb:
+                continue
+            for r in ref + hyb:
                 h = hybrid_split(r)
                 ok, bad = h["solved"], h["failed"]
                 med = "-" if ok["runs"] == 0 else f"{ok['runs']}, {fmt(ok['median_evaluations'])}"
@@ -515,7 +522,8 @@ def needs_section(
             "No held-out runs yet: every table and figure below is on tuning seeds 0-49. Tuning seeds choose, "
             "they do not report: these are not the issue's figures, and every targets check is provisional."
         )
-    L += ["", "### The answer", "", answer(rows_by_set, checks), ""]
+    verdicts = preset_verdicts(rows_by_set)
+    L += ["", "### The answer", "", answer(rows_by_set, checks, verdicts), ""]
     for ctx in ABLATION_CONTEXTS:
         seed_set = figures_set(rows_by_set, ctx)
         L += [f"### {CONTEXT_TEXT[ctx]}", ""]
@@ -562,11 +570,11 @@ def needs_section(
         "",
         "| context | chosen on tuning seeds | verdict | why |",
         "| --- | --- | --- | --- |",
-        *[f"| {v['context']} | {v['chosen']} | {v['verdict']} | {v['why']} |" for v in preset_verdicts(rows_by_set)],
+        *[f"| {v['context']} | {v['chosen']} | {v['verdict']} | {v['why']} |" for v in verdicts],
         "",
     ]
     if beside is not None:
-        L += beside_lines(rows_by_set, beside)
+        L += beside_lines(rows_by_set, beside, verdicts)
     L += hybrid_lines(rows_by_set)
     L += [
         "### Per-operator sensitivity",

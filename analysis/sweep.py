@@ -1325,7 +1325,7 @@ def ablation_rows(out: Path, groups: list[CellGroup]) -> dict[str, list[dict]]:
     return rows
 
 
-# The committed cells each ablation context stands beside: (results folder, cell id prefix, label of the seeds).
+# The committed cells each ablation context stands beside: (results folder, cell id prefix).
 ABLATION_BESIDE = {
     "canonical": ("table4-analytic", "T4-canonical-"),
     "paper-t4": ("table4-analytic", "T4-paper-"),

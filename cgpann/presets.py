@@ -151,7 +151,8 @@ def preset_options(preset: str, task: Task) -> dict:
         return dict(PAPER_OPTIONS)
     if preset != "tuned":
         raise PresetError(f"unknown preset {preset!r}; known {list(PRESETS)}")
-    ctx = task_context(task)
+    key = task_key(task)
+    ctx = None if key is None else CONTEXT_OF[key]
     if ctx in SWEEP_OF and ctx not in TUNED:
         raise PresetError(
             f"no tuned CGPANN setting exists yet for --task {ctx} (context {ctx!r}): its sweep has not been run; "
@@ -164,4 +165,4 @@ def preset_options(preset: str, task: Task) -> dict:
             f"no tuned CGPANN setting for this task and start ({task.describe()}, {task.init} start); "
             f"tuned settings exist for: {served}"
         )
-    return {**TUNED[ctx], **ABLATION_WINS.get(task_key(task), {})}
+    return {**TUNED[ctx], **ABLATION_WINS.get(key, {})}

@@ -353,11 +353,8 @@ def test_held_out_rows_stand_beside_the_other_methods_once_the_tuned_row_is_comp
         row("AB-canonical-cma300", [1_000] * 50),
         row("AB-canonical-sigma0.3", [500] * 50),  # lower mean than cma300 here: the closest operator
     ]
-    text = "\n".join(
-        ra.beside_lines(
-            {"tuning": {"canonical": TUNING_CHOOSES_CMA}, "heldout": {"canonical": held}}, {"canonical": [other]}
-        )
-    )
+    rows = {"tuning": {"canonical": TUNING_CHOOSES_CMA}, "heldout": {"canonical": held}}
+    text = "\n".join(ra.beside_lines(rows, {"canonical": [other]}, ra.preset_verdicts(rows)))
     assert "| canonical | CGPANN tuned (the sweep's setting) | held-out seeds 1000-1049 | 25/50 | 75,000" in text
     assert (
         "| canonical | CGPANN cma300 (chosen on tuning seeds, the preset) | held-out seeds 1000-1049 | 50/50 | 1,000"
@@ -367,7 +364,7 @@ def test_held_out_rows_stand_beside_the_other_methods_once_the_tuned_row_is_comp
     assert "| canonical | CMA-ES (pycma) | 0-49 | 50/50 | 800" in text
     # without a complete held-out tuned row the context is left out
     pending = {"tuning": {"canonical": TUNING_CHOOSES_CMA}, "heldout": {"canonical": held[1:]}}
-    assert "CMA-ES" not in "\n".join(ra.beside_lines(pending, {"canonical": [other]}))
+    assert "CMA-ES" not in "\n".join(ra.beside_lines(pending, {"canonical": [other]}, ra.preset_verdicts(pending)))
 
 
 def test_the_sensitivity_is_drawn_on_the_tuning_seeds_only():
