@@ -430,8 +430,9 @@ OPERATOR_COMBOS: dict[str, dict] = {
     "cma300": {"tune_weights": "cma", "tune_evals": 300, "tune_sigma": 0.3},
     "cma200-every25": {"tune_weights": "cma", "tune_when": "every:25", "tune_evals": 200, "tune_sigma": 0.3},
 }
-# The fields an operator combination may set (mutation_mode only to "single": the other modes are the setting's).
-OPERATOR_FIELDS = ("mutation_mode", *OPERATOR_OPTIONS)
+# The fields an operator combination may set (mutation_mode only to "single": the other modes are the setting's;
+# weight_range: the network's weight range, cgpann.genome).
+OPERATOR_FIELDS = ("mutation_mode", *OPERATOR_OPTIONS, "weight_range")
 # Why a context's task cannot run a combination (the report names the combinations left out): the Lamarckian
 # hybrid (cgpann.tuning) tunes on decisions survived, so it has no form for Gruau's damping fitness.
 NO_DAMPING_FORM = "the CMA-ES weight tuning counts decisions survived; it has no form for the damping fitness"
@@ -449,6 +450,8 @@ def operator_text(ops: dict) -> str:
     if not ops:
         return "no operator"
     parts = []
+    if ops.get("weight_range", 1.0) != 1.0:
+        parts.append(f"weights in [-{ops['weight_range']:g}, {ops['weight_range']:g}]")
     if ops.get("mutation_mode") == "single":
         parts.append("single active mutation")
     if ops.get("weight_sigma") is not None:
@@ -570,6 +573,33 @@ def sensitivity_cells(budget: int = 100_000, goal: int = TASK.goal) -> list[Cell
         dataclasses.replace(c, id="SENS-" + c.id.removeprefix("AB-"), group=SENSITIVITY_GROUP)
         for c in cells
         if not c.id.endswith("-paper")
+    ]
+
+
+# The weight range (issue 26, round 2; ``--weight-range``, cgpann/genome.py). In Table IV every CMA-ES and CoSyNE
+# champion on the canonical task uses weights beyond +-1 (56% and 46% of its weights; median largest |w| 4.9 and
+# 19.9), where CGPANN's network weights were confined to [-1, 1]. Round 2 tests the range on the two contexts with
+# the issue's targets, on their tuned setting: the range alone at 2, 4 and 8, and range 4 with the two operators
+# round 1 ranked best there (weight sigma 0.3, genes: a network step of 1.2; the CMA-ES hybrid cma300). Cells
+# ``WR-<context>-<name>``, chosen only by ``--cells 'WR-*'``; the round's rule is report_ablation.range_verdicts.
+RANGE_GROUP = "weight-range"
+RANGE_CONTEXTS = ("canonical", "paper-t4")
+RANGE_COMBOS: dict[str, dict] = {
+    "range2": {"weight_range": 2.0},
+    "range4": {"weight_range": 4.0},
+    "range8": {"weight_range": 8.0},
+    "range4+sigma0.3": {"weight_range": 4.0, **OPERATOR_COMBOS["sigma0.3"]},
+    "range4+cma300": {"weight_range": 4.0, **OPERATOR_COMBOS["cma300"]},
+}
+
+
+def range_cells(budget: int = 100_000, goal: int = TASK.goal) -> list[Cell]:
+    """Round 2's cells ``WR-<context>-<name>``: each RANGE_COMBOS entry on each RANGE_CONTEXTS tuned setting."""
+    cells = ablation_cells(budget=budget, goal=goal, combos=RANGE_COMBOS)
+    return [
+        dataclasses.replace(c, id="WR-" + c.id.removeprefix("AB-"), group=RANGE_GROUP)
+        for c in cells
+        if not c.id.endswith("-paper") and c.id.split("-", 1)[1].startswith(tuple(f"{x}-" for x in RANGE_CONTEXTS))
     ]
 
 

@@ -36,7 +36,15 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from analysis.cells import ABLATION_CONTEXTS, CONTEXT_TEXT, OPERATOR_COMBOS, SENSITIVITY, excluded_combos
+from analysis.cells import (
+    ABLATION_CONTEXTS,
+    CONTEXT_TEXT,
+    OPERATOR_COMBOS,
+    RANGE_COMBOS,
+    RANGE_CONTEXTS,
+    SENSITIVITY,
+    excluded_combos,
+)
 from analysis.markdown import stats_cells
 from cgpann.stats import fisher_exact, permutation_test_means
 
@@ -186,6 +194,105 @@ def preset_verdicts(rows_by_set: dict[str, dict[str, list[dict]]]) -> list[dict]
             )
         out.append(v)
     return out
+
+
+# ---------------------------------------------------------------------------------------
+# Round 2: the weight range (analysis/cells.py RANGE_COMBOS), declared before its runs
+# ---------------------------------------------------------------------------------------
+
+# Round 2 is a second look at the held-out seeds of its contexts (round 1's preset verdicts were the first), so
+# its one comparison per context is held to ALPHA / 2 (Bonferroni over the two looks).
+RANGE_ALPHA = ALPHA / 2
+
+
+def range_of(rows_by_set: dict[str, dict[str, list[dict]]], seed_set: str, ctx: str) -> list[dict]:
+    """A context's round-2 rows (``WR-*``) on a seed set."""
+    return [r for r in rows_by_set.get(seed_set, {}).get(ctx, []) if r["cell"].id.startswith("WR-")]
+
+
+def preset_row_id(ctx: str, verdicts: list[dict]) -> str:
+    """The cell whose setting ``--preset tuned`` runs after round 1: the chosen AB row if it changed, else tuned."""
+    v = next((v for v in verdicts if v["context"] == ctx), None)
+    return v["chosen"] if v is not None and v["verdict"] == "changes" else f"AB-{ctx}-tuned"
+
+
+def range_verdicts(rows_by_set: dict[str, dict[str, list[dict]]], verdicts: list[dict]) -> list[dict]:
+    """Round 2's rule per RANGE_CONTEXTS context: does the round's choice replace the preset (module comment).
+
+    The choice: once every WR cell of the context is complete on the tuning seeds, the one with the lowest mean
+    (then most successes). It changes the preset only if, on the held-out seeds, its mean is lower than the preset
+    row's (round 1's result: tuned, or round 1's winner) with permutation p < RANGE_ALPHA and it solves at least
+    as many runs.
+    """
+    out = []
+    for ctx in RANGE_CONTEXTS:
+        ref_id = preset_row_id(ctx, verdicts)
+        tuning = range_of(rows_by_set, "tuning", ctx)
+        v = {"context": ctx, "chosen": None, "reference": ref_id, "p": None, "stats": None, "ref_stats": None}
+        if len(complete(tuning)) < len(RANGE_COMBOS):
+            v.update(
+                verdict="waiting",
+                why=f"{len(complete(tuning))} of {len(RANGE_COMBOS)} WR cells complete on the tuning seeds",
+            )
+            out.append(v)
+            continue
+        chosen = chosen_row(tuning)
+        v["chosen"] = chosen["cell"].id
+        held = {r["cell"].id: r for r in complete(rows_by_set.get("heldout", {}).get(ctx, []))}
+        missing = [c for c in (v["chosen"], ref_id) if c not in held]
+        if missing:
+            v.update(verdict="waiting", why="no complete held-out runs of " + " and ".join(missing))
+        else:
+            st, ref = held[v["chosen"]]["stats"], held[ref_id]["stats"]
+            p = permutation_test_means(held[v["chosen"]]["evals"], held[ref_id]["evals"])
+            v.update(p=p, stats=st, ref_stats=ref)
+            lower = st["mean"] < ref["mean"] and p < RANGE_ALPHA
+            enough = st["successes"] >= ref["successes"]
+            v["verdict"] = "changes" if lower and enough else "stays"
+            v["why"] = (
+                f"held-out mean {fmt(st['mean'])} against {ref_id}'s {fmt(ref['mean'])}, permutation p = {p:.2g}"
+                f"{' <' if p < RANGE_ALPHA else ' >='} {RANGE_ALPHA:g}; {st['successes']}/{st['runs']} solved "
+                f"against {ref['successes']}/{ref['runs']}"
+            )
+        out.append(v)
+    return out
+
+
+def range_lines(rows_by_set: dict[str, dict[str, list[dict]]], verdicts: list[dict]) -> list[str]:
+    """The report's round-2 section: the rule, each context's WR rows beside tuned on both seed sets, the verdicts."""
+    L = [
+        "### Round 2: the network's weight range",
+        "",
+        "Every CMA-ES and CoSyNE champion of Table IV on the canonical task uses weights beyond +-1, where CGPANN's "
+        "network weights were confined to [-1, 1]. `--weight-range R` makes a network weight R times its gene "
+        "(genes, mutation and CMA-ES tuning stay in [-1, 1]). Cells `WR-<context>-<name>` (analysis/cells.py "
+        "`RANGE_COMBOS`), run by `python -m analysis.sweep --ablation --seeds tuning --cells 'WR-*'`.",
+        "",
+        f"The rule, declared before these runs: once a context's {len(RANGE_COMBOS)} WR cells are complete on the "
+        "tuning seeds, the one with the lowest mean (then most successes) is the round's choice and runs on the "
+        "held-out seeds. It replaces the preset only if its held-out mean is lower than the preset row's (round 1's "
+        f"result) with permutation p < {RANGE_ALPHA:g} (0.05 halved: the second look at these held-out seeds) and it "
+        "solves at least as many runs.",
+        "",
+    ]
+    for ctx in RANGE_CONTEXTS:
+        for seed_set in ("tuning", "heldout"):
+            rs = range_of(rows_by_set, seed_set, ctx)
+            if not rs:
+                continue
+            ref = [r for r in complete(ablation_of(rows_by_set, seed_set, ctx)) if combo_of(r) == "tuned"]
+            lines, _ = ablation_table(ctx, ref + rs)
+            L += [f"{CONTEXT_TEXT[ctx]}, {SEED_TEXT[seed_set]}:", "", *lines, ""]
+    L += [
+        "| context | chosen on tuning seeds | against | verdict | why |",
+        "| --- | --- | --- | --- | --- |",
+        *[
+            f"| {v['context']} | {v['chosen'] or '-'} | {v['reference']} | {v['verdict']} | {v['why']} |"
+            for v in range_verdicts(rows_by_set, verdicts)
+        ],
+        "",
+    ]
+    return L
 
 
 # ---------------------------------------------------------------------------------------
@@ -576,6 +683,7 @@ def needs_section(
     if beside is not None:
         L += beside_lines(rows_by_set, beside, verdicts)
     L += hybrid_lines(rows_by_set)
+    L += range_lines(rows_by_set, verdicts)
     L += [
         "### Per-operator sensitivity",
         "",
@@ -713,6 +821,10 @@ def needs_report(
             ],
             "preset": [
                 {k: v[k] for k in ("context", "chosen", "verdict", "why", "p")} for v in preset_verdicts(rows_by_set)
+            ],
+            "range": [
+                {k: v[k] for k in ("context", "chosen", "reference", "verdict", "why", "p")}
+                for v in range_verdicts(rows_by_set, preset_verdicts(rows_by_set))
             ],
             "figures": {op: {"file": f, "missing": m} for op, (f, m) in drawn.items()},
         },

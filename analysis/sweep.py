@@ -94,6 +94,7 @@ from analysis.cells import (
     OPERATOR_COMBOS,
     Cell,
     ablation_cells,
+    range_cells,
     sensitivity_cells,
 )
 from analysis.markdown import dash_num, stats_cells
@@ -1256,7 +1257,7 @@ class CellGroup:
 
     @property
     def context(self) -> str:
-        """The cell's context (the middle of ``AB-<context>-<combo>`` or ``SENS-<context>-<combo>``)."""
+        """The cell's context (the middle of ``AB-``, ``SENS-`` or ``WR-<context>-<combo>``)."""
         return next(c for c in ABLATION_CONTEXTS if self.cell.id.partition("-")[2].startswith(f"{c}-"))
 
     @property
@@ -1355,7 +1356,8 @@ def ablation_report(out: Path, groups: list[CellGroup], seed_set: str) -> list[P
         "CIs are 95% bootstrap intervals of the mean; p-values against the row `tuned` of the same context on "
         "the same seeds: successes by Fisher's exact test, mean evaluations by a two-sided permutation test "
         "(cgpann/stats.py). Each cell's configuration is its context's tuned setting from the sweep (cgpann/presets.py "
-        "`TUNED`) plus exactly the operator fields named in its label (analysis/cells.py, `OPERATOR_COMBOS`).",
+        "`TUNED`) plus exactly the operator fields named in its label (analysis/cells.py: `OPERATOR_COMBOS`; "
+        "`SENSITIVITY` for SENS-* cells, `RANGE_COMBOS` for the weight range's WR-* cells).",
         "",
     ]
     doc_rows = []
@@ -1399,13 +1401,14 @@ def ablation_main(args: argparse.Namespace, ap: argparse.ArgumentParser) -> int:
         cells = ablation_cells(budget=args.max_evals or FULL.budget, combos=combos)
     except ValueError as err:
         ap.error(str(err))
-    every = cells + sensitivity_cells(budget=args.max_evals or FULL.budget)  # what the report's last section reads
-    if args.cells:  # the sensitivity cells (SENS-*) only by name: a plain --ablation runs the AB-* cells
+    budget = args.max_evals or FULL.budget
+    every = cells + sensitivity_cells(budget=budget) + range_cells(budget=budget)  # what the report's section reads
+    if args.cells:  # the sensitivity (SENS-*) and weight-range (WR-*) cells only by name: a plain --ablation, AB-*
         cells = [c for c in every if any(fnmatch.fnmatchcase(c.id, p) for p in args.cells)]
         if not cells:
             ap.error(
-                f"--cells {args.cells} matches no ablation cell; ids are AB-<context>-<combination> "
-                "and SENS-<context>-<combination> (the sensitivity cells)"
+                f"--cells {args.cells} matches no ablation cell; ids are AB-<context>-<combination>, "
+                "SENS-<context>-<combination> (the sensitivity cells) and WR-<context>-<combination> (the weight range)"
             )
     seeds = ABLATION_SEEDS[args.seeds][: args.runs or None]
     out = args.out or Path("results/ablation")

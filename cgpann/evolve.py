@@ -38,7 +38,7 @@ from cgpann.cli import (
 )
 from cgpann.experiment import run_many
 from cgpann.functions import FUNCTION_NAMES
-from cgpann.genome import GenomeError
+from cgpann.genome import WEIGHT_RANGE_MAX, GenomeError
 from cgpann.lock import FolderLock, LockHeld, describe_holder
 from cgpann.methods import METHODS, config_from_dict, make_config, option_defaults
 from cgpann.mutation import MODES, RATE_ADAPTATIONS, SIGMA_ADAPTATIONS, SIGMA_MAX, SIGMA_MIN
@@ -107,6 +107,12 @@ def build_parser() -> argparse.ArgumentParser:
     opt("--outputs", "CGPANN output genes", type=positive_int)
     opt("--levels-back", "CGPANN levels-back (default: unrestricted)", type=positive_int)
     opt("--functions", "CGPANN node function set, comma-separated from " + ",".join(FUNCTION_NAMES), type=function_set)
+    opt(
+        "--weight-range",
+        f"R in (0, {WEIGHT_RANGE_MAX:g}]: a connection's network weight is R times its weight gene, so the "
+        "network's weights span [-R, R] while genes, their mutation and CMA-ES tuning stay in [-1, 1] (default 1)",
+        type=positive_float,
+    )
     opt("--mutation-rate", "mutation rate", type=rate)
     opt(
         "--mutation-mode",
@@ -155,7 +161,7 @@ def build_parser() -> argparse.ArgumentParser:
     opt(
         "--tune-weights",
         "cma: the Lamarckian hybrid, CMA-ES (pycma) tunes the parent's active weights at --tune-when moments "
-        "within [-1, 1] and writes the best back if strictly fitter; every evaluation counted (cgpann/tuning.py)",
+        "within the genes' [-1, 1] and writes the best back if strictly fitter; every evaluation counted (cgpann/tuning.py)",
         choices=TUNE_METHODS,
     )
     opt("--tune-when", "improve: after each generation that improved the parent; every:K: every K-th generation")
@@ -235,6 +241,7 @@ def method_text(config) -> str:
         return (
             f"{d['rows']}x{d['cols']}{lb}, arity {d['arity']}, {d['outputs']} outputs, "
             f"{'+'.join(d['functions'])}, {d['mutation_mode']} rate {d['mutation_rate']}"
+            + (f", weights in +-{d['weight_range']:g}" if "weight_range" in d else "")
             + (f", weight sigma {d['weight_sigma']}" if "weight_sigma" in d else "")
             + (f" ({d['sigma_adaptation']})" if "sigma_adaptation" in d else "")
             + (f", rate {d['rate_adaptation']}" if "rate_adaptation" in d else "")

@@ -4,7 +4,10 @@ Node k (k = col * rows + row, numbered column by column) has id ``n_inputs + k``
 Each node has ``arity`` inputs, and per input three genes: a connection (a program
 input or a node in one of the ``levels_back`` previous columns), a weight in
 [-1, 1] and an on/off switch; plus one function gene, an index into the spec's
-function set (default sigmoid and tanh; ``GenomeSpec.functions``). Output genes
+function set (default sigmoid and tanh; ``GenomeSpec.functions``). The network's weight of
+a connection is its weight gene times the spec's ``weight_range`` R (default 1), so the
+network's weights span [-R, R] while every gene operation (drawing, mutating, CMA-ES
+tuning) stays in [-1, 1]. Output genes
 point at any node or program input. Only nodes reachable from the outputs through
 switched-on connections are active; decoding computes exactly those, in id order.
 
@@ -58,6 +61,9 @@ from cgpann.params import NETWORK_INPUT_NAMES
 from cgpann.task import input_names_of, task_of_champion
 
 FORMAT = "cgpann-genome/1"
+
+
+WEIGHT_RANGE_MAX = 1000.0  # the largest weight range a spec takes (a network weight beyond is a typo, not a setting)
 
 
 class GenomeError(ValueError):
@@ -132,6 +138,7 @@ class GenomeSpec:
     functions: tuple[str, ...] = FUNCTION_NAMES  # the function set a function gene chooses from
     recurrence: float = 0.0  # node-level recurrence: probability p that a drawn connection points at/after its node
     feedback: bool = False  # output feedback: the outputs at the previous decision are extra inputs
+    weight_range: float = 1.0  # R: a connection's network weight is R times its weight gene (weights in [-R, R])
 
     def __post_init__(self) -> None:
         for name in ("rows", "cols", "arity", "outputs", "n_inputs"):
@@ -158,6 +165,12 @@ class GenomeSpec:
         if not isinstance(self.feedback, bool | np.bool_):
             raise GenomeError(f"feedback (--output-feedback) must be true or false; got {self.feedback!r}")
         object.__setattr__(self, "feedback", bool(self.feedback))
+        r = self.weight_range
+        if isinstance(r, bool | np.bool_) or not isinstance(r, int | float | np.integer | np.floating):
+            raise GenomeError(f"weight_range (--weight-range) must be a number in (0, {WEIGHT_RANGE_MAX:g}]; got {r!r}")
+        if not 0.0 < float(r) <= WEIGHT_RANGE_MAX:  # NaN fails too
+            raise GenomeError(f"weight_range (--weight-range) must be a number in (0, {WEIGHT_RANGE_MAX:g}]; got {r!r}")
+        object.__setattr__(self, "weight_range", float(r))
 
     @property
     def n_genome_inputs(self) -> int:
@@ -234,7 +247,7 @@ class Genome:
 
     spec: GenomeSpec
     connections: np.ndarray  # (n_nodes, arity) int64 node/input ids
-    weights: np.ndarray  # (n_nodes, arity) float64 in [-1, 1]
+    weights: np.ndarray  # (n_nodes, arity) float64 in [-1, 1]: weight genes (network weight: spec.weight_range x gene)
     switches: np.ndarray  # (n_nodes, arity) bool
     functions: np.ndarray  # (n_nodes,) int64 function ids
     outputs: np.ndarray  # (outputs,) int64 node/input ids
@@ -313,6 +326,7 @@ class Genome:
             s.function_ids,
             s.n_feedback,
             s.recurrence,
+            s.weight_range,
         )
         return Network(s.n_inputs, fns, fan_in, sources, weights, outs, check=False)
 
@@ -367,7 +381,8 @@ class Genome:
         """The genome in the ``cgpann-genome/1`` interchange format (with ``meta`` merged in).
 
         A reader evaluates it without our code: node k has id n_inputs + k, column by
-        column; node value = f(sum of weight * value(input) over inputs with switch 1),
+        column; node value = f(sum of R * weight * value(input) over inputs with switch 1),
+        R the document's ``weight_range`` (absent: 1, as every file before it),
         f named in ``function`` ("sigmoid": 1/(1+exp(-z)), "tanh"); ids below n_inputs
         are program inputs in ``input_names`` order (state values as the recorded ``task``
         gives them: raw, or scaled, plus a constant bias input on some tasks); the controller
@@ -408,6 +423,8 @@ class Genome:
             doc["recurrence"] = s.recurrence
         if s.feedback:
             doc["output_feedback"] = True
+        if s.weight_range != 1.0:
+            doc["weight_range"] = s.weight_range
         doc.update({k: v for k, v in self.meta.items() if k not in doc})
         return doc
 
@@ -455,6 +472,7 @@ class Genome:
             functions=tuple(fnames),
             recurrence=json_real(doc.get("recurrence", 0.0), "recurrence (a probability in [0, 1])"),
             feedback=feedback,
+            weight_range=json_real(doc.get("weight_range", 1.0), "weight_range (a number in (0, 1000])"),
         )
         nodes = json_list(doc["nodes"], "nodes")
         if len(nodes) != spec.n_nodes:
@@ -487,7 +505,8 @@ class Genome:
         meta = {
             k: v
             for k, v in doc.items()
-            if k not in (*required, "format", "input_names", "decision", "recurrence", "output_feedback")
+            if k
+            not in (*required, "format", "input_names", "decision", "recurrence", "output_feedback", "weight_range")
         }
         try:
             task_of_champion(meta)  # the recorded task (or the legacy fields it is read from) must be valid
@@ -566,8 +585,12 @@ def _active_mask(connections, switches, outputs, n_in, recurrence=0.0):
 
 
 @numba.njit(cache=True)
-def decode(connections, switches, weights, functions, outputs, n_in, fids, active, slot, fns, fan, src, wts, outs):
+def decode(
+    connections, switches, weights, functions, outputs, n_in, fids, active, slot, fns, fan, src, wts, outs, scale=1.0
+):
     """Write the Network arrays of the active nodes into fns, fan, src, wts, outs; return their number.
+
+    A network weight is ``scale`` (GenomeSpec.weight_range) times its weight gene.
 
     ``fids`` maps a function gene value to its network function id (GenomeSpec.function_ids).
     ``active`` (n_nodes) and ``slot`` (n_inputs + n_nodes) are scratch; the network
@@ -588,7 +611,7 @@ def decode(connections, switches, weights, functions, outputs, n_in, fids, activ
             f = 0
             for c in range(a):  # written always, kept if switched on (the tail is cleared below)
                 src[j, f] = slot[connections[k, c]]
-                wts[j, f] = weights[k, c]
+                wts[j, f] = scale * weights[k, c]
                 f += switches[k, c]
             for c in range(f, a):
                 src[j, c] = 0
@@ -627,8 +650,11 @@ def decode_recurrent(
     src,
     wts,
     outs,
+    scale=1.0,
 ):
     """decode for a genome with node-level recurrence and/or output feedback (module docstring); returns the nodes.
+
+    A network weight is ``scale`` (GenomeSpec.weight_range) times its weight gene; a pass-through node's is 1.
 
     ``n_in`` program inputs, ``n_fb`` feedback inputs (ids n_in .. n_in + n_fb - 1), nodes from
     n_gin = n_in + n_fb. ``slot`` is scratch of :func:`decoder_scratch` entries: slot[q] the network
@@ -685,7 +711,7 @@ def decode_recurrent(
                 else:  # a node at or after this one: its previous value
                     v = base + pos[t - n_gin]
                 src[j, f] = v
-                wts[j, f] = weights[k, c]
+                wts[j, f] = scale * weights[k, c]
                 f += switches[k, c]
             for c in range(f, a):
                 src[j, c] = 0
@@ -714,8 +740,11 @@ def decoder_scratch(spec: GenomeSpec) -> int:
 
 
 @numba.njit(cache=True)
-def _compile(connections, switches, weights, functions, outputs, n_in, fids, n_fb=0, recurrence=0.0):
-    """Arrays of the Network of active nodes (switched-off inputs dropped); n_fb, recurrence: decode_recurrent."""
+def _compile(connections, switches, weights, functions, outputs, n_in, fids, n_fb=0, recurrence=0.0, scale=1.0):
+    """Arrays of the Network of active nodes (switched-off inputs dropped); n_fb, recurrence: decode_recurrent.
+
+    ``scale``: GenomeSpec.weight_range, the factor from weight gene to network weight.
+    """
     n, a = connections.shape
     size = n + (n_in + n_fb if n_fb > 0 else 0)
     fns = np.empty(size, dtype=np.int64)
@@ -743,10 +772,25 @@ def _compile(connections, switches, weights, functions, outputs, n_in, fids, n_f
             src,
             wts,
             outs,
+            scale,
         )
     else:
         m = decode(
-            connections, switches, weights, functions, outputs, n_in, fids, active, slot, fns, fan, src, wts, outs
+            connections,
+            switches,
+            weights,
+            functions,
+            outputs,
+            n_in,
+            fids,
+            active,
+            slot,
+            fns,
+            fan,
+            src,
+            wts,
+            outs,
+            scale,
         )
     return fns[:m].copy(), fan[:m].copy(), src[:m].copy(), wts[:m].copy(), outs
 

@@ -216,6 +216,7 @@ class SearchArrays(NamedTuple):
     sigmas: np.ndarray  # weight sigma of each slot's genotype (self-adapted; else unused)
     recurrence: float = 0.0  # node-level recurrence p (GenomeSpec.recurrence)
     n_feedback: int = 0  # output feedback inputs (GenomeSpec.n_feedback)
+    weight_range: float = 1.0  # network weight = weight_range x weight gene (GenomeSpec.weight_range)
 
 
 class ESParams(NamedTuple):
@@ -420,6 +421,7 @@ def decode_slot(search, slot):
             nets.sources[slot],
             nets.weights[slot],
             nets.outputs[slot],
+            search.weight_range,
         )
         return
     nets.sizes[slot] = decode(
@@ -437,6 +439,7 @@ def decode_slot(search, slot):
         nets.sources[slot],
         nets.weights[slot],
         nets.outputs[slot],
+        search.weight_range,
     )
 
 
@@ -865,6 +868,7 @@ def run_search(
         np.full(slots, mut.sigma),
         spec.recurrence,
         spec.n_feedback,
+        spec.weight_range,
     )
     tuning = genotypes.tuning
     if tuning is not None and (random_search or per_eval):

@@ -27,8 +27,9 @@ node's switched-on input, and every output gene. Inactive genes changed on the w
 kept (neutral drift in the junk). A gene that cannot change (a lone legal value, or a
 perturbed weight clipped back to its value) does not end the search.
 
-Weight perturbation (``weight_sigma`` S): a mutated weight becomes clip(w + S z, -1, 1),
-z standard normal, instead of a fresh uniform draw. With ``sigma_adaptation="lognormal"``
+Weight perturbation (``weight_sigma`` S): a mutated weight gene becomes clip(w + S z, -1, 1),
+z standard normal, instead of a fresh uniform draw (genes, so under a weight range R,
+``GenomeSpec.weight_range``, the network weight moves by R S z). With ``sigma_adaptation="lognormal"``
 S is a strategy parameter of each genotype (the first genotypes start at ``weight_sigma``):
 an offspring first draws S' = S exp(tau z0), tau = 1/sqrt(n), n the number of weight genes
 (the single step size of Schwefel's self-adaptation; Beyer and Schwefel 2002, "Evolution

@@ -18,9 +18,11 @@ ES is :class:`TunedES` in :func:`cgpann.methods.base.search`):
   input of each active node, in gene order), one CMA-ES coordinate each, starting at the
   parent's values with step size ``tune_sigma``, pycma's default population 4 + floor(3 ln n).
   A parent without an active weight (its outputs read program inputs only) is not tuned.
-- **Weight range**: not widened. CMA-ES is bounded to the genotype's [-1, 1] (pycma's
-  ``bounds``, its BoundTransform; each candidate also clipped), so every tuned genotype stays a
-  valid ``cgpann-genome/1``. Widening would need the genome format to carry a range.
+- **Weight range**: the genes are not widened. CMA-ES is bounded to the weight genes' [-1, 1]
+  (pycma's ``bounds``, its BoundTransform; each candidate also clipped), so every tuned genotype
+  stays a valid ``cgpann-genome/1``. The network's weights are ``GenomeSpec.weight_range`` R times
+  the genes (``--weight-range``), so with R > 1 CMA-ES searches network weights in [-R, R], its
+  step size ``tune_sigma`` in gene units.
 - **Budget**: at most ``tune_evals`` evaluations per tuning; a tuning also ends when pycma's
   termination criteria fire (e.g. a flat fitness sample). A population cut short by that
   budget (or by the run's end) is evaluated as far as it goes and not told to pycma.

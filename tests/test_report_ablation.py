@@ -7,15 +7,17 @@ generalization >= 194; paper task from the canonical start: <= 5,400, 50/50, >= 
 
 from __future__ import annotations
 
+import dataclasses
+
 import pytest
 
 from analysis import report_ablation as ra
 from analysis import sweep
-from analysis.cells import NO_DAMPING_FORM, ablation_cells, sensitivity_cells
+from analysis.cells import NO_DAMPING_FORM, RANGE_COMBOS, ablation_cells, range_cells, sensitivity_cells
 from cgpann.methods.cgpann import CGPANNConfig
 from cgpann.task import make_task
 
-CELLS = {c.id: c for c in ablation_cells() + sensitivity_cells()}
+CELLS = {c.id: c for c in ablation_cells() + sensitivity_cells() + range_cells()}
 
 
 def run_doc(evals: int, ok: bool, gen: int) -> dict:
@@ -213,14 +215,19 @@ def test_the_section_with_held_out_runs_reports_them_and_says_what_chose():
 def test_the_report_file_from_an_empty_folder_and_the_sensitivity_cells_only_by_name(tmp_path):
     out = tmp_path / "ab"
     assert sweep.main(["--ablation", "--report-only", "--runs", "2", "--out", str(out)]) == 0
-    assert "SENS-" not in (out / "report-tuning.md").read_text()  # a plain --ablation lists no sensitivity cell
+    plain = (out / "report-tuning.md").read_text()
+    assert "| SENS-" not in plain and "| WR-" not in plain  # a plain --ablation lists no sensitivity or range cell
     text = (out / "report.md").read_text()
     assert "No held-out runs yet" in text and "(no context has complete tuning runs)" in text
     gruau = text[text.index("### canonical task without velocities, Gruau's") :]
     assert gruau.split("\n\n")[1] == f"Not run on this task: cma300, cma200-every25 ({NO_DAMPING_FORM})."
     assert not list(out.glob("fig-*.png"))
     assert sweep.main(["--ablation", "--report-only", "--cells", "AB-canonical-*", "--out", str(out)]) == 0
-    assert "SENS-" not in (out / "report-tuning.md").read_text()
+    assert "| SENS-" not in (out / "report-tuning.md").read_text()
+    assert sweep.main(["--ablation", "--report-only", "--cells", "WR-paper-t4-*", "--out", str(out)]) == 0
+    ranged = (out / "report-tuning.md").read_text()
+    assert "| WR-paper-t4-range4 | tuned + weights in [-4, 4] | 0/50 runs done" in ranged and "| AB-" not in ranged
+    assert "Round 2: the network's weight range" in (out / "report.md").read_text()
     assert sweep.main(["--ablation", "--report-only", "--cells", "SENS-canonical-cma*", "--out", str(out)]) == 0
     listed = (out / "report-tuning.md").read_text()
     assert "| SENS-canonical-cma100 | tuned + CMA-ES weight tuning (improve, 100 evals, sigma 0.3) | 0/50" in listed
@@ -405,3 +412,95 @@ def test_a_sensitivity_row_describes_and_is_never_the_chosen_row():
     (p,) = ra.targets_check({"tuning": {"canonical": tuning}})  # provisional: the closest operator is an AB row too
     assert p["closest"]["cell"].id == "AB-canonical-cma300"
     assert "| SENS-canonical-sigma1.0 |" not in "\n".join(ra.needs_section({"tuning": {"canonical": tuning}}, None))
+
+
+# --- round 2: the weight range -----------------------------------------------------------
+
+
+def test_a_range_cell_is_the_tuned_setting_plus_its_fields_on_the_two_target_contexts_only():
+    cells = range_cells()
+    assert sorted({sweep.CellGroup(c, (0,)).context for c in cells}) == ["canonical", "paper-t4"]
+    assert len(cells) == 2 * len(RANGE_COMBOS) and not {c.id for c in cells} & {c.id for c in ablation_cells()}
+    tuned = CELLS["AB-paper-t4-tuned"].config
+    c = CELLS["WR-paper-t4-range4+cma300"].config
+    assert c == dataclasses.replace(tuned, weight_range=4.0, tune_weights="cma", tune_evals=300, tune_sigma=0.3)
+    assert CELLS["WR-canonical-range8"].config == dataclasses.replace(
+        CELLS["AB-canonical-tuned"].config, weight_range=8.0
+    )
+
+
+def range_rows(means: dict[str, tuple[int, int]]) -> list[dict]:
+    """The canonical WR rows from {name: (mean of the solved, solved)}."""
+    return [row(f"WR-canonical-{n}", fifty(m, k)) for n, (m, k) in means.items()]
+
+
+ALL_RANGES = {
+    "range2": (30_000, 40),
+    "range4": (4_000, 48),
+    "range8": (20_000, 45),
+    "range4+sigma0.3": (9_000, 46),
+    "range4+cma300": (8_000, 47),
+}
+
+
+def range_verdict(tuning: list[dict], held: list[dict], round1: list[dict] | None = None) -> dict:
+    rows = {"tuning": {"canonical": tuning}, "heldout": {"canonical": held}}
+    return next(v for v in ra.range_verdicts(rows, round1 or []) if v["context"] == "canonical")
+
+
+def test_round_two_waits_for_every_cell_then_holds_out_its_choice_at_half_the_alpha():
+    tuned_t = row("AB-canonical-tuned", fifty(30_000, 40))
+    partial = range_rows({k: v for k, v in ALL_RANGES.items() if k != "range8"})
+    held = [row("AB-canonical-tuned", fifty(50_000, 25)), row("WR-canonical-range4", [1_000] * 50)]
+    early = range_verdict([tuned_t, *partial], held)  # 4 of 5: no choice yet, whatever the held-out runs say
+    assert (early["chosen"], early["verdict"]) == (None, "waiting") and "4 of 5" in early["why"]
+    tuning = [tuned_t, *range_rows(ALL_RANGES)]
+    v = range_verdict(tuning, [])
+    assert (v["chosen"], v["verdict"]) == ("WR-canonical-range4", "waiting")
+    # held out: range4 50/50 at 1,000 against tuned 25/50: changes; the rule's p is below ALPHA / 2
+    held = [row("AB-canonical-tuned", fifty(50_000, 25)), row("WR-canonical-range4", [1_000] * 50)]
+    v = range_verdict(tuning, held)
+    assert v["verdict"] == "changes" and v["p"] < ra.RANGE_ALPHA == ra.ALPHA / 2
+    # a held-out win of another WR row does not count: the tuning seeds chose range4
+    other = [
+        row("AB-canonical-tuned", fifty(50_000, 25)),
+        row("WR-canonical-range4", fifty(50_000, 25)),
+        row("WR-canonical-range8", [1_000] * 50),
+    ]
+    assert range_verdict(tuning, other)["verdict"] == "stays"
+    # fewer solved than the preset row: stays, however low the mean
+    fewer = [row("AB-canonical-tuned", fifty(60_000, 45)), row("WR-canonical-range4", fifty(1_000, 40))]
+    assert range_verdict(tuning, fewer)["verdict"] == "stays"
+
+
+def test_round_two_compares_with_round_ones_result_and_a_p_between_the_alphas_stays():
+    tuning = [row("AB-canonical-tuned", fifty(30_000, 40)), *range_rows(ALL_RANGES)]
+    round1 = [{"context": "canonical", "chosen": "AB-canonical-cma300", "verdict": "changes"}]
+    assert ra.preset_row_id("canonical", round1) == "AB-canonical-cma300"
+    assert ra.preset_row_id("canonical", [{**round1[0], "verdict": "stays"}]) == "AB-canonical-tuned"
+    held = [
+        row("AB-canonical-tuned", fifty(50_000, 25)),
+        row("WR-canonical-range4", [1_000] * 50),
+        row("AB-canonical-cma300", [900] * 50),
+    ]
+    v = range_verdict(tuning, held, round1)
+    assert v["reference"] == "AB-canonical-cma300" and v["verdict"] == "stays"  # above round 1's winner
+    # a p in [ALPHA / 2, ALPHA): round 1's rule would change the preset, round 2's does not
+    ref = fifty(50_000, 30)
+    for k in range(30, 50):
+        cand = fifty(40_000, k)
+        p = ra.permutation_test_means(cand, ref)
+        if ra.RANGE_ALPHA <= p < ra.ALPHA:
+            break
+    else:
+        pytest.fail("no candidate with p between the alphas")
+    held = [row("AB-canonical-tuned", ref), row("WR-canonical-range4", cand)]
+    assert range_verdict(tuning, held)["verdict"] == "stays"
+
+
+def test_a_range_row_is_never_a_round_one_candidate():
+    tuning = [*TUNING_CHOOSES_CMA, row("WR-canonical-range4", [500] * 50)]
+    held = [row("AB-canonical-tuned", fifty(50_000, 25)), row("AB-canonical-cma300", [1_000] * 50)]
+    assert verdicts(tuning, held)["chosen"] == "AB-canonical-cma300"
+    (c,) = ra.targets_check({"tuning": {"canonical": tuning}, "heldout": {"canonical": held}})
+    assert c["chosen"] == "AB-canonical-cma300"

@@ -42,7 +42,17 @@ from cgpann.methods.base import MethodConfig, ProgressFn, RunResult, run_compile
 from cgpann.mutation import SIGMA_KEY, Mutation, random_limited, rate_floor
 from cgpann.tuning import TUNE_METHODS, TunedES, Tuning
 
-CGP_OPTIONS = ("rows", "cols", "arity", "outputs", "levels_back", "functions", "recurrence", "output_feedback")
+CGP_OPTIONS = (
+    "rows",
+    "cols",
+    "arity",
+    "outputs",
+    "levels_back",
+    "functions",
+    "recurrence",
+    "output_feedback",
+    "weight_range",
+)
 OPERATOR_OPTIONS = (
     "weight_sigma",
     "sigma_adaptation",
@@ -85,6 +95,9 @@ class CGPANNConfig(MethodConfig):
     # Recurrent genotypes (issue 22; cgpann.genome): in as_dict() only when on, so every earlier file reads the same.
     recurrence: float = 0.0  # node-level: probability that a drawn connection points at/after its node (previous value)
     output_feedback: bool = False  # the output genes' values at the previous decision are extra genome inputs
+    # The network's weight range (cgpann.genome): a network weight is weight_range x its gene in [-1, 1]; in as_dict()
+    # only when not 1, so every earlier file reads the same.
+    weight_range: float = 1.0
     # The Lamarckian hybrid (cgpann.tuning): "cma" tunes the parent's active weights by CMA-ES at moments.
     tune_weights: str = "none"
     tune_when: str = "improve"  # or "every:K": after every K-th generation
@@ -117,6 +130,9 @@ class CGPANNConfig(MethodConfig):
     def __post_init__(self) -> None:
         if isinstance(self.functions, list):  # as read back from JSON
             object.__setattr__(self, "functions", tuple(self.functions))
+        r = self.weight_range
+        if isinstance(r, int) and not isinstance(r, bool):  # --weight-range 4 and 4.0 are one configuration
+            object.__setattr__(self, "weight_range", float(r))
         super().__post_init__()
 
     MEMORY_OPTIONS: ClassVar[str] = "--recurrence P (node-level) or --output-feedback"
@@ -219,6 +235,7 @@ class CGPANNConfig(MethodConfig):
             functions=self.functions,
             recurrence=float(self.recurrence),
             feedback=self.output_feedback,
+            weight_range=self.weight_range,
         )
 
     def mutation(self) -> Mutation:
@@ -236,10 +253,16 @@ class CGPANNConfig(MethodConfig):
     def as_dict(self) -> dict:
         """The configuration as JSON-ready values, keys in the order files have recorded them (cgpann.compat).
 
-        The issue-26 operator options and the recurrence options appear only when not at their default.
+        The issue-26 operator options, the recurrence options and the weight range appear only when not at their
+        default.
         """
         d = super().as_dict()
-        for k, default in {**self.OPERATOR_DEFAULTS, "recurrence": 0.0, "output_feedback": False}.items():
+        for k, default in {
+            **self.OPERATOR_DEFAULTS,
+            "recurrence": 0.0,
+            "output_feedback": False,
+            "weight_range": 1.0,
+        }.items():
             if d[k] == default:
                 d.pop(k)
         return {**{k: d.pop(k) for k in CGPANN_CONFIG_KEYS if k in d}, **d}
