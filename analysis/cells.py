@@ -582,8 +582,11 @@ def sensitivity_cells(budget: int = 100_000, goal: int = TASK.goal) -> list[Cell
 # the targets, on their tuned setting: the range alone at 2, 4 and 8, and range 4 with the two operators
 # round 1 ranked best there (weight sigma 0.3, genes: a network step of 1.2; the CMA-ES hybrid cma300). Cells
 # ``WR-<context>-<name>``, chosen only by ``--cells 'WR-*'``; the round's rule is report_ablation.range_verdicts.
+# nv joined the round once canonical's five tuning cells had run (the range helped there; paper-t4 had three of
+# five, without such a gain) and before any nv cell of it ran: nv's force is continuous (10 N x clip(u, -1, 1)) on
+# scaled inputs, as on the canonical task, where the paper task's is bang-bang (only the sign of u counts).
 RANGE_GROUP = "weight-range"
-RANGE_CONTEXTS = ("canonical", "paper-t4")
+RANGE_CONTEXTS = ("canonical", "paper-t4", "nv")
 RANGE_COMBOS: dict[str, dict] = {
     "range2": {"weight_range": 2.0},
     "range4": {"weight_range": 4.0},

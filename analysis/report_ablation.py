@@ -89,7 +89,7 @@ def ablation_of(rows_by_set: dict[str, dict[str, list[dict]]], seed_set: str, ct
 
 
 def combo_of(row: dict) -> str:
-    """The combination name of a row's cell (``AB-<context>-<name>`` or ``SENS-<context>-<name>``)."""
+    """The combination name of a row's cell (``AB-``, ``SENS-`` or ``WR-<context>-<name>``)."""
     return row["cell"].id.partition("-")[2].removeprefix(f"{row['context']}-")
 
 
@@ -276,23 +276,59 @@ def range_lines(rows_by_set: dict[str, dict[str, list[dict]]], verdicts: list[di
         "",
     ]
     for ctx in RANGE_CONTEXTS:
+        refs = (f"AB-{ctx}-tuned", preset_row_id(ctx, verdicts))  # tuned, and round 1's winner where it changed
         for seed_set in ("tuning", "heldout"):
             rs = range_of(rows_by_set, seed_set, ctx)
+            if seed_set == "heldout":  # only the round's choice runs there
+                rs = [r for r in rs if r["done"]]
             if not rs:
                 continue
-            ref = [r for r in complete(ablation_of(rows_by_set, seed_set, ctx)) if combo_of(r) == "tuned"]
+            ref = [r for r in complete(ablation_of(rows_by_set, seed_set, ctx)) if r["cell"].id in refs]
             lines, _ = ablation_table(ctx, ref + rs)
             L += [f"{CONTEXT_TEXT[ctx]}, {SEED_TEXT[seed_set]}:", "", *lines, ""]
     L += [
-        "| context | chosen on tuning seeds | against | verdict | why |",
-        "| --- | --- | --- | --- | --- |",
-        *[
-            f"| {v['context']} | {v['chosen'] or '-'} | {v['reference']} | {v['verdict']} | {v['why']} |"
-            for v in range_verdicts(rows_by_set, verdicts)
-        ],
-        "",
+        "| context | chosen on tuning seeds | against | verdict | why | target (issue 26) |",
+        "| --- | --- | --- | --- | --- | --- |",
     ]
-    return L
+    for v in range_verdicts(rows_by_set, verdicts):
+        t = range_target(rows_by_set, v)
+        tgt = "-" if t is None else f"{t['target'].text()}: {check_text(t)} ({t['seeds']})"
+        L.append(f"| {v['context']} | {v['chosen'] or '-'} | {v['reference']} | {v['verdict']} | {v['why']} | {tgt} |")
+    return [*L, ""]
+
+
+def range_target(rows_by_set: dict[str, dict[str, list[dict]]], v: dict) -> dict | None:
+    """Round 2's choice against its context's target: on its held-out runs when complete, else provisional."""
+    target = TARGETS.get(v["context"])
+    if target is None or v["chosen"] is None:
+        return None
+    for seed_set, seeds in (("heldout", SEED_TEXT["heldout"]), ("tuning", "provisional, tuning seeds")):
+        r = next(
+            (r for r in complete(range_of(rows_by_set, seed_set, v["context"])) if r["cell"].id == v["chosen"]), None
+        )
+        if r is not None:
+            return {"target": target, "check": check_target(target, r["stats"]), "seeds": seeds, "stats": r["stats"]}
+    return None
+
+
+def range_answer(rows_by_set: dict[str, dict[str, list[dict]]], ranges: list[dict]) -> str:
+    """Round 2's sentences of the answer: each context's choice, its figures, target and verdict."""
+    parts = []
+    for v in ranges:
+        t = range_target(rows_by_set, v)
+        if t is None:
+            continue
+        st = t["stats"]
+        s = (
+            f"Round 2, the weight range, on {v['context']}: the tuning seeds chose {v['chosen']}, "
+            f"{mean_ci(st)} evaluations, {st['successes']}/{st['runs']} solved ({t['seeds']}); target: {check_text(t)}"
+        )
+        if v["verdict"] == "changes":
+            s += f"; `--preset tuned` now adds its fields ({v['why']})"
+        elif v["verdict"] == "stays":
+            s += f"; `--preset tuned` stays ({v['why']})"
+        parts.append(s + ".")
+    return " ".join(parts)
 
 
 # ---------------------------------------------------------------------------------------
@@ -454,13 +490,19 @@ def closest_text(c: dict) -> str:
     return f"{r['cell'].id} ({r['cell'].label}): {mean_ci(st)}, {st['successes']}/{st['runs']}{tail}"
 
 
-def answer(rows_by_set: dict[str, dict[str, list[dict]]], checks: list[dict], verdicts: list[dict]) -> str:
+def answer(
+    rows_by_set: dict[str, dict[str, list[dict]]],
+    checks: list[dict],
+    verdicts: list[dict],
+    ranges: list[dict] | None = None,
+) -> str:
     """The one-paragraph answer, generated from the rows (each claim one the table above shows).
 
-    ``checks``: targets_check's; ``verdicts``: preset_verdicts' (both of these rows).
+    ``checks``: targets_check's; ``verdicts``: preset_verdicts'; ``ranges``: range_verdicts' (all of these rows).
     """
     by_ctx = {c["context"]: c for c in checks}
     verdicts = {v["context"]: v for v in verdicts}
+    later = {v["context"] for v in ranges or [] if v["verdict"] == "changes"}  # round 2 changed the preset there
     parts = []
     for ctx in ABLATION_CONTEXTS:
         seed_set = figures_set(rows_by_set, ctx)
@@ -511,16 +553,24 @@ def answer(rows_by_set: dict[str, dict[str, list[dict]]], checks: list[dict], ve
         if v is not None and v["verdict"] == "changes":
             s += f". `--preset tuned` now adds {v['combo']}"
         elif v is not None and v["verdict"] == "stays":
-            s += f". `--preset tuned` stays ({v['why']})"
+            s += f". {'Round 1 left `--preset tuned` as it was' if ctx in later else '`--preset tuned` stays'} ({v['why']})"
+            s += "; round 2 changed it (below)" if ctx in later else ""
         parts.append(s + ".")
     return " ".join(parts) if parts else "No ablation cell has complete runs yet: nothing to answer."
 
 
 def beside_lines(
-    rows_by_set: dict[str, dict[str, list[dict]]], beside: dict[str, list[dict]], verdicts: list[dict]
+    rows_by_set: dict[str, dict[str, list[dict]]],
+    beside: dict[str, list[dict]],
+    verdicts: list[dict],
+    ranges: list[dict] | None = None,
 ) -> list[str]:
-    """The held-out CGPANN rows of each context beside the other methods' committed cells on the same terms."""
+    """The held-out CGPANN rows of each context beside the other methods' committed cells on the same terms.
+
+    ``ranges``: round 2's verdicts (range_verdicts); its choice is listed once its held-out runs are complete.
+    """
     verdicts = {v["context"]: v for v in verdicts}
+    ranges_of = {v["context"]: v for v in ranges or []}
     L = [
         "### Beside the other methods",
         "",
@@ -538,8 +588,12 @@ def beside_lines(
             continue
         v = verdicts.get(ctx)
         closest = closest_operator(list(held.values()))
-        changes = v is not None and v["verdict"] == "changes"
-        picks = {"tuned": "the sweep's setting" + ("" if changes else ", the preset")}
+        rv = ranges_of.get(ctx)
+        ranged = {r["cell"].id: r for r in complete(range_of(rows_by_set, "heldout", ctx))}
+        round2 = rv is not None and rv["chosen"] in ranged
+        changes2 = round2 and rv["verdict"] == "changes"
+        changes = v is not None and v["verdict"] == "changes" and not changes2
+        picks = {"tuned": "the sweep's setting" + ("" if changes or changes2 else ", the preset")}
         if v is not None and v["combo"] in held and v["combo"] != "tuned":
             picks[v["combo"]] = "chosen on tuning seeds" + (", the preset" if changes else "")
         if closest is not None and combo_of(closest) not in picks:
@@ -547,6 +601,9 @@ def beside_lines(
         for combo, why in picks.items():
             r = held[combo]
             L.append(f"| {ctx} | CGPANN {combo} ({why}) | {SEED_TEXT['heldout']} | {stats_cells(r['stats'])} |")
+        if round2:
+            r, why = ranged[rv["chosen"]], "round 2's choice" + (", the preset" if changes2 else "")
+            L.append(f"| {ctx} | CGPANN {combo_of(r)} ({why}) | {SEED_TEXT['heldout']} | {stats_cells(r['stats'])} |")
         L += [f"| {ctx} | {b['method']} | {b['seeds']} | {stats_cells(b['stats'])} |" for b in beside[ctx]]
     if len(L) == n:
         L.append("| (no context has a complete held-out tuned row yet) | | | | | | | |")
@@ -630,7 +687,9 @@ def needs_section(
             "they do not report: these are not the issue's figures, and every targets check is provisional."
         )
     verdicts = preset_verdicts(rows_by_set)
-    L += ["", "### The answer", "", answer(rows_by_set, checks, verdicts), ""]
+    ranges = range_verdicts(rows_by_set, verdicts)
+    tail = range_answer(rows_by_set, ranges)
+    L += ["", "### The answer", "", answer(rows_by_set, checks, verdicts, ranges) + (" " + tail if tail else ""), ""]
     for ctx in ABLATION_CONTEXTS:
         seed_set = figures_set(rows_by_set, ctx)
         L += [f"### {CONTEXT_TEXT[ctx]}", ""]
@@ -681,7 +740,7 @@ def needs_section(
         "",
     ]
     if beside is not None:
-        L += beside_lines(rows_by_set, beside, verdicts)
+        L += beside_lines(rows_by_set, beside, verdicts, range_verdicts(rows_by_set, verdicts))
     L += hybrid_lines(rows_by_set)
     L += range_lines(rows_by_set, verdicts)
     L += [

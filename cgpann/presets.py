@@ -106,11 +106,15 @@ CONTEXT_OF = {
 }
 # Issue 26's operator ablation (results/ablation/report.md, "The tuned preset"): per task and start (CONTEXT_OF's
 # keys), the operator fields ``--preset tuned`` adds to the tuned setting where the combination the tuning seeds
-# chose beat that setting on the held-out seeds (analysis/report_ablation.py ``preset_verdicts``; tests/
-# test_report_ablation.py checks this table against results/ablation/report.json). TUNED itself stays the sweep's
-# setting: it is the ablation's reference row. Where the verdict is "stays" there is no entry (canonical, both
-# paper starts and gruau today).
+# chose beat that setting on the held-out seeds (analysis/report_ablation.py ``preset_verdicts``, and round 2's
+# ``range_verdicts`` for the weight range; tests/test_report_ablation.py checks this table against
+# results/ablation/report.json). TUNED itself stays the sweep's setting: it is the ablation's reference row. Where
+# every verdict is "stays" there is no entry (both paper starts and gruau today).
 ABLATION_WINS: dict[tuple[str, str, str], dict] = {
+    # canonical, round 2 (the weight range; its rule compares with round 1's result at p < 0.025): held out on seeds
+    # 1000-1049, budget 100,000: 48/50 solved, mean 13,441, against the sweep's setting's 35/50, 48,683 (permutation
+    # p 5e-05); the combination the tuning seeds chose among round 2's cells (50/50, 9,562 against 39/50, 40,590).
+    ("canonical", "canonical", "run"): {"weight_range": 4.0, "weight_sigma": 0.3},
     # nv: held out on seeds 1000-1049, budget 100,000: 37/50 solved, mean 43,532, against the sweep's setting's 9/50,
     # 91,475 (permutation p 5e-05); the combination the tuning seeds chose (41/50, 37,551 against 21/50, 71,153).
     ("canonical-nv", "canonical", "run"): {

@@ -338,6 +338,10 @@ def test_the_presets_ablation_wins_are_the_committed_reports_changes():
         name, init = ABLATION_CONTEXTS[v["context"]]
         if v["verdict"] == "changes":
             want[(name, init, "run")] = OPERATOR_COMBOS[v["chosen"].removeprefix(f"AB-{v['context']}-")]
+    for v in doc["range"]:  # round 2 compares with round 1's result, so its win replaces round 1's
+        name, init = ABLATION_CONTEXTS[v["context"]]
+        if v["verdict"] == "changes":
+            want[(name, init, "run")] = RANGE_COMBOS[v["chosen"].removeprefix(f"WR-{v['context']}-")]
     assert presets.ABLATION_WINS == want
     assert set(want) <= set(presets.CONTEXT_OF)  # every win is a task and start --preset tuned serves
 
@@ -350,7 +354,11 @@ def test_preset_tuned_adds_an_ablation_win_to_the_sweeps_setting_for_that_task_a
     canon = presets.preset_options("tuned", make_task("paper", init="canonical"))
     assert canon == {**presets.TUNED["paper-zero"], **win}  # the zero start shares the setting, not the win
     assert presets.preset_options("tuned", make_task("paper", init="zero")) == presets.TUNED["paper-zero"]
-    assert presets.preset_options("tuned", make_task("canonical")) == presets.TUNED["canonical"]
+    assert presets.preset_options("tuned", make_task("canonical")) == {
+        **presets.TUNED["canonical"],
+        **presets.ABLATION_WINS.get(("canonical", "canonical", "run"), {}),
+    }
+    assert presets.preset_options("tuned", make_task("gruau")) == presets.TUNED["gruau"]  # no win there
 
 
 def test_held_out_rows_stand_beside_the_other_methods_once_the_tuned_row_is_complete():
@@ -417,10 +425,10 @@ def test_a_sensitivity_row_describes_and_is_never_the_chosen_row():
 # --- round 2: the weight range -----------------------------------------------------------
 
 
-def test_a_range_cell_is_the_tuned_setting_plus_its_fields_on_the_two_target_contexts_only():
+def test_a_range_cell_is_the_tuned_setting_plus_its_fields_on_its_three_contexts_only():
     cells = range_cells()
-    assert sorted({sweep.CellGroup(c, (0,)).context for c in cells}) == ["canonical", "paper-t4"]
-    assert len(cells) == 2 * len(RANGE_COMBOS) and not {c.id for c in cells} & {c.id for c in ablation_cells()}
+    assert sorted({sweep.CellGroup(c, (0,)).context for c in cells}) == ["canonical", "nv", "paper-t4"]
+    assert len(cells) == 3 * len(RANGE_COMBOS) and not {c.id for c in cells} & {c.id for c in ablation_cells()}
     tuned = CELLS["AB-paper-t4-tuned"].config
     c = CELLS["WR-paper-t4-range4+cma300"].config
     assert c == dataclasses.replace(tuned, weight_range=4.0, tune_weights="cma", tune_evals=300, tune_sigma=0.3)
@@ -504,3 +512,38 @@ def test_a_range_row_is_never_a_round_one_candidate():
     assert verdicts(tuning, held)["chosen"] == "AB-canonical-cma300"
     (c,) = ra.targets_check({"tuning": {"canonical": tuning}, "heldout": {"canonical": held}})
     assert c["chosen"] == "AB-canonical-cma300"
+
+
+def test_round_twos_choice_stands_beside_the_other_methods_and_is_named_the_preset_when_it_wins():
+    other = {"method": "CMA-ES (pycma)", "seeds": "0-49", "stats": row("AB-canonical-tuned", [800] * 50)["stats"]}
+    tuning = [row("AB-canonical-tuned", fifty(30_000, 40)), *range_rows(ALL_RANGES)]
+    held = [row("AB-canonical-tuned", fifty(50_000, 25)), row("WR-canonical-range4", [1_000] * 50)]
+    rows = {"tuning": {"canonical": tuning}, "heldout": {"canonical": held}}
+    ranges = ra.range_verdicts(rows, ra.preset_verdicts(rows))
+    text = "\n".join(ra.beside_lines(rows, {"canonical": [other]}, ra.preset_verdicts(rows), ranges))
+    assert (
+        "| canonical | CGPANN range4 (round 2's choice, the preset) | held-out seeds 1000-1049 | 50/50 | 1,000" in text
+    )
+    assert "| canonical | CGPANN tuned (the sweep's setting) |" in text
+    lost = [row("AB-canonical-tuned", fifty(50_000, 25)), row("WR-canonical-range4", fifty(50_000, 25))]
+    rows = {"tuning": {"canonical": tuning}, "heldout": {"canonical": lost}}
+    ranges = ra.range_verdicts(rows, ra.preset_verdicts(rows))
+    text = "\n".join(ra.beside_lines(rows, {"canonical": [other]}, ra.preset_verdicts(rows), ranges))
+    assert "CGPANN range4 (round 2's choice) |" in text and "CGPANN tuned (the sweep's setting, the preset) |" in text
+
+
+def test_round_twos_choice_is_checked_against_the_target_held_out_when_it_can_be():
+    tuning = [row("AB-canonical-tuned", fifty(30_000, 40)), *range_rows(ALL_RANGES)]
+    rows = {"tuning": {"canonical": tuning}, "heldout": {"canonical": []}}
+    v = ra.range_verdicts(rows, [])[0]
+    t = ra.range_target(rows, v)  # range4 on the tuning seeds: 48 at 4,000 and 2 failed, mean 7,840: provisional
+    assert t["seeds"] == "provisional, tuning seeds" and not t["check"]["met"]
+    assert ra.check_text(t).startswith("not met: mean 3.3x the target")
+    held = [row("AB-canonical-tuned", fifty(50_000, 25)), row("WR-canonical-range4", [2_400] * 49 + [2_400])]
+    rows["heldout"]["canonical"] = held
+    v = ra.range_verdicts(rows, [])[0]
+    t = ra.range_target(rows, v)  # exactly at the bounds: mean 2,400, 50/50, generalization 200 >= 194
+    assert t["seeds"] == "held-out seeds 1000-1049" and t["check"]["met"]
+    text = ra.range_answer(rows, [v])
+    assert "the tuning seeds chose WR-canonical-range4" in text and "target: met" in text
+    assert "`--preset tuned` now adds its fields" in text

@@ -187,3 +187,11 @@ def test_the_sweep_takes_the_range_as_an_operator_field():
         **{**cells["AB-canonical-tuned"].config.__dict__, "weight_range": 4.0}
     )
     assert operator_text(ops) == "weights in [-4, 4]"
+
+
+def test_a_recording_draws_the_network_weights_not_the_genes():
+    from cgpann.recording.network import network_layout
+
+    _, edges = network_layout(tiny(4.0))
+    (conn,) = [e for e in edges if e["kind"] == "connection"]
+    assert conn["weight"] == 2.0  # node 0 reads x with gene 0.5: network weight 4 x 0.5

@@ -30,7 +30,7 @@ def _graph_of(champion) -> tuple:
         active = [int(k) for k in champion.active_nodes()]
         sources = {
             n_in + k: [
-                (int(champion.connections[k, c]), float(champion.weights[k, c]))
+                (int(champion.connections[k, c]), s.weight_range * float(champion.weights[k, c]))
                 for c in range(s.arity)
                 if champion.switches[k, c]
             ]
