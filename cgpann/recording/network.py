@@ -292,7 +292,12 @@ def log_network(rec: rr.RecordingStream, prefix: str, genome: Genome, task: Task
         head = [
             f"### Active network: {n_neurons} of {genome.spec.n_nodes} neurons, {plural(genome.spec.outputs, 'output')}",
             "",
-            f"{genome.spec.rows}x{genome.spec.cols} grid, ",
+            f"{genome.spec.rows}x{genome.spec.cols} grid, "
+            + (
+                f"weights {genome.spec.weight_range:g} x their genes (--weight-range), "
+                if genome.spec.weight_range != 1.0
+                else ""
+            ),
         ]
         u = "u = mean(outputs)"
     else:
