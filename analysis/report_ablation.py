@@ -181,19 +181,25 @@ def preset_verdicts(rows_by_set: dict[str, dict[str, list[dict]]]) -> list[dict]
             missing = [c for c in (combo, "tuned") if c not in held]
             v.update(verdict="waiting", why="no complete held-out runs of " + " and ".join(missing))
         else:
-            st, ref = held[combo]["stats"], held["tuned"]["stats"]
-            p = permutation_test_means(held[combo]["evals"], held["tuned"]["evals"])
-            v.update(p=p, stats=st, tuned=ref)
-            lower = st["mean"] < ref["mean"] and p < ALPHA
-            enough = st["successes"] >= ref["successes"]
-            v["verdict"] = "changes" if lower and enough else "stays"
-            v["why"] = (
-                f"held-out mean {fmt(st['mean'])} against tuned's {fmt(ref['mean'])}, permutation p = {p:.2g}"
-                f"{' <' if p < ALPHA else ' >='} {ALPHA}; {st['successes']}/{st['runs']} solved against "
-                f"{ref['successes']}/{ref['runs']}"
-            )
+            v.update(held_out_verdict(held[combo], held["tuned"], "tuned", ALPHA))
+            v["tuned"] = v.pop("ref_stats")
         out.append(v)
     return out
+
+
+def held_out_verdict(row: dict, ref: dict, ref_name: str, alpha: float) -> dict:
+    """The preset rule's held-out test of a row against the preset's: a lower mean at permutation p < alpha, and at
+    least as many solved ("changes"; else "stays"), with the p-value, both rows' statistics and the reason."""
+    st, rs = row["stats"], ref["stats"]
+    p = permutation_test_means(row["evals"], ref["evals"])
+    lower = st["mean"] < rs["mean"] and p < alpha
+    enough = st["successes"] >= rs["successes"]
+    why = (
+        f"held-out mean {fmt(st['mean'])} against {ref_name}'s {fmt(rs['mean'])}, permutation p = {p:.2g}"
+        f"{' <' if p < alpha else ' >='} {alpha:g}; {st['successes']}/{st['runs']} solved against "
+        f"{rs['successes']}/{rs['runs']}"
+    )
+    return {"verdict": "changes" if lower and enough else "stays", "why": why, "p": p, "stats": st, "ref_stats": rs}
 
 
 # ---------------------------------------------------------------------------------------
@@ -243,17 +249,7 @@ def range_verdicts(rows_by_set: dict[str, dict[str, list[dict]]], verdicts: list
         if missing:
             v.update(verdict="waiting", why="no complete held-out runs of " + " and ".join(missing))
         else:
-            st, ref = held[v["chosen"]]["stats"], held[ref_id]["stats"]
-            p = permutation_test_means(held[v["chosen"]]["evals"], held[ref_id]["evals"])
-            v.update(p=p, stats=st, ref_stats=ref)
-            lower = st["mean"] < ref["mean"] and p < RANGE_ALPHA
-            enough = st["successes"] >= ref["successes"]
-            v["verdict"] = "changes" if lower and enough else "stays"
-            v["why"] = (
-                f"held-out mean {fmt(st['mean'])} against {ref_id}'s {fmt(ref['mean'])}, permutation p = {p:.2g}"
-                f"{' <' if p < RANGE_ALPHA else ' >='} {RANGE_ALPHA:g}; {st['successes']}/{st['runs']} solved "
-                f"against {ref['successes']}/{ref['runs']}"
-            )
+            v.update(held_out_verdict(held[v["chosen"]], held[ref_id], ref_id, RANGE_ALPHA))
         out.append(v)
     return out
 

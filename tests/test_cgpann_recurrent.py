@@ -13,6 +13,7 @@ import json
 
 import numpy as np
 import pytest
+from runs import same_run
 
 from cgpann import evolve, generalize
 from cgpann.champion import load_champion
@@ -274,14 +275,6 @@ CONFIGS = {
     ),
     "random search, both": dict(method="random-search", rows=3, cols=3, recurrence=0.5, output_feedback=True),
 }
-
-
-def same_run(a, b) -> None:
-    da, db = a.as_dict(), b.as_dict()
-    da.pop("wall_time")
-    db.pop("wall_time")
-    assert da == db
-    assert a.champion.to_json() == b.champion.to_json()
 
 
 @pytest.mark.parametrize("name", list(CONFIGS))

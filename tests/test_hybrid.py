@@ -11,6 +11,7 @@ import json
 import cma
 import numpy as np
 import pytest
+from runs import same_run
 from test_rules_counting import GOAL, ScriptedSim
 
 from cgpann import loop
@@ -211,14 +212,6 @@ CONFIGS = {
         **{**SMALL, "task": make_task("paper", goal=300)}, cols_start=1, grow_after=5, tune_weights="cma", tune_evals=30
     ),
 }
-
-
-def same_run(a, b) -> None:
-    da, db = a.as_dict(), b.as_dict()
-    da.pop("wall_time")
-    db.pop("wall_time")
-    assert da == db
-    assert a.champion.to_json() == b.champion.to_json()
 
 
 @pytest.mark.parametrize("name", list(CONFIGS))

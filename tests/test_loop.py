@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from runs import same_run
 
 from cgpann import loop
 from cgpann.baselines import FixedNetwork, WeightsESConfig, run_weights_es, run_weights_es_reference
@@ -9,15 +10,6 @@ from cgpann.experiment import RunConfig, backend_for, run_evolution, run_evoluti
 from cgpann.genome import Genome, GenomeSpec, draw_genes, gene_table
 from cgpann.mutation import Mutation
 from cgpann.task import make_task
-
-
-def same_run(a, b) -> None:
-    da, db = a.as_dict(), b.as_dict()
-    da.pop("wall_time")
-    db.pop("wall_time")
-    assert da == db
-    assert a.champion.to_json() == b.champion.to_json()
-
 
 CONFIGS = {
     "count, 1 output": RunConfig(task=make_task(goal=300), rows=5, cols=5, outputs=1, max_evals=3000),

@@ -9,6 +9,7 @@ import statistics
 
 import numpy as np
 import pytest
+from runs import same_run
 
 from cgpann import loop
 from cgpann.es import OnePlusLambda
@@ -229,14 +230,6 @@ CONFIGS = {
         **{**SMALL, "task": make_task(goal=200, init="random", init_draw="evaluation")}, mutation_mode="single"
     ),
 }
-
-
-def same_run(a, b) -> None:
-    da, db = a.as_dict(), b.as_dict()
-    da.pop("wall_time")
-    db.pop("wall_time")
-    assert da == db
-    assert a.champion.to_json() == b.champion.to_json()
 
 
 @pytest.mark.parametrize("name", list(CONFIGS))

@@ -10,6 +10,7 @@ import math
 
 import numpy as np
 import pytest
+from runs import same_run
 
 from cgpann.experiment import RunConfig, run_evolution, run_evolution_reference
 from cgpann.genome import WEIGHT_RANGE_MAX, Genome, GenomeError, GenomeSpec
@@ -91,14 +92,6 @@ CONFIGS = {
     ),
     "range 4, CMA-ES tuning": RunConfig(**SMALL, weight_range=4.0, tune_weights="cma", tune_evals=30),
 }
-
-
-def same_run(a, b) -> None:
-    da, db = a.as_dict(), b.as_dict()
-    da.pop("wall_time")
-    db.pop("wall_time")
-    assert da == db
-    assert a.champion.to_json() == b.champion.to_json()
 
 
 @pytest.mark.parametrize("name", list(CONFIGS))
