@@ -5,12 +5,14 @@ on small genotypes (both decoders), the compiled loop against the reference ES w
 the champion file (written, read back, and read by hand), and bad values named.
 """
 
+import dataclasses
 import json
 import math
 
 import numpy as np
 import pytest
 from runs import same_run
+from test_operators import tiny as operators_tiny
 
 from cgpann.experiment import RunConfig, run_evolution, run_evolution_reference
 from cgpann.genome import WEIGHT_RANGE_MAX, Genome, GenomeError, GenomeSpec
@@ -18,18 +20,13 @@ from cgpann.physics import backend_for
 from cgpann.task import make_task
 
 
-def tiny(weight_range: float = 1.0, **spec) -> Genome:
-    """1 row x 2 columns, arity 2, 1 output: node 0 (id 6, sigmoid) reads x (weight gene 0.5, on) and x_dot (off)."""
-    spec = GenomeSpec(rows=1, cols=2, arity=2, outputs=1, weight_range=weight_range, **spec)
-    g = Genome(
-        spec,
-        np.array([[0, 1], [6, 2]]),
-        np.array([[0.5, -0.25], [0.75, 0.1]]),
-        np.array([[True, False], [True, True]]),
-        np.array([0, 1]),
-        np.array([6]),
-    )
-    g.validate()
+def tiny(weight_range: float = 1.0) -> Genome:
+    """test_operators' hand-worked genotype with the given weight range.
+
+    1 row x 2 columns, arity 2, 1 output: node 0 (id 6, sigmoid) reads x (weight gene 0.5, on) and x_dot (off).
+    """
+    g = operators_tiny()
+    g.spec = dataclasses.replace(g.spec, weight_range=weight_range)
     return g
 
 
@@ -73,8 +70,6 @@ def test_the_range_multiplies_every_weight_and_changes_nothing_else():
 
 def tiny_like(g: Genome):
     """g's network decoded without its weight range (R = 1)."""
-    import dataclasses
-
     return Genome(dataclasses.replace(g.spec, weight_range=1.0), *g1_genes(g)).network()
 
 
