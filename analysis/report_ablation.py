@@ -408,6 +408,7 @@ def sensitivity_plot(op: str, series: list[dict]) -> tuple[Figure, list[str]]:
             )
     values = sorted(SENSITIVITY[op][3])
     ax.set_xscale("log")
+    ax.set_xlim(values[0] / 1.5, values[-1] * 1.6)  # room right of the last points for their labels
     ax.set_xticks(values, [f"{v:g}" for v in values])
     ax.minorticks_off()
     ax.set_xlabel(f"{text} ({field})")
