@@ -484,7 +484,12 @@ def operator_config(base: CGPANNConfig, ops: dict) -> CGPANNConfig:
     return dataclasses.replace(base, **ops)
 
 
-def ablation_cells(budget: int = 100_000, goal: int = TASK.goal, combos: dict[str, dict] | None = None) -> list[Cell]:
+def ablation_cells(
+    budget: int = 100_000,
+    goal: int = TASK.goal,
+    combos: dict[str, dict] | None = None,
+    contexts: tuple[str, ...] = tuple(ABLATION_CONTEXTS),
+) -> list[Cell]:
     """The ablation's cells: per context, the paper's setting, the tuned setting and each operator combination.
 
     Ids ``AB-<context>-<combo>`` (``AB-<context>-paper`` for the paper's setting); the configuration is the
@@ -494,7 +499,8 @@ def ablation_cells(budget: int = 100_000, goal: int = TASK.goal, combos: dict[st
 
     combos = OPERATOR_COMBOS if combos is None else combos
     cells = []
-    for ctx, (tname, init) in ABLATION_CONTEXTS.items():
+    for ctx in contexts:
+        tname, init = ABLATION_CONTEXTS[ctx]
         task = make_task(tname, init=init, goal=goal)
         paper = {**PAPER_OPTIONS, "functions": tuple(PAPER_OPTIONS["functions"])}
         tuned_opts = TUNED[ABLATION_TUNED_FROM[ctx]]
@@ -598,11 +604,11 @@ RANGE_COMBOS: dict[str, dict] = {
 
 def range_cells(budget: int = 100_000, goal: int = TASK.goal) -> list[Cell]:
     """Round 2's cells ``WR-<context>-<name>``: each RANGE_COMBOS entry on each RANGE_CONTEXTS tuned setting."""
-    cells = ablation_cells(budget=budget, goal=goal, combos=RANGE_COMBOS)
+    cells = ablation_cells(budget=budget, goal=goal, combos=RANGE_COMBOS, contexts=RANGE_CONTEXTS)
     return [
         dataclasses.replace(c, id="WR-" + c.id.removeprefix("AB-"), group=RANGE_GROUP)
         for c in cells
-        if not c.id.endswith("-paper") and c.id.split("-", 1)[1].startswith(tuple(f"{x}-" for x in RANGE_CONTEXTS))
+        if not c.id.endswith("-paper")
     ]
 
 

@@ -34,7 +34,7 @@ from __future__ import annotations
 import statistics
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NamedTuple
 
 from analysis.cells import (
     ABLATION_CONTEXTS,
@@ -83,9 +83,14 @@ TARGETS = {
 }
 
 
+def rows_of(rows_by_set: dict[str, dict[str, list[dict]]], seed_set: str, ctx: str, prefix: str) -> list[dict]:
+    """A context's rows on a seed set whose cell ids start with prefix (``AB-``, ``SENS-``, ``WR-``)."""
+    return [r for r in rows_by_set.get(seed_set, {}).get(ctx, []) if r["cell"].id.startswith(prefix)]
+
+
 def ablation_of(rows_by_set: dict[str, dict[str, list[dict]]], seed_set: str, ctx: str) -> list[dict]:
     """A context's ablation rows (``AB-*``) on a seed set: the candidates; the SENS-* rows only describe."""
-    return [r for r in rows_by_set.get(seed_set, {}).get(ctx, []) if r["cell"].id.startswith("AB-")]
+    return rows_of(rows_by_set, seed_set, ctx, "AB-")
 
 
 def combo_of(row: dict) -> str:
@@ -213,7 +218,7 @@ RANGE_ALPHA = ALPHA / 2
 
 def range_of(rows_by_set: dict[str, dict[str, list[dict]]], seed_set: str, ctx: str) -> list[dict]:
     """A context's round-2 rows (``WR-*``) on a seed set."""
-    return [r for r in rows_by_set.get(seed_set, {}).get(ctx, []) if r["cell"].id.startswith("WR-")]
+    return rows_of(rows_by_set, seed_set, ctx, "WR-")
 
 
 def preset_row_id(ctx: str, verdicts: list[dict]) -> str:
@@ -254,8 +259,11 @@ def range_verdicts(rows_by_set: dict[str, dict[str, list[dict]]], verdicts: list
     return out
 
 
-def range_lines(rows_by_set: dict[str, dict[str, list[dict]]], verdicts: list[dict]) -> list[str]:
-    """The report's round-2 section: the rule, each context's WR rows beside tuned on both seed sets, the verdicts."""
+def range_lines(rows_by_set: dict[str, dict[str, list[dict]]], verdicts: list[dict], ranges: list[dict]) -> list[str]:
+    """The report's round-2 section: the rule, each context's WR rows beside tuned on both seed sets, the verdicts.
+
+    ``verdicts``, ``ranges``: preset_verdicts' and range_verdicts' of these rows.
+    """
     L = [
         "### Round 2: the network's weight range",
         "",
@@ -286,7 +294,7 @@ def range_lines(rows_by_set: dict[str, dict[str, list[dict]]], verdicts: list[di
         "| context | chosen on tuning seeds | against | verdict | why | target (issue 26) |",
         "| --- | --- | --- | --- | --- | --- |",
     ]
-    for v in range_verdicts(rows_by_set, verdicts):
+    for v in ranges:
         t = range_target(rows_by_set, v)
         tgt = "-" if t is None else f"{t['target'].text()}: {check_text(t)} ({t['seeds']})"
         L.append(f"| {v['context']} | {v['chosen'] or '-'} | {v['reference']} | {v['verdict']} | {v['why']} | {tgt} |")
@@ -661,16 +669,32 @@ def hybrid_lines(rows_by_set: dict[str, dict[str, list[dict]]]) -> list[str]:
     return [*L, ""]
 
 
+class Decisions(NamedTuple):
+    """What the rules decide from the rows, computed once per report: the targets checks and both rounds' verdicts."""
+
+    checks: list[dict]  # targets_check
+    preset: list[dict]  # preset_verdicts (round 1)
+    ranges: list[dict]  # range_verdicts (round 2)
+
+
+def decide(rows_by_set: dict[str, dict[str, list[dict]]]) -> Decisions:
+    """The targets checks and both rounds' verdicts of these rows."""
+    preset = preset_verdicts(rows_by_set)
+    return Decisions(targets_check(rows_by_set), preset, range_verdicts(rows_by_set, preset))
+
+
 def needs_section(
     rows_by_set: dict[str, dict[str, list[dict]]],
     figures: dict[str, tuple[str, list[str]]] | None,
     beside: dict[str, list[dict]] | None = None,
+    decided: Decisions | None = None,
 ) -> list[str]:
     """The section's Markdown lines; ``figures``: per operator, (file name, missing cells) drawn; None: not drawn.
 
-    ``beside``: per context, the other methods' committed rows on the same terms (analysis.sweep.ablation_beside).
+    ``beside``: per context, the other methods' committed rows on the same terms (analysis.sweep.ablation_beside);
+    ``decided``: decide(rows_by_set), when the caller has it.
     """
-    checks = targets_check(rows_by_set)
+    checks, verdicts, ranges = decided or decide(rows_by_set)
     held = any(complete(rs) for rs in rows_by_set.get("heldout", {}).values())
     L = ["## What CGPANN needs", ""]
     if held:
@@ -683,8 +707,6 @@ def needs_section(
             "No held-out runs yet: every table and figure below is on tuning seeds 0-49. Tuning seeds choose, "
             "they do not report: these are not the issue's figures, and every targets check is provisional."
         )
-    verdicts = preset_verdicts(rows_by_set)
-    ranges = range_verdicts(rows_by_set, verdicts)
     tail = range_answer(rows_by_set, ranges)
     L += ["", "### The answer", "", answer(rows_by_set, checks, verdicts, ranges) + (" " + tail if tail else ""), ""]
     for ctx in ABLATION_CONTEXTS:
@@ -737,9 +759,9 @@ def needs_section(
         "",
     ]
     if beside is not None:
-        L += beside_lines(rows_by_set, beside, verdicts, range_verdicts(rows_by_set, verdicts))
+        L += beside_lines(rows_by_set, beside, verdicts, ranges)
     L += hybrid_lines(rows_by_set)
-    L += range_lines(rows_by_set, verdicts)
+    L += range_lines(rows_by_set, verdicts, ranges)
     L += [
         "### Per-operator sensitivity",
         "",
@@ -837,6 +859,7 @@ def needs_report(
     from cgpann.provenance import versions
 
     written, drawn = [], {}
+    decided = decide(rows_by_set)
     for op in SENSITIVITY:
         series = sensitivity_series(rows_by_set, op)
         if series and figures:
@@ -851,11 +874,10 @@ def needs_report(
         "failed run at its budget; CIs are 95% bootstrap intervals; p-values against the context's `tuned` row "
         "on the same seeds (Fisher's exact test of the successes, permutation test of the means).",
         "",
-        *needs_section(rows_by_set, drawn if figures else None, beside),
+        *needs_section(rows_by_set, drawn if figures else None, beside, decided),
     ]
     md = out / "report.md"
     md.write_text("\n".join(L))
-    checks = targets_check(rows_by_set)
     write_json(
         out / "report.json",
         {
@@ -873,14 +895,11 @@ def needs_report(
                     "check": c["check"],
                     "closest": None if c["closest"] is None else c["closest"]["cell"].id,
                 }
-                for c in checks
+                for c in decided.checks
             ],
-            "preset": [
-                {k: v[k] for k in ("context", "chosen", "verdict", "why", "p")} for v in preset_verdicts(rows_by_set)
-            ],
+            "preset": [{k: v[k] for k in ("context", "chosen", "verdict", "why", "p")} for v in decided.preset],
             "range": [
-                {k: v[k] for k in ("context", "chosen", "reference", "verdict", "why", "p")}
-                for v in range_verdicts(rows_by_set, preset_verdicts(rows_by_set))
+                {k: v[k] for k in ("context", "chosen", "reference", "verdict", "why", "p")} for v in decided.ranges
             ],
             "figures": {op: {"file": f, "missing": m} for op, (f, m) in drawn.items()},
         },

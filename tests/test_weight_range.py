@@ -15,6 +15,7 @@ from runs import same_run
 from test_operators import tiny as operators_tiny
 
 from cgpann.experiment import RunConfig, run_evolution, run_evolution_reference
+from cgpann.functions import NEAT_IDENTITY
 from cgpann.genome import WEIGHT_RANGE_MAX, Genome, GenomeError, GenomeSpec
 from cgpann.physics import backend_for
 from cgpann.task import make_task
@@ -56,16 +57,18 @@ def test_the_recurrent_decoder_scales_node_weights_and_not_a_pass_through_node()
 
 def test_the_range_multiplies_every_weight_and_changes_nothing_else():
     """On random genotypes of both decoders: R = 4 decodes to the R = 1 network with every weight x 4 (exact)."""
-    rng = np.random.default_rng(3)
+    rng, passes = np.random.default_rng(3), 0
     for kw in ({}, {"recurrence": 0.3}, {"feedback": True}):
         for _ in range(20):
             g1 = Genome.random(GenomeSpec(rows=4, cols=4, outputs=2, **kw), rng)
             g4 = Genome(GenomeSpec(rows=4, cols=4, outputs=2, weight_range=4.0, **kw), *g1_genes(g1))
             a, b = g1.network(), g4.network()
             assert np.array_equal(a.sources, b.sources) and np.array_equal(a.functions, b.functions)
-            through = a.functions == b.functions  # every node; pass-through nodes have weight 1 in both
-            scaled = np.where(a.weights == 1.0, b.weights == 1.0, b.weights == 4.0 * a.weights)
-            assert through.all() and (scaled | (b.weights == 4.0 * a.weights)).all()
+            # a pass-through node (identity: no function gene picks it) keeps weight 1; every other weight x 4
+            through = (a.functions == NEAT_IDENTITY)[:, None]
+            assert np.array_equal(b.weights, np.where(through, a.weights, 4.0 * a.weights))
+            passes += int(through.sum())
+    assert passes > 0  # the feedback genotypes drew pass-through nodes
 
 
 def tiny_like(g: Genome):
@@ -171,9 +174,7 @@ def test_the_sweep_takes_the_range_as_an_operator_field():
     name, ops = parse_combo("r4=weight_range:4")
     cells = {c.id: c for c in ablation_cells(combos={**OPERATOR_COMBOS, name: ops})}
     assert cells["AB-canonical-r4"].config.spec().weight_range == 4.0
-    assert cells["AB-canonical-r4"].config == cells["AB-canonical-tuned"].config.__class__(
-        **{**cells["AB-canonical-tuned"].config.__dict__, "weight_range": 4.0}
-    )
+    assert cells["AB-canonical-r4"].config == dataclasses.replace(cells["AB-canonical-tuned"].config, weight_range=4.0)
     assert operator_text(ops) == "weights in [-4, 4]"
 
 
